@@ -1,0 +1,174 @@
+"""Linear Kalman filter on the target's points of interest (eqs. 17-21)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from drake_inspect.kalman import blocks_to_vector, joseph_update, predict, vector_to_blocks
+from drake_inspect.target_sensor import cube_corner_points
+from drake_inspect.validation import require_positive, require_spd
+
+
+def _identity_block() -> list[list[float]]:
+    return np.eye(3).tolist()
+
+
+@dataclasses.dataclass
+class EstimatorParams:
+    """Prior and process noise of the filter (Table 1)."""
+
+    # P(t_0) per point, km^2: a 3x3 symmetric positive definite block used for
+    # every point (Table 1: P(t_0) = I_24, i.e. I_3 per point).
+    initial_covariance_km2: list[list[float]] = dataclasses.field(default_factory=_identity_block)
+    # w, km^2 per step: process covariance W = w I (eq. 18), Table 1: 1e-6.
+    process_noise_km2: float = 1e-6
+
+    def validate(self, prefix: str = "estimator") -> None:
+        require_spd(f"{prefix}.initial_covariance_km2", self.initial_covariance_km2, 3)
+        require_positive(f"{prefix}.process_noise_km2", self.process_noise_km2)
+
+
+class CovarianceEstimator(LeafSystem):
+    """Kalman filter estimating the target's point positions and their covariance.
+
+    .. pydrake_system::
+
+        name: CovarianceEstimator
+        input_ports:
+        - measurement
+        - measurement_variance
+        output_ports:
+        - estimate
+        - covariance
+        - measurement_variance
+        - covariance_trace
+
+    Per point j, every sample period (A_theta = C = I, eqs. 17-21):
+
+        P-_i = P+_{i-1} + W,  K_i = P-_i (P-_i + V_i)^-1,
+        P+_i = (I - K_i) P-_i (I - K_i)^T + K_i V_i K_i^T   (Joseph form),
+        theta+_i = theta+_{i-1} + K_i (y_i - theta+_{i-1}).
+
+    Timing follows the paper's loop.  The prior P(t_0) holds at t_0 (no
+    measurement then); the first measurement is absorbed at t_1 = dt.  The
+    outputs are direct feedthrough: at a sample instant t_i they already hold
+    the posterior after the measurement taken at t_i, so a controller updating
+    at t_i sees P(t_i), not P(t_{i-1}).  Between samples they hold the last
+    posterior.  The periodic update at t_i stores that same posterior.
+
+    Output layouts: ``estimate`` is the a points' positions (3a, km);
+    ``covariance`` the a 3x3 blocks, each row-major (9a, km^2, see
+    :mod:`drake_inspect.kalman`); ``measurement_variance`` the variance v of the
+    latest absorbed measurement (km^2, NaN before the first);
+    ``covariance_trace`` the total trace over all points (km^2), the quantity
+    of the terminal constraint.
+
+    Args:
+        params: prior covariance per point (km^2) and process noise (km^2).
+        sample_period_s: dt, s.
+        initial_estimate_km: a priori point positions (a, 3), km; default the
+            corners of a 1 m cube.
+    """
+
+    def __init__(
+        self, params: EstimatorParams | None = None, sample_period_s: float = 60.0, initial_estimate_km=None
+    ):
+        super().__init__()
+        self._params = dataclasses.replace(params) if params is not None else EstimatorParams()
+        self._params.validate()
+        require_positive("sample_period_s", sample_period_s)
+        self._period = float(sample_period_s)
+        estimate = cube_corner_points(1e-3) if initial_estimate_km is None else np.array(initial_estimate_km, float)
+        if estimate.ndim != 2 or estimate.shape[1] != 3:
+            raise ValueError(f"initial_estimate_km must have shape (a, 3), got {estimate.shape}")
+        self._num_points = estimate.shape[0]
+        a = self._num_points
+        initial_blocks = np.repeat(np.array(self._params.initial_covariance_km2)[None], a, axis=0)
+        # State: [estimate (3a), covariance blocks (9a), time of the latest
+        # absorbed measurement (s), its variance (km^2)].  The prior counts as
+        # absorbed at t = 0, so the first measurement is due at t_1 = dt.
+        self._slices = {
+            "estimate": slice(0, 3 * a),
+            "covariance": slice(3 * a, 12 * a),
+            "time": 12 * a,
+            "variance": 12 * a + 1,
+        }
+        initial_state = np.concatenate([estimate.reshape(-1), blocks_to_vector(initial_blocks), [0.0, np.nan]])
+        self._state_index = self.DeclareDiscreteState(BasicVector(initial_state))
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+
+        self._measurement_port = self.DeclareVectorInputPort(name="measurement", size=3 * a)
+        self._variance_input_port = self.DeclareVectorInputPort(name="measurement_variance", size=1)
+        self._estimate_port = self.DeclareVectorOutputPort(
+            name="estimate", size=3 * a, calc=lambda c, o: o.SetFromVector(self._posterior(c)[self._slices["estimate"]])
+        )
+        self._covariance_port = self.DeclareVectorOutputPort(
+            name="covariance",
+            size=9 * a,
+            calc=lambda c, o: o.SetFromVector(self._posterior(c)[self._slices["covariance"]]),
+        )
+        self._variance_output_port = self.DeclareVectorOutputPort(
+            name="measurement_variance",
+            size=1,
+            calc=lambda c, o: o.SetAtIndex(0, self._posterior(c)[self._slices["variance"]]),
+        )
+        self._trace_port = self.DeclareVectorOutputPort(
+            name="covariance_trace", size=1, calc=self._calc_trace
+        )
+
+    @property
+    def num_points(self) -> int:
+        return self._num_points
+
+    @property
+    def params(self) -> EstimatorParams:
+        return dataclasses.replace(self._params)
+
+    def get_measurement_input_port(self):
+        return self._measurement_port
+
+    def get_measurement_variance_input_port(self):
+        return self._variance_input_port
+
+    def get_estimate_output_port(self):
+        return self._estimate_port
+
+    def get_covariance_output_port(self):
+        return self._covariance_port
+
+    def get_measurement_variance_output_port(self):
+        return self._variance_output_port
+
+    def get_covariance_trace_output_port(self):
+        return self._trace_port
+
+    def _measurement_due(self, context, stored: np.ndarray) -> bool:
+        elapsed = context.get_time() - stored[self._slices["time"]]
+        return elapsed >= self._period * (1.0 - 1e-9)
+
+    def _posterior(self, context) -> np.ndarray:
+        """The filter state after every measurement due by the context's time."""
+        stored = context.get_discrete_state(self._state_index).get_value()
+        if not self._measurement_due(context, stored):
+            return stored.copy()
+        variance = float(self._variance_input_port.Eval(context)[0])
+        if not variance > 0:
+            raise RuntimeError(f"CovarianceEstimator: measurement variance must be > 0 km^2, got {variance}")
+        measurement = self._measurement_port.Eval(context).reshape(-1, 3)
+        estimate = stored[self._slices["estimate"]].reshape(-1, 3)
+        prior = predict(vector_to_blocks(stored[self._slices["covariance"]]), self._params.process_noise_km2)
+        gain, posterior = joseph_update(prior, variance)
+        estimate = estimate + np.einsum("jab,jb->ja", gain, measurement - estimate)
+        return np.concatenate(
+            [estimate.reshape(-1), blocks_to_vector(posterior), [context.get_time(), variance]]
+        )
+
+    def _update(self, context, discrete_state):
+        discrete_state.get_mutable_vector(self._state_index).SetFromVector(self._posterior(context))
+
+    def _calc_trace(self, context, output):
+        blocks = vector_to_blocks(self._posterior(context)[self._slices["covariance"]])
+        output.SetAtIndex(0, float(np.trace(blocks, axis1=1, axis2=2).sum()))

@@ -1,0 +1,100 @@
+"""Wires plant, sensor, estimator and controller into the paper's closed loop."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+
+from drake_inspect.covariance_estimator import CovarianceEstimator
+from drake_inspect.hcw_plant import HcwPlant
+from drake_inspect.mpc_controller import InspectionMpcController
+from drake_inspect.mpc_program import covariance_channels
+from drake_inspect.scenario import Scenario
+from drake_inspect.target_sensor import TargetPointSensor
+
+
+@dataclasses.dataclass
+class InspectionLoop:
+    """The systems :func:`AddInspectionLoop` added."""
+
+    plant: HcwPlant
+    sensor: TargetPointSensor
+    estimator: CovarianceEstimator
+    controller: InspectionMpcController
+
+
+def AddInspectionLoop(builder: DiagramBuilder, scenario: Scenario) -> InspectionLoop:
+    """Adds and connects the four systems of the paper's loop; returns them.
+
+    plant.state -> sensor, controller; sensor -> estimator; estimator.covariance
+    -> controller; controller.thrust -> plant.  Every port stays available for
+    further connections or logging.
+    """
+    scenario.validate()
+    dt = scenario.time_step_s
+    plant = builder.AddNamedSystem("plant", HcwPlant(scenario.plant, scenario.initial_state))
+    sensor = builder.AddNamedSystem("sensor", TargetPointSensor(scenario.sensor, dt))
+    estimator = builder.AddNamedSystem(
+        "estimator", CovarianceEstimator(scenario.estimator, dt, initial_estimate_km=sensor.points_km)
+    )
+    initial_blocks = np.array(scenario.estimator.initial_covariance_km2)[None]
+    # Eigenvalues of equal value evolve identically, so P(t_0)'s distinct ones
+    # are all the channels the whole run needs.
+    _, multiplicities = covariance_channels(initial_blocks, 3)
+    controller = builder.AddNamedSystem(
+        "controller",
+        InspectionMpcController(
+            scenario.plant,
+            scenario.sensor,
+            scenario.estimator,
+            scenario.mpc,
+            dt,
+            num_points=estimator.num_points,
+            num_covariance_channels=int(np.count_nonzero(multiplicities)),
+        ),
+    )
+    builder.Connect(controller.get_thrust_output_port(), plant.get_thrust_input_port())
+    builder.Connect(plant.get_state_output_port(), sensor.get_agent_state_input_port())
+    builder.Connect(plant.get_state_output_port(), controller.get_state_input_port())
+    builder.Connect(sensor.get_measurement_output_port(), estimator.get_measurement_input_port())
+    builder.Connect(
+        sensor.get_measurement_variance_output_port(), estimator.get_measurement_variance_input_port()
+    )
+    builder.Connect(estimator.get_covariance_output_port(), controller.get_covariance_input_port())
+    return InspectionLoop(plant, sensor, estimator, controller)
+
+
+def BuildInspectionDiagram(scenario: Scenario) -> tuple[Diagram, InspectionLoop, dict[str, VectorLogSink]]:
+    """The closed loop plus loggers sampling every dt; returns (diagram, loop, loggers).
+
+    Loggers (Drake's LogVectorOutput, publish period dt) by name: state,
+    covariance, covariance_trace, measurement_variance (the sensor's V(x(t))),
+    thrust, value, solver_status, solve_time, iterations.  A sample at t_i
+    holds the values before the updates at t_i: the plant state, and the
+    estimator's posterior at t_i, are what the controller used at t_i; the
+    controller's outputs are those of its solve at t_{i-1}.
+    """
+    builder = DiagramBuilder()
+    loop = AddInspectionLoop(builder, scenario)
+    dt = scenario.time_step_s
+    ports = {
+        "state": loop.plant.get_state_output_port(),
+        "covariance": loop.estimator.get_covariance_output_port(),
+        "covariance_trace": loop.estimator.get_covariance_trace_output_port(),
+        "measurement_variance": loop.sensor.get_measurement_variance_output_port(),
+        "thrust": loop.controller.get_thrust_output_port(),
+        "value": loop.controller.get_value_output_port(),
+        "solver_status": loop.controller.get_solver_status_output_port(),
+        "solve_time": loop.controller.get_solve_time_output_port(),
+        "iterations": loop.controller.get_iterations_output_port(),
+    }
+    loggers = {}
+    for name, port in ports.items():
+        loggers[name] = LogVectorOutput(port, builder, dt)
+        loggers[name].set_name(f"{name}_logger")
+    diagram = builder.Build()
+    diagram.set_name("inspection_loop")
+    return diagram, loop, loggers

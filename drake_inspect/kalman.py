@@ -1,0 +1,66 @@
+"""Kalman-filter covariance kernels shared by the estimator, the MPC and the tests.
+
+The target's points are estimated independently (A_theta = I, C = I, and W, V
+block diagonal), so the 3a x 3a covariance is block diagonal and is stored as
+``a`` blocks of 3x3, shape (a, 3, 3).  Vector layout on ports: the blocks
+flattened in order, each row-major, so point j occupies entries
+[9j, 9j + 9).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def blocks_to_vector(covariance_blocks: np.ndarray) -> np.ndarray:
+    """(a, 3, 3) blocks -> 9a vector, each block row-major."""
+    return np.asarray(covariance_blocks, dtype=float).reshape(-1)
+
+
+def vector_to_blocks(covariance_vector: np.ndarray) -> np.ndarray:
+    """9a vector -> (a, 3, 3) blocks; inverse of :func:`blocks_to_vector`."""
+    vector = np.asarray(covariance_vector, dtype=float)
+    if vector.size % 9 != 0:
+        raise ValueError(f"covariance vector of size {vector.size} is not a multiple of 9")
+    return vector.reshape(-1, 3, 3)
+
+
+def predict(P: np.ndarray, process_noise_km2: float) -> np.ndarray:
+    """A priori covariance, eq. 18 with A_theta = I: P- = P+ + W, W = w I."""
+    return P + process_noise_km2 * np.eye(3)
+
+
+def joseph_update(P_prior: np.ndarray, measurement_variance_km2: float) -> tuple[np.ndarray, np.ndarray]:
+    """Kalman gain and Joseph-form a posteriori covariance, eqs. 19 and 21 (C = I).
+
+    K = P- (P- + V)^-1,  P+ = (I - K) P- (I - K)^T + K V K^T, V = v I.
+    Works on stacked blocks (..., 3, 3).
+    """
+    V = measurement_variance_km2 * np.eye(3)
+    K = np.linalg.solve((P_prior + V).swapaxes(-1, -2), P_prior.swapaxes(-1, -2)).swapaxes(-1, -2)
+    I_minus_K = np.eye(3) - K
+    P_post = I_minus_K @ P_prior @ I_minus_K.swapaxes(-1, -2) + K @ V @ K.swapaxes(-1, -2)
+    # Symmetrize: the Joseph form is symmetric in exact arithmetic only.
+    return K, 0.5 * (P_post + P_post.swapaxes(-1, -2))
+
+
+def simple_update(P_prior: np.ndarray, measurement_variance_km2: float) -> np.ndarray:
+    """The textbook form P+ = (I - K) P-, equal to Joseph's for the optimal gain."""
+    V = measurement_variance_km2 * np.eye(3)
+    K = np.linalg.solve((P_prior + V).swapaxes(-1, -2), P_prior.swapaxes(-1, -2)).swapaxes(-1, -2)
+    return (np.eye(3) - K) @ P_prior
+
+
+def covariance_step(P: np.ndarray, process_noise_km2: float, measurement_variance_km2: float) -> np.ndarray:
+    """The covariance map F of eq. 32: predict, then Joseph-update with V = v I."""
+    return joseph_update(predict(P, process_noise_km2), measurement_variance_km2)[1]
+
+
+def variance_step(variance_km2, process_noise_km2: float, measurement_variance_km2):
+    """F restricted to one eigen-direction: (lam + w) v / (lam + w + v).
+
+    With W = w I and V = v I the map keeps every block's eigenvectors and moves
+    each eigenvalue by this scalar recursion, which the MPC exploits.
+    """
+    prior = variance_km2 + process_noise_km2
+    return prior * measurement_variance_km2 / (prior + measurement_variance_km2)

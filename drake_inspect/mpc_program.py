@@ -1,0 +1,492 @@
+"""The information-aware MPC problem (eqs. 22-33) as a Drake MathematicalProgram.
+
+The program is built once; each solve only moves bounds (the current state,
+covariance and channel multiplicities) and the initial guess.
+
+Formulation, and why it is exactly the paper's problem
+-----------------------------------------------------
+With A_theta = C = I, W = w I and V = v I, the covariance map F of eq. 32 keeps
+every 3x3 block's eigenvectors and moves each eigenvalue lam by the scalar
+recursion lam' = (lam + w) v / (lam + w + v) (see
+:func:`drake_inspect.kalman.variance_step`).  tr(Gamma_k) is the sum of the
+eigenvalues, so the trace along the horizon, hence cost and terminal
+constraint, depends only on the distinct eigenvalues of P(t_i) and how often
+each occurs.  Eigenvalues that are equal stay equal; the paper's P(t_0) = I_24
+is one such "channel" of multiplicity 24.  The program carries C channels.
+
+Conditioning: the covariance spans 1 to 1e-8 km^2 over a run, so each channel
+is carried as s = ln(lam) (values 0 to -18, all derivatives O(1)); velocities
+are carried in m/s instead of km/s; distance constraints are divided by the
+bound squared, the terminal covariance constraint by Gamma_f, and the cost by
+S Gamma_f (the covariance cost at the terminal bound).  None of this changes
+the optimum; J* is reported unscaled and includes the constant S tr(Gamma_0).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import logging
+import os
+import re
+import tempfile
+import time
+
+import numpy as np
+import pydrake.symbolic as sym
+from pydrake.solvers import (
+    CommonSolverOption,
+    IpoptSolver,
+    MathematicalProgram,
+    SnoptSolver,
+    SolutionResult,
+    SolverOptions,
+)
+
+from drake_inspect.hcw_plant import HcwPlantParams, discretize_hcw
+from drake_inspect.kalman import covariance_step, variance_step
+from drake_inspect.target_sensor import SensorParams
+from drake_inspect.validation import (
+    require_choice,
+    require_less,
+    require_non_negative,
+    require_positive,
+    require_positive_int,
+)
+
+SOLVERS = ("snopt", "ipopt")
+OBJECTIVES = ("inspection", "min_thrust_bound")
+#: Thrust cost weights are given per kN^2; the program's thrust is in N.
+N2_PER_KN2 = 1e-6
+#: Decision variables hold velocity in m/s; the plant's is in km/s.
+_VELOCITY_SCALE_KM_S = 1e-3
+#: Eigenvalues closer than this (relative) share a channel.
+_CHANNEL_RELATIVE_TOLERANCE = 1e-9
+
+_log = logging.getLogger("drake_inspect")
+_warned_snopt_missing = False
+
+
+class SolverStatus(enum.IntEnum):
+    """Solver outcome, numbered with MATLAB fmincon's exit-flag meaning."""
+
+    CONVERGED = 1  # converged to a point that satisfies the constraints
+    ITERATION_LIMIT = 0  # stopped at the iteration limit; may be feasible or not
+    INFEASIBLE = -2  # converged to a point that violates the constraints
+    UNBOUNDED = -3  # objective unbounded below
+    FAILED = -4  # any other failure (numerical difficulty, invalid input, ...)
+
+
+@dataclasses.dataclass
+class MpcParams:
+    """The finite-horizon problem of eqs. 22-33 and its solver (Table 1)."""
+
+    # N, steps of dt: prediction horizon length.
+    horizon_steps: int = 8
+    # R = r I_3 with thrust in kN (the paper's reading: 1.0 gives thrust near
+    # 1 N through the approach).  Per N^2 this is r * 1e-6; the literal
+    # "R = I_3 per N^2" reading is control_weight_per_kN2 = 1e6.
+    control_weight_per_kN2: float = 1.0
+    # S, per km^2: weight of tr(Gamma_k) in the cost (eq. 22).
+    covariance_weight_per_km2: float = 10.0
+    # r_min, km: keep-out radius at k = 0..N (eq. 25).
+    min_distance_km: float = 0.05
+    # r_max, km: terminal distance bound at k = N (eq. 26).
+    max_terminal_distance_km: float = 1.5
+    # u_max, N: per-axis thrust bound (eq. 27).
+    max_thrust_N: float = 1.0
+    # Gamma_f, km^2: bound on tr(Gamma_N) over all points (eq. 33).
+    terminal_covariance_trace_km2: float = 5e-6
+    # "snopt" (SQP, default) or "ipopt" (interior point).
+    solver: str = "snopt"
+    # Major (SNOPT) or outer (IPOPT) iteration limit (Table 1: 200).
+    max_iterations: int = 200
+    # Constraint tolerance on the scaled constraints (Table 1: 1e-6).
+    constraint_tolerance: float = 1e-6
+    # SNOPT "Major optimality tolerance" on the scaled problem.
+    optimality_tolerance: float = 1e-6
+    # IPOPT "tol", its overall scaled NLP error; 1e-6 lets IPOPT stop at the
+    # iteration limit on steps that ride the keep-out sphere, 1e-8 does not.
+    ipopt_tolerance: float = 1e-8
+
+    def validate(self, prefix: str = "mpc") -> None:
+        require_positive_int(f"{prefix}.horizon_steps", self.horizon_steps)
+        require_non_negative(f"{prefix}.control_weight_per_kN2", self.control_weight_per_kN2)
+        require_non_negative(f"{prefix}.covariance_weight_per_km2", self.covariance_weight_per_km2)
+        require_positive(f"{prefix}.min_distance_km", self.min_distance_km)
+        require_positive(f"{prefix}.max_terminal_distance_km", self.max_terminal_distance_km)
+        require_less(
+            f"{prefix}.min_distance_km", self.min_distance_km, f"{prefix}.max_terminal_distance_km",
+            self.max_terminal_distance_km,
+        )
+        require_positive(f"{prefix}.max_thrust_N", self.max_thrust_N)
+        require_positive(f"{prefix}.terminal_covariance_trace_km2", self.terminal_covariance_trace_km2)
+        require_choice(f"{prefix}.solver", self.solver, SOLVERS)
+        require_positive_int(f"{prefix}.max_iterations", self.max_iterations)
+        require_positive(f"{prefix}.constraint_tolerance", self.constraint_tolerance)
+        require_positive(f"{prefix}.optimality_tolerance", self.optimality_tolerance)
+        require_positive(f"{prefix}.ipopt_tolerance", self.ipopt_tolerance)
+
+
+@dataclasses.dataclass
+class MpcPlan:
+    """A trajectory over the horizon: the warm start and the returned optimum."""
+
+    states: np.ndarray  # (N+1, 6) km, km/s: alpha_0..alpha_N
+    thrust_N: np.ndarray  # (N, 3) N: beta_0..beta_{N-1}
+
+
+@dataclasses.dataclass
+class MpcSolution:
+    """What one solve returns."""
+
+    plan: MpcPlan
+    covariance_trace_km2: np.ndarray  # (N+1,) km^2: tr(Gamma_k) as the program predicts it
+    value: float  # J*, eq. 22, unscaled, including S tr(Gamma_0); u* (N) for "min_thrust_bound"
+    status: SolverStatus
+    solver: str
+    solve_time_s: float  # wall time inside the solver call, s
+    iterations: int  # major (SNOPT) or outer (IPOPT) iterations; -1 if unknown
+    solution_result: str  # Drake's SolutionResult name, for diagnosis
+
+
+def covariance_channels(covariance_blocks: np.ndarray, num_channels: int) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct eigenvalues of the blocks (km^2) and their multiplicities.
+
+    Returns (variances, multiplicities), both of size ``num_channels``; unused
+    channels get multiplicity 0.  Raises ValueError if there are more distinct
+    eigenvalues than channels.
+    """
+    blocks = np.asarray(covariance_blocks, dtype=float).reshape(-1, 3, 3)
+    eigenvalues = np.sort(np.linalg.eigvalsh(0.5 * (blocks + blocks.swapaxes(1, 2))).ravel())
+    if not (np.all(np.isfinite(eigenvalues)) and eigenvalues[0] > 0):
+        raise ValueError("covariance must be finite and positive definite")
+    boundaries = np.flatnonzero(np.diff(eigenvalues) > _CHANNEL_RELATIVE_TOLERANCE * eigenvalues[1:]) + 1
+    groups = np.split(eigenvalues, boundaries)
+    if len(groups) > num_channels:
+        raise ValueError(
+            f"covariance has {len(groups)} distinct eigenvalues but the MPC program was built for "
+            f"{num_channels} covariance channel(s); build it with covariance_channels >= {len(groups)}"
+        )
+    variances = np.full(num_channels, groups[-1].mean())
+    multiplicities = np.zeros(num_channels)
+    for c, group in enumerate(groups):
+        variances[c] = group.mean()
+        multiplicities[c] = group.size
+    return variances, multiplicities
+
+
+def _snopt_available() -> bool:
+    return SnoptSolver().available() and SnoptSolver().enabled()
+
+
+def resolve_solver(name: str) -> str:
+    """The solver that will run for ``name``: IPOPT where SNOPT is missing (said once)."""
+    global _warned_snopt_missing
+    require_choice("mpc.solver", name, SOLVERS)
+    if name == "snopt" and not _snopt_available():
+        if not _warned_snopt_missing:
+            _log.warning("SNOPT is not available in this Drake build; using IPOPT instead")
+            _warned_snopt_missing = True
+        return "ipopt"
+    return name
+
+
+def map_solution_result(result: SolutionResult) -> SolverStatus:
+    """Drake's SolutionResult -> the fmincon-numbered SolverStatus."""
+    if result == SolutionResult.kSolutionFound:
+        return SolverStatus.CONVERGED
+    if result == SolutionResult.kIterationLimit:
+        return SolverStatus.ITERATION_LIMIT
+    if result in (SolutionResult.kInfeasibleConstraints, SolutionResult.kInfeasibleOrUnbounded):
+        return SolverStatus.INFEASIBLE
+    if result in (SolutionResult.kUnbounded, SolutionResult.kDualInfeasible):
+        return SolverStatus.UNBOUNDED
+    return SolverStatus.FAILED
+
+
+class InspectionMpcProgram:
+    """Builds the paper's MPC problem once and solves it for new data.
+
+    Args:
+        plant: orbit and agent mass (km^3/s^2, km, kg).
+        sensor: measurement noise model (zeta dimensionless, eps km^2).
+        process_noise_km2: w, km^2 per step (W = w I).
+        params: horizon, weights, bounds and solver.
+        time_step_s: dt, s.
+        num_covariance_channels: C, how many distinct eigenvalues of P(t_i)
+            the program tracks (1 for the paper's P(t_0) = I_24).
+        objective: "inspection" for eq. 22; "min_thrust_bound" keeps every
+            constraint but makes the per-axis thrust bound a variable u and
+            minimizes it, so the optimum u* is the smallest u_max for which
+            the horizon is feasible (the value is then u*, in N).
+    """
+
+    def __init__(
+        self,
+        plant: HcwPlantParams,
+        sensor: SensorParams,
+        process_noise_km2: float,
+        params: MpcParams,
+        time_step_s: float,
+        num_covariance_channels: int = 1,
+        objective: str = "inspection",
+    ):
+        require_choice("objective", objective, OBJECTIVES)
+        self.objective = objective
+        plant.validate()
+        sensor.validate()
+        require_positive("estimator.process_noise_km2", process_noise_km2)
+        params.validate()
+        require_positive("time_step_s", time_step_s)
+        require_positive_int("num_covariance_channels", num_covariance_channels)
+        self.params = dataclasses.replace(params)
+        self.solver_name = resolve_solver(params.solver)
+        self._sensor = dataclasses.replace(sensor)
+        self._w = float(process_noise_km2)
+        self._A, self._B = discretize_hcw(plant, time_step_s)
+        self._num_channels = num_covariance_channels
+        self._build()
+        self._solver = SnoptSolver() if self.solver_name == "snopt" else IpoptSolver()
+        self._workdir = tempfile.TemporaryDirectory(prefix="drake_inspect_")
+        self._print_file = os.path.join(self._workdir.name, "solver.out")
+        self._options = self._solver_options()
+
+    # ------------------------------------------------------------------ build
+    def _build(self) -> None:
+        p = self.params
+        N, C = p.horizon_steps, self._num_channels
+        D = np.diag([1, 1, 1] + [_VELOCITY_SCALE_KM_S] * 3)
+        self._D = D
+        A_scaled = np.linalg.solve(D, self._A @ D)
+        B_scaled = np.linalg.solve(D, self._B)
+        zeta, eps, w = self._sensor.variance_distance_scale, self._sensor.min_variance_km2, self._w
+        S = p.covariance_weight_per_km2
+        self._cost_scale = 1.0 / (max(S, 1.0) * p.terminal_covariance_trace_km2)
+
+        prog = MathematicalProgram()
+        xi = prog.NewContinuousVariables(N + 1, 6, "xi")
+        u = prog.NewContinuousVariables(N, 3, "u")
+        s = prog.NewContinuousVariables(N + 1, C, "s")
+        m = prog.NewContinuousVariables(C, "m")
+        self._xi, self._u, self._s, self._m = xi, u, s, m
+
+        self._initial_state = prog.AddBoundingBoxConstraint(np.zeros(6), np.zeros(6), xi[0])
+        self._initial_channels = prog.AddBoundingBoxConstraint(np.zeros(C), np.zeros(C), s[0])
+        self._multiplicities = prog.AddBoundingBoxConstraint(np.zeros(C), np.zeros(C), m)
+        dynamics = np.hstack([A_scaled, B_scaled, -np.eye(6)])
+        for k in range(N):
+            prog.AddLinearEqualityConstraint(dynamics, np.zeros(6), np.concatenate([xi[k], u[k], xi[k + 1]]))
+        if self.objective == "inspection":
+            prog.AddBoundingBoxConstraint(-p.max_thrust_N, p.max_thrust_N, u.reshape(-1))
+        else:
+            bound = prog.NewContinuousVariables(1, "thrust_bound")
+            self._thrust_bound = bound
+            # -u <= beta <= u per axis; u is bounded only to keep the solver's box finite.
+            flat = u.reshape(-1)
+            ones = np.ones((flat.size, 1))
+            lower, upper = np.zeros(flat.size), np.full(flat.size, np.inf)
+            both = np.concatenate([flat, bound])
+            prog.AddLinearConstraint(np.hstack([np.eye(flat.size), ones]), lower, upper, both)
+            prog.AddLinearConstraint(np.hstack([-np.eye(flat.size), ones]), lower, upper, both)
+            prog.AddBoundingBoxConstraint(0.0, 1e6, bound)
+            prog.AddLinearCost(np.ones(1), 0.0, bound)
+        for k in range(N + 1):
+            r = xi[k, :3]
+            prog.AddQuadraticConstraint(2.0 * np.eye(3) / p.min_distance_km**2, np.zeros(3), 1.0, np.inf, r)
+        prog.AddQuadraticConstraint(
+            2.0 * np.eye(3) / p.max_terminal_distance_km**2, np.zeros(3), -np.inf, 1.0, xi[N, :3]
+        )
+        for k in range(N):
+            r = xi[k + 1, :3]
+            log_v = sym.log(zeta * (r @ r) + eps)
+            for c in range(C):
+                prior = sym.exp(s[k, c]) + w
+                # s' = ln v + ln(lam + w) - ln(lam + w + v): eq. 32 in log form.
+                residual = s[k + 1, c] - (log_v + sym.log(prior) - sym.log(prior + sym.exp(log_v)))
+                prog.AddConstraint(residual, 0.0, 0.0)
+        terminal_trace = sum(m[c] * sym.exp(s[N, c]) for c in range(C))
+        prog.AddConstraint(terminal_trace / p.terminal_covariance_trace_km2, -np.inf, 1.0)
+
+        R = p.control_weight_per_kN2 * N2_PER_KN2
+        if self.objective == "min_thrust_bound":
+            self._prog = prog
+            return
+        if R > 0:
+            for k in range(N):
+                prog.AddQuadraticCost(2.0 * self._cost_scale * R * np.eye(3), np.zeros(3), u[k], is_convex=True)
+        if S > 0:
+            for k in range(1, N + 1):
+                weight = self._cost_scale * S * (2.0 if k == N else 1.0)
+                prog.AddCost(weight * sum(m[c] * sym.exp(s[k, c]) for c in range(C)))
+        self._prog = prog
+
+    def _solver_options(self) -> SolverOptions:
+        p = self.params
+        options = SolverOptions()
+        if self.solver_name == "snopt":
+            sid = SnoptSolver.id()
+            options.SetOption(sid, "Major iterations limit", p.max_iterations)
+            options.SetOption(sid, "Major feasibility tolerance", p.constraint_tolerance)
+            options.SetOption(sid, "Major optimality tolerance", p.optimality_tolerance)
+        else:
+            sid = IpoptSolver.id()
+            options.SetOption(sid, "max_iter", p.max_iterations)
+            options.SetOption(sid, "tol", p.ipopt_tolerance)
+            options.SetOption(sid, "constr_viol_tol", p.constraint_tolerance)
+            # Keep variable bounds exact, so thrust never leaves [-u_max, u_max].
+            options.SetOption(sid, "bound_relax_factor", 0.0)
+            options.SetOption(sid, "print_level", 0)
+            options.SetOption(sid, "sb", "yes")
+        options.SetOption(CommonSolverOption.kPrintFileName, self._print_file)
+        return options
+
+    # ------------------------------------------------------------- accessors
+    @property
+    def prog(self) -> MathematicalProgram:
+        """The underlying program (for inspection; do not add to it)."""
+        return self._prog
+
+    @property
+    def horizon_steps(self) -> int:
+        return self.params.horizon_steps
+
+    @property
+    def num_covariance_channels(self) -> int:
+        return self._num_channels
+
+    @property
+    def dynamics_matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """(A_d, B_d) of the prediction model, km, km/s, N."""
+        return self._A.copy(), self._B.copy()
+
+    def measurement_variance_km2(self, positions_km: np.ndarray) -> np.ndarray:
+        """v = zeta |r|^2 + eps for each row of ``positions_km`` (km^2)."""
+        positions = np.atleast_2d(positions_km)
+        return self._sensor.variance_distance_scale * np.sum(positions**2, axis=1) + self._sensor.min_variance_km2
+
+    # ----------------------------------------------------------------- guess
+    def zero_thrust_plan(self, state: np.ndarray) -> MpcPlan:
+        """The paper's first guess: the current state propagated with zero thrust."""
+        N = self.params.horizon_steps
+        return self._propagate(np.asarray(state, float), np.zeros((N, 3)))
+
+    def shifted_plan(self, previous: MpcPlan, state: np.ndarray) -> MpcPlan:
+        """Warm start after one step: drop beta_0, append zero thrust, re-propagate from ``state``.
+
+        Re-propagating from the measured state keeps the guess dynamically
+        consistent; in the nominal loop it equals the shifted previous states.
+        """
+        thrust = np.vstack([previous.thrust_N[1:], np.zeros((1, 3))])
+        return self._propagate(np.asarray(state, float), thrust)
+
+    def _propagate(self, state: np.ndarray, thrust: np.ndarray) -> MpcPlan:
+        states = [state]
+        for beta in thrust:
+            states.append(self._A @ states[-1] + self._B @ beta)
+        return MpcPlan(states=np.array(states), thrust_N=thrust.copy())
+
+    def _channel_trajectory(self, states: np.ndarray, initial_variances: np.ndarray) -> np.ndarray:
+        variances = [initial_variances]
+        for v in self.measurement_variance_km2(states[1:, :3]):
+            variances.append(variance_step(variances[-1], self._w, v))
+        return np.array(variances)
+
+    # ----------------------------------------------------------------- solve
+    def solve(self, state: np.ndarray, covariance_blocks: np.ndarray, guess: MpcPlan | None = None) -> MpcSolution:
+        """Solves the horizon from ``state`` (km, km/s) and P(t_i) as (a, 3, 3) blocks (km^2)."""
+        state = np.asarray(state, dtype=float).reshape(6)
+        if not np.all(np.isfinite(state)):
+            raise ValueError(f"state must be finite, got {state}")
+        variances, multiplicities = covariance_channels(covariance_blocks, self._num_channels)
+        guess = self.zero_thrust_plan(state) if guess is None else guess
+        scaled_state = np.linalg.solve(self._D, state)
+        self._initial_state.evaluator().set_bounds(scaled_state, scaled_state)
+        log_variances = np.log(variances)
+        self._initial_channels.evaluator().set_bounds(log_variances, log_variances)
+        self._multiplicities.evaluator().set_bounds(multiplicities, multiplicities)
+
+        initial_guess = np.zeros(self._prog.num_vars())
+        guess_states = guess.states.copy()
+        guess_states[0] = state
+        prog = self._prog
+        prog.SetDecisionVariableValueInVector(self._xi, np.linalg.solve(self._D, guess_states.T).T, initial_guess)
+        prog.SetDecisionVariableValueInVector(self._u, guess.thrust_N, initial_guess)
+        guess_channels = self._channel_trajectory(guess_states, variances)
+        prog.SetDecisionVariableValueInVector(self._s, np.log(guess_channels), initial_guess)
+        prog.SetDecisionVariableValueInVector(self._m, multiplicities, initial_guess)
+        if self.objective == "min_thrust_bound":
+            bound_guess = max(float(np.abs(guess.thrust_N).max()), self.params.max_thrust_N)
+            prog.SetDecisionVariableValueInVector(self._thrust_bound, [bound_guess], initial_guess)
+
+        start = time.perf_counter()
+        result = self._solver.Solve(prog, initial_guess, self._options)
+        solve_time = time.perf_counter() - start
+
+        states = (self._D @ result.GetSolution(self._xi).T).T
+        thrust = np.array(result.GetSolution(self._u)).reshape(-1, 3)
+        channels = np.exp(np.array(result.GetSolution(self._s)).reshape(-1, self._num_channels))
+        trace = channels @ multiplicities
+        if self.objective == "min_thrust_bound":
+            value = result.get_optimal_cost()
+        else:
+            S = self.params.covariance_weight_per_km2
+            value = result.get_optimal_cost() / self._cost_scale + S * float(multiplicities @ variances)
+        return MpcSolution(
+            plan=MpcPlan(states=states, thrust_N=thrust),
+            covariance_trace_km2=trace,
+            value=float(value),
+            status=map_solution_result(result.get_solution_result()),
+            solver=self.solver_name,
+            solve_time_s=solve_time,
+            iterations=self._read_iterations(),
+            solution_result=result.get_solution_result().name,
+        )
+
+    def _read_iterations(self) -> int:
+        pattern = r"No\. of major iterations\s+(\d+)" if self.solver_name == "snopt" else r"Number of Iterations\.+:\s+(\d+)"
+        try:
+            with open(self._print_file) as stream:
+                found = re.findall(pattern, stream.read())
+            os.remove(self._print_file)
+        except OSError:
+            return -1
+        return int(found[-1]) if found else -1
+
+    # ----------------------------------------------------------------- check
+    def constraint_violations(
+        self, state: np.ndarray, covariance_blocks: np.ndarray, plan: MpcPlan
+    ) -> dict[str, float]:
+        """Largest violation of each constraint group at ``plan``, in the constraint's unit.
+
+        Checked independently of the solver: the covariance is propagated
+        block by block through the full Kalman map (eq. 32) along the plan's
+        positions.  Keys: initial_state (km), dynamics (km or km/s), thrust
+        (N), min_distance (km), terminal_distance (km), terminal_covariance
+        (km^2).  Zero means satisfied.
+        """
+        p = self.params
+        states, thrust = plan.states, plan.thrust_N
+        distances = np.linalg.norm(states[:, :3], axis=1)
+        predicted = states[:-1] @ self._A.T + thrust @ self._B.T
+        blocks = np.asarray(covariance_blocks, float).reshape(-1, 3, 3)
+        for v in self.measurement_variance_km2(states[1:, :3]):
+            blocks = covariance_step(blocks, self._w, v)
+        terminal_trace = float(np.trace(blocks, axis1=1, axis2=2).sum())
+        return {
+            "initial_state": float(np.abs(states[0] - state).max()),
+            "dynamics": float(np.abs(predicted - states[1:]).max()),
+            "thrust": float(max(0.0, np.abs(thrust).max() - p.max_thrust_N)),
+            "min_distance": float(max(0.0, p.min_distance_km - distances.min())),
+            "terminal_distance": float(max(0.0, distances[-1] - p.max_terminal_distance_km)),
+            "terminal_covariance": max(0.0, terminal_trace - p.terminal_covariance_trace_km2),
+        }
+
+    def predicted_covariance_trace(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> np.ndarray:
+        """tr(Gamma_k), k = 0..N, by full block propagation along ``plan`` (km^2)."""
+        blocks = np.asarray(covariance_blocks, float).reshape(-1, 3, 3)
+        traces = [float(np.trace(blocks, axis1=1, axis2=2).sum())]
+        for v in self.measurement_variance_km2(plan.states[1:, :3]):
+            blocks = covariance_step(blocks, self._w, v)
+            traces.append(float(np.trace(blocks, axis1=1, axis2=2).sum()))
+        return np.array(traces)

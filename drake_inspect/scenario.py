@@ -1,0 +1,80 @@
+"""The whole inspection scenario: every parameter, its YAML form and its checks."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+
+from drake_inspect.covariance_estimator import EstimatorParams
+from drake_inspect.hcw_plant import HcwPlantParams, natural_motion_circumnavigation
+from drake_inspect.mpc_program import MpcParams
+from drake_inspect.target_sensor import SensorParams
+from drake_inspect.validation import require_positive, require_vector
+
+
+def _table1_initial_state() -> list[float]:
+    # Table 1's x(t_0) is the NMC with b = 0.5 km, phi = 0 at the unrounded n.
+    return natural_motion_circumnavigation(0.5, 0.0, HcwPlantParams().mean_motion_rad_s).tolist()
+
+
+@dataclasses.dataclass
+class Scenario:
+    """Table 1 of the paper, grouped by the system each parameter belongs to."""
+
+    # dt, s: discretization step, sensor sample period and MPC period.
+    time_step_s: float = 60.0
+    # t_f, in orbital periods T of the target (Table 1: one period).
+    duration_orbits: float = 1.0
+    # x(t_0), km and km/s: [r_x, r_y, r_z, v_x, v_y, v_z] in LVLH.
+    initial_state: list[float] = dataclasses.field(default_factory=_table1_initial_state)
+    plant: HcwPlantParams = dataclasses.field(default_factory=HcwPlantParams)
+    sensor: SensorParams = dataclasses.field(default_factory=SensorParams)
+    estimator: EstimatorParams = dataclasses.field(default_factory=EstimatorParams)
+    mpc: MpcParams = dataclasses.field(default_factory=MpcParams)
+
+    def validate(self) -> None:
+        """Raises ValueError naming the first field that breaks its rule."""
+        require_positive("time_step_s", self.time_step_s)
+        require_positive("duration_orbits", self.duration_orbits)
+        self.plant.validate("plant")
+        self.sensor.validate("sensor")
+        self.estimator.validate("estimator")
+        self.mpc.validate("mpc")
+        state = require_vector("initial_state", self.initial_state, 6)
+        distance = float(np.linalg.norm(state[:3]))
+        if distance < self.mpc.min_distance_km:
+            raise ValueError(
+                f"initial_state must lie outside the keep-out sphere: |r| = {distance:.6g} km "
+                f"< mpc.min_distance_km = {self.mpc.min_distance_km:.6g} km"
+            )
+
+    @property
+    def duration_s(self) -> float:
+        """t_f, s."""
+        return self.duration_orbits * self.plant.orbital_period_s
+
+    @property
+    def num_steps(self) -> int:
+        """MPC steps t_i = i dt with t_i < t_f."""
+        return max(1, math.ceil(self.duration_s / self.time_step_s - 1e-9))
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Reads a scenario YAML file; fields left out keep Table 1's value.
+
+    Raises ValueError for an unknown or misspelled key, a value of the wrong
+    type, or a value that breaks its rule.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"scenario file {str(path)!r} does not exist")
+    try:
+        scenario = yaml_load_typed(schema=Scenario, filename=str(path))
+    except (RuntimeError, ValueError, TypeError) as error:
+        raise ValueError(f"{path}: {error}") from None
+    scenario.validate()
+    return scenario
