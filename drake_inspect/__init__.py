@@ -1,0 +1,54 @@
+"""Information-aware MPC for spacecraft inspection, as reusable Drake systems."""
+
+from drake_inspect.closed_loop import ClosedLoopRun, run_closed_loop
+from drake_inspect.covariance_estimator import CovarianceEstimator, EstimatorParams
+from drake_inspect.hcw_plant import (
+    HcwPlant,
+    HcwPlant_,
+    HcwPlantParams,
+    clohessy_wiltshire_stm,
+    discretize_hcw,
+    hcw_continuous_matrices,
+    natural_motion_circumnavigation,
+)
+from drake_inspect.inspection_loop import AddInspectionLoop, BuildInspectionDiagram, InspectionLoop
+from drake_inspect.mpc_controller import InspectionMpcController
+from drake_inspect.mpc_program import (
+    InspectionMpcProgram,
+    MpcParams,
+    MpcPlan,
+    MpcSolution,
+    SolverStatus,
+    covariance_channels,
+)
+from drake_inspect.scenario import Scenario, load_scenario
+from drake_inspect.target_sensor import SensorParams, TargetPointSensor, cube_corner_points
+
+__all__ = [
+    "AddInspectionLoop",
+    "BuildInspectionDiagram",
+    "ClosedLoopRun",
+    "CovarianceEstimator",
+    "EstimatorParams",
+    "HcwPlant",
+    "HcwPlantParams",
+    "HcwPlant_",
+    "InspectionLoop",
+    "InspectionMpcController",
+    "InspectionMpcProgram",
+    "MpcParams",
+    "MpcPlan",
+    "MpcSolution",
+    "Scenario",
+    "SensorParams",
+    "SolverStatus",
+    "TargetPointSensor",
+    "clohessy_wiltshire_stm",
+    "covariance_channels",
+    "cube_corner_points",
+    "discretize_hcw",
+    "hcw_continuous_matrices",
+    "load_scenario",
+    "natural_motion_circumnavigation",
+    "run_closed_loop",
+]

@@ -1,7 +1,5 @@
 """Linear Kalman filter on the target's points of interest (eqs. 17-21)."""
 
-from __future__ import annotations
-
 import dataclasses
 
 import numpy as np
@@ -73,9 +71,7 @@ class CovarianceEstimator(LeafSystem):
             corners of a 1 m cube.
     """
 
-    def __init__(
-        self, params: EstimatorParams | None = None, sample_period_s: float = 60.0, initial_estimate_km=None
-    ):
+    def __init__(self, params: EstimatorParams | None = None, sample_period_s: float = 60.0, initial_estimate_km=None):
         super().__init__()
         self._params = dataclasses.replace(params) if params is not None else EstimatorParams()
         self._params.validate()
@@ -115,9 +111,7 @@ class CovarianceEstimator(LeafSystem):
             size=1,
             calc=lambda c, o: o.SetAtIndex(0, self._posterior(c)[self._slices["variance"]]),
         )
-        self._trace_port = self.DeclareVectorOutputPort(
-            name="covariance_trace", size=1, calc=self._calc_trace
-        )
+        self._trace_port = self.DeclareVectorOutputPort(name="covariance_trace", size=1, calc=self._calc_trace)
 
     @property
     def num_points(self) -> int:
@@ -162,9 +156,7 @@ class CovarianceEstimator(LeafSystem):
         prior = predict(vector_to_blocks(stored[self._slices["covariance"]]), self._params.process_noise_km2)
         gain, posterior = joseph_update(prior, variance)
         estimate = estimate + np.einsum("jab,jb->ja", gain, measurement - estimate)
-        return np.concatenate(
-            [estimate.reshape(-1), blocks_to_vector(posterior), [context.get_time(), variance]]
-        )
+        return np.concatenate([estimate.reshape(-1), blocks_to_vector(posterior), [context.get_time(), variance]])
 
     def _update(self, context, discrete_state):
         discrete_state.get_mutable_vector(self._state_index).SetFromVector(self._posterior(context))

@@ -1,7 +1,5 @@
 """Hill-Clohessy-Wiltshire relative motion of the agent about the target."""
 
-from __future__ import annotations
-
 import dataclasses
 import math
 

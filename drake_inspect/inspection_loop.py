@@ -60,9 +60,7 @@ def AddInspectionLoop(builder: DiagramBuilder, scenario: Scenario) -> Inspection
     builder.Connect(plant.get_state_output_port(), sensor.get_agent_state_input_port())
     builder.Connect(plant.get_state_output_port(), controller.get_state_input_port())
     builder.Connect(sensor.get_measurement_output_port(), estimator.get_measurement_input_port())
-    builder.Connect(
-        sensor.get_measurement_variance_output_port(), estimator.get_measurement_variance_input_port()
-    )
+    builder.Connect(sensor.get_measurement_variance_output_port(), estimator.get_measurement_variance_input_port())
     builder.Connect(estimator.get_covariance_output_port(), controller.get_covariance_input_port())
     return InspectionLoop(plant, sensor, estimator, controller)
 

@@ -22,7 +22,6 @@ S Gamma_f (the covariance cost at the terminal bound).  None of this changes
 the optimum; J* is reported unscaled and includes the constant S tr(Gamma_0).
 """
 
-from __future__ import annotations
 
 import dataclasses
 import enum
@@ -60,6 +59,8 @@ OBJECTIVES = ("inspection", "min_thrust_bound")
 N2_PER_KN2 = 1e-6
 #: Decision variables hold velocity in m/s; the plant's is in km/s.
 _VELOCITY_SCALE_KM_S = 1e-3
+#: SNOPT "Major step limit" of the "min_thrust_bound" objective (default 2).
+_MIN_THRUST_STEP_LIMIT = 0.02
 #: Eigenvalues closer than this (relative) share a channel.
 _CHANNEL_RELATIVE_TOLERANCE = 1e-9
 
@@ -205,6 +206,52 @@ def map_solution_result(result: SolutionResult) -> SolverStatus:
     return SolverStatus.FAILED
 
 
+def solver_options(params: MpcParams, solver_name: str, print_file: str) -> SolverOptions:
+    """Table 1's solver settings for ``solver_name`` ("snopt" or "ipopt"), printing to ``print_file``.
+
+    The print file is where :func:`read_iterations` finds the iteration count
+    (neither solver's details report it).
+    """
+    require_choice("solver_name", solver_name, SOLVERS)
+    p = params
+    options = SolverOptions()
+    if solver_name == "snopt":
+        sid = SnoptSolver.id()
+        options.SetOption(sid, "Major iterations limit", p.max_iterations)
+        options.SetOption(sid, "Major feasibility tolerance", p.constraint_tolerance)
+        options.SetOption(sid, "Major optimality tolerance", p.optimality_tolerance)
+        # The exit summary, which holds the iteration count, is printed at any
+        # level; the per-iteration log SNOPT writes by default costs ~1 ms a solve.
+        options.SetOption(sid, "Major print level", 0)
+        options.SetOption(sid, "Minor print level", 0)
+    else:
+        sid = IpoptSolver.id()
+        options.SetOption(sid, "max_iter", p.max_iterations)
+        options.SetOption(sid, "tol", p.ipopt_tolerance)
+        options.SetOption(sid, "constr_viol_tol", p.constraint_tolerance)
+        # Keep variable bounds exact, so thrust never leaves [-u_max, u_max].
+        options.SetOption(sid, "bound_relax_factor", 0.0)
+        options.SetOption(sid, "print_level", 0)
+        options.SetOption(sid, "sb", "yes")
+    options.SetOption(CommonSolverOption.kPrintFileName, print_file)
+    return options
+
+
+def read_iterations(print_file: str, solver_name: str) -> int:
+    """Major (SNOPT) or outer (IPOPT) iterations of the last solve, from its print file; -1 if unknown.
+
+    Removes the file, so the next solve starts a fresh one.
+    """
+    pattern = r"No\. of major iterations\s+(\d+)" if solver_name == "snopt" else r"Number of Iterations\.+:\s+(\d+)"
+    try:
+        with open(print_file) as stream:
+            found = re.findall(pattern, stream.read())
+        os.remove(print_file)
+    except OSError:
+        return -1
+    return int(found[-1]) if found else -1
+
+
 class InspectionMpcProgram:
     """Builds the paper's MPC problem once and solves it for new data.
 
@@ -219,7 +266,8 @@ class InspectionMpcProgram:
         objective: "inspection" for eq. 22; "min_thrust_bound" keeps every
             constraint but makes the per-axis thrust bound a variable u and
             minimizes it, so the optimum u* is the smallest u_max for which
-            the horizon is feasible (the value is then u*, in N).
+            the horizon is feasible (the value is then u*, in N).  Its
+            default guess is :meth:`approach_plan`, not zero thrust.
     """
 
     def __init__(
@@ -250,7 +298,12 @@ class InspectionMpcProgram:
         self._solver = SnoptSolver() if self.solver_name == "snopt" else IpoptSolver()
         self._workdir = tempfile.TemporaryDirectory(prefix="drake_inspect_")
         self._print_file = os.path.join(self._workdir.name, "solver.out")
-        self._options = self._solver_options()
+        self._options = solver_options(self.params, self.solver_name, self._print_file)
+        if objective == "min_thrust_bound" and self.solver_name == "snopt":
+            # With the thrust bound free, SNOPT's first quasi-Newton steps are
+            # huge and leave the covariance constraint's region of validity
+            # (u* in the hundreds of N, iteration limit); short steps converge.
+            self._options.SetOption(SnoptSolver.id(), "Major step limit", _MIN_THRUST_STEP_LIMIT)
 
     # ------------------------------------------------------------------ build
     def _build(self) -> None:
@@ -290,7 +343,7 @@ class InspectionMpcProgram:
             prog.AddLinearConstraint(np.hstack([np.eye(flat.size), ones]), lower, upper, both)
             prog.AddLinearConstraint(np.hstack([-np.eye(flat.size), ones]), lower, upper, both)
             prog.AddBoundingBoxConstraint(0.0, 1e6, bound)
-            prog.AddLinearCost(np.ones(1), 0.0, bound)
+            prog.AddQuadraticCost(2.0 * np.eye(1), np.zeros(1), bound, is_convex=True)
         for k in range(N + 1):
             r = xi[k, :3]
             prog.AddQuadraticConstraint(2.0 * np.eye(3) / p.min_distance_km**2, np.zeros(3), 1.0, np.inf, r)
@@ -299,7 +352,8 @@ class InspectionMpcProgram:
         )
         for k in range(N):
             r = xi[k + 1, :3]
-            log_v = sym.log(zeta * (r @ r) + eps)
+            # Elementwise: numpy matmul on symbolic object arrays warns spuriously.
+            log_v = sym.log(zeta * (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]) + eps)
             for c in range(C):
                 prior = sym.exp(s[k, c]) + w
                 # s' = ln v + ln(lam + w) - ln(lam + w + v): eq. 32 in log form.
@@ -316,30 +370,10 @@ class InspectionMpcProgram:
             for k in range(N):
                 prog.AddQuadraticCost(2.0 * self._cost_scale * R * np.eye(3), np.zeros(3), u[k], is_convex=True)
         if S > 0:
+            # Eq. 22 weights every tr(Gamma_k), k = 0..N, once; k = 0 is the constant added to J*.
             for k in range(1, N + 1):
-                weight = self._cost_scale * S * (2.0 if k == N else 1.0)
-                prog.AddCost(weight * sum(m[c] * sym.exp(s[k, c]) for c in range(C)))
+                prog.AddCost(self._cost_scale * S * sum(m[c] * sym.exp(s[k, c]) for c in range(C)))
         self._prog = prog
-
-    def _solver_options(self) -> SolverOptions:
-        p = self.params
-        options = SolverOptions()
-        if self.solver_name == "snopt":
-            sid = SnoptSolver.id()
-            options.SetOption(sid, "Major iterations limit", p.max_iterations)
-            options.SetOption(sid, "Major feasibility tolerance", p.constraint_tolerance)
-            options.SetOption(sid, "Major optimality tolerance", p.optimality_tolerance)
-        else:
-            sid = IpoptSolver.id()
-            options.SetOption(sid, "max_iter", p.max_iterations)
-            options.SetOption(sid, "tol", p.ipopt_tolerance)
-            options.SetOption(sid, "constr_viol_tol", p.constraint_tolerance)
-            # Keep variable bounds exact, so thrust never leaves [-u_max, u_max].
-            options.SetOption(sid, "bound_relax_factor", 0.0)
-            options.SetOption(sid, "print_level", 0)
-            options.SetOption(sid, "sb", "yes")
-        options.SetOption(CommonSolverOption.kPrintFileName, self._print_file)
-        return options
 
     # ------------------------------------------------------------- accessors
     @property
@@ -366,6 +400,29 @@ class InspectionMpcProgram:
         return self._sensor.variance_distance_scale * np.sum(positions**2, axis=1) + self._sensor.min_variance_km2
 
     # ----------------------------------------------------------------- guess
+    def approach_plan(self, state: np.ndarray, num_eigenvalues: float) -> MpcPlan:
+        """A guess that meets every constraint from far away too, for "min_thrust_bound".
+
+        The least-norm thrust that brings alpha_N onto the ray through the
+        initial position, at a radius between r_min and the radius inside
+        which tr(Gamma_N) <= Gamma_f whatever the prior (each of the
+        ``num_eigenvalues`` eigenvalues ends below v(alpha_N), eq. 32).
+        Zero thrust, the paper's guess, misses the terminal constraints from
+        afar, and the minimum-thrust problem does not recover from there.
+        """
+        p, N = self.params, self.params.horizon_steps
+        state = np.asarray(state, float)
+        reach = np.hstack([np.linalg.matrix_power(self._A, N - 1 - k) @ self._B for k in range(N)])[:3]
+        drift = (np.linalg.matrix_power(self._A, N) @ state)[:3]
+        zeta, eps = self._sensor.variance_distance_scale, self._sensor.min_variance_km2
+        covariance_radius = np.sqrt(max(0.0, p.terminal_covariance_trace_km2 / num_eigenvalues - eps) / zeta)
+        outer = np.clip(covariance_radius, p.min_distance_km, p.max_terminal_distance_km)
+        radius = 0.5 * (p.min_distance_km + outer)
+        distance = np.linalg.norm(state[:3])
+        direction = state[:3] / distance if distance > 0 else np.array([1.0, 0.0, 0.0])
+        thrust = np.linalg.lstsq(reach, radius * direction - drift, rcond=None)[0].reshape(N, 3)
+        return self._propagate(state, thrust)
+
     def zero_thrust_plan(self, state: np.ndarray) -> MpcPlan:
         """The paper's first guess: the current state propagated with zero thrust."""
         N = self.params.horizon_steps
@@ -399,7 +456,12 @@ class InspectionMpcProgram:
         if not np.all(np.isfinite(state)):
             raise ValueError(f"state must be finite, got {state}")
         variances, multiplicities = covariance_channels(covariance_blocks, self._num_channels)
-        guess = self.zero_thrust_plan(state) if guess is None else guess
+        if guess is None:
+            guess = (
+                self.zero_thrust_plan(state)
+                if self.objective == "inspection"
+                else self.approach_plan(state, float(multiplicities.sum()))
+            )
         scaled_state = np.linalg.solve(self._D, state)
         self._initial_state.evaluator().set_bounds(scaled_state, scaled_state)
         log_variances = np.log(variances)
@@ -428,7 +490,7 @@ class InspectionMpcProgram:
         channels = np.exp(np.array(result.GetSolution(self._s)).reshape(-1, self._num_channels))
         trace = channels @ multiplicities
         if self.objective == "min_thrust_bound":
-            value = result.get_optimal_cost()
+            value = result.GetSolution(self._thrust_bound)[0]
         else:
             S = self.params.covariance_weight_per_km2
             value = result.get_optimal_cost() / self._cost_scale + S * float(multiplicities @ variances)
@@ -439,19 +501,9 @@ class InspectionMpcProgram:
             status=map_solution_result(result.get_solution_result()),
             solver=self.solver_name,
             solve_time_s=solve_time,
-            iterations=self._read_iterations(),
+            iterations=read_iterations(self._print_file, self.solver_name),
             solution_result=result.get_solution_result().name,
         )
-
-    def _read_iterations(self) -> int:
-        pattern = r"No\. of major iterations\s+(\d+)" if self.solver_name == "snopt" else r"Number of Iterations\.+:\s+(\d+)"
-        try:
-            with open(self._print_file) as stream:
-                found = re.findall(pattern, stream.read())
-            os.remove(self._print_file)
-        except OSError:
-            return -1
-        return int(found[-1]) if found else -1
 
     # ----------------------------------------------------------------- check
     def constraint_violations(

@@ -1,7 +1,5 @@
 """The whole inspection scenario: every parameter, its YAML form and its checks."""
 
-from __future__ import annotations
-
 import dataclasses
 import math
 from pathlib import Path

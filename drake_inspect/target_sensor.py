@@ -1,14 +1,12 @@
 """Points of interest on the target and the distance-dependent sensor that sees them."""
 
-from __future__ import annotations
-
 import dataclasses
 import itertools
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_inspect.validation import require_non_negative, require_positive
+from drake_inspect.validation import require_non_negative, require_positive, require_positive_int
 
 
 @dataclasses.dataclass
@@ -41,6 +39,22 @@ def cube_corner_points(side_length_km: float) -> np.ndarray:
     """The 8 corners of a cube centred on the target, (8, 3) in km, LVLH."""
     half = 0.5 * side_length_km
     return np.array(list(itertools.product((-half, half), repeat=3)))
+
+
+def cube_face_points(side_length_km: float, count: int) -> np.ndarray:
+    """``count`` points spread over the faces of the cube centred on the target, (count, 3) in km, LVLH.
+
+    Directions of a Fibonacci lattice on the unit sphere (near-uniform for any
+    count), each pushed out radially onto the cube's surface.  Deterministic.
+    """
+    require_positive("side_length_km", side_length_km)
+    require_positive_int("count", count)
+    index = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * index / count
+    azimuth = np.pi * (3.0 - np.sqrt(5.0)) * index
+    ring = np.sqrt(1.0 - z**2)
+    directions = np.column_stack([ring * np.cos(azimuth), ring * np.sin(azimuth), z])
+    return 0.5 * side_length_km * directions / np.abs(directions).max(axis=1, keepdims=True)
 
 
 class TargetPointSensor(LeafSystem):

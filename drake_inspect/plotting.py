@@ -1,0 +1,180 @@
+"""The paper's figures for a closed-loop run (Figures 3-7 of the paper)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from drake_inspect.kalman import vector_to_blocks  # noqa: E402
+
+_AXES = ("x (radial)", "y (along-track)", "z (cross-track)")
+
+
+def _sphere(ax, radius_km: float, color: str, label: str) -> None:
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 40), np.linspace(0, np.pi, 20))
+    ax.plot_surface(
+        radius_km * np.cos(u) * np.sin(v),
+        radius_km * np.sin(u) * np.sin(v),
+        radius_km * np.cos(v),
+        color=color,
+        alpha=0.12,
+        linewidth=0,
+    )
+    ax.plot([], [], color=color, alpha=0.5, lw=6, label=label)
+
+
+def plot_trajectory(run, path: Path) -> None:
+    positions = run.dense_positions_km
+    fig = plt.figure(figsize=(11, 5))
+    for index, (limit, title) in enumerate(
+        [(run.scenario.mpc.max_terminal_distance_km, "whole run"), (3 * run.scenario.mpc.min_distance_km, "close up")]
+    ):
+        ax = fig.add_subplot(1, 2, index + 1, projection="3d")
+        ax.plot(*positions.T, color="C0", lw=1.2, label="agent")
+        ax.scatter(*run.states[0, :3], color="C2", s=25, label="start")
+        _sphere(ax, run.scenario.mpc.min_distance_km, "C3", f"r_min = {run.scenario.mpc.min_distance_km:g} km")
+        if index == 0:
+            _sphere(
+                ax,
+                run.scenario.mpc.max_terminal_distance_km,
+                "C7",
+                f"r_max = {run.scenario.mpc.max_terminal_distance_km:g} km",
+            )
+        ax.set(xlim=(-limit, limit), ylim=(-limit, limit), zlim=(-limit, limit), title=title)
+        ax.set_xlabel("r_x radial [km]")
+        ax.set_ylabel("r_y along-track [km]")
+        ax.set_zlabel("r_z cross-track [km]")
+        ax.set_box_aspect((1, 1, 1))
+        ax.legend(loc="upper left", fontsize=8)
+    fig.suptitle("Agent trajectory in the target's LVLH frame")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_thrust(run, path: Path) -> None:
+    u_max = run.scenario.mpc.max_thrust_N
+    fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
+    for axis, ax in enumerate(axes):
+        ax.step(run.times_s, run.thrust_N[:, axis], where="post", color=f"C{axis}")
+        for bound in (u_max, -u_max):
+            ax.axhline(bound, color="k", ls="--", lw=0.8)
+        ax.set_ylabel(f"F_{'xyz'[axis]} [N]")
+        ax.set_ylim(-1.15 * u_max, 1.15 * u_max)
+        ax.set_title(_AXES[axis], fontsize=9, loc="left")
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(f"Control input per LVLH axis (dashed: +-u_max = {u_max:g} N)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_measurement_variance(run, path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.semilogy(run.times_s, run.measurement_variance_km2, marker=".", ms=3)
+    floor = run.scenario.sensor.variance_distance_scale * run.scenario.mpc.min_distance_km**2
+    floor += run.scenario.sensor.min_variance_km2
+    ax.axhline(floor, color="C3", ls=":", label=f"V at r_min = {floor:.3g} km^2")
+    ax.set(xlabel="time [s]", ylabel="measurement variance v [km^2]", title="Measurement covariance V = v I")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_covariance_trace(run, path: Path) -> None:
+    blocks = np.array([vector_to_blocks(row) for row in run.covariance_km2])
+    per_point = np.trace(blocks, axis1=2, axis2=3)
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for j in range(per_point.shape[1]):
+        ax.semilogy(run.times_s, per_point[:, j], lw=1, label="per point" if j == 0 else None, color="C0", alpha=0.6)
+    ax.semilogy(run.times_s, run.covariance_trace_km2, color="k", lw=1.5, label="sum over points")
+    ax.axhline(run.scenario.mpc.terminal_covariance_trace_km2, color="C3", ls=":", label="terminal bound Gamma_f")
+    ax.set(
+        xlabel="time [s]",
+        ylabel="trace of estimation covariance [km^2]",
+        title="Estimation covariance: trace per point and total",
+    )
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def plot_covariance_ellipsoids(run, path: Path, num_snapshots: int = 4) -> None:
+    indices = np.unique(np.round(np.geomspace(1, len(run.times_s), num_snapshots)).astype(int) - 1)
+    points = run.points_km
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
+    unit = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)], axis=-1)
+    fig = plt.figure(figsize=(4 * len(indices), 4.3))
+    for column, i in enumerate(indices):
+        ax = fig.add_subplot(1, len(indices), column + 1, projection="3d")
+        blocks = vector_to_blocks(run.covariance_km2[i])
+        extent = 0.5 * run.scenario.sensor.cube_side_length_km
+        for point, block in zip(points, blocks):
+            values, vectors = np.linalg.eigh(block)
+            surface = point + (unit * np.sqrt(values)) @ vectors.T
+            ax.plot_surface(*np.moveaxis(surface, -1, 0), color="C0", alpha=0.25, linewidth=0)
+            extent = max(extent, np.abs(point).max() + np.sqrt(values.max()))
+        ax.scatter(*points.T, color="k", s=8)
+        for a, b in _cube_edges(points):
+            ax.plot(*np.array([a, b]).T, color="k", lw=0.8)
+        ax.set(xlim=(-extent, extent), ylim=(-extent, extent), zlim=(-extent, extent))
+        ax.set_box_aspect((1, 1, 1))
+        ax.set_title(f"t = {run.times_s[i]:.0f} s", fontsize=10)
+        ax.set_xlabel("x [km]", fontsize=8)
+        ax.set_ylabel("y [km]", fontsize=8)
+        ax.set_zlabel("z [km]", fontsize=8)
+        ax.tick_params(labelsize=6)
+    fig.suptitle("1-sigma covariance ellipsoids of the points of interest (note each panel's scale)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def _cube_edges(points: np.ndarray):
+    side = np.ptp(points, axis=0).max()
+    for i in range(len(points)):
+        for j in range(i + 1, len(points)):
+            if np.isclose(np.linalg.norm(points[i] - points[j]), side):
+                yield points[i], points[j]
+
+
+def plot_value(run, path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(8, 4))
+    converged = run.solver_status == 1
+    ax.semilogy(run.times_s, run.value, color="C0", lw=1, label="J*")
+    ax.semilogy(run.times_s[~converged], run.value[~converged], "rx", label="not converged")
+    ax.set(xlabel="time [s]", ylabel="value function J* [-]", title="Value function of the MPC solution")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+FIGURES = {
+    "trajectory.png": plot_trajectory,
+    "thrust.png": plot_thrust,
+    "measurement_variance.png": plot_measurement_variance,
+    "covariance_trace.png": plot_covariance_trace,
+    "covariance_ellipsoids.png": plot_covariance_ellipsoids,
+    "value.png": plot_value,
+}
+
+
+def write_figures(run, output_dir: Path) -> list[Path]:
+    """Writes every figure of a closed-loop run into ``output_dir``; returns their paths."""
+    paths = []
+    for name, plot in FIGURES.items():
+        path = Path(output_dir) / name
+        plot(run, path)
+        paths.append(path)
+    return paths

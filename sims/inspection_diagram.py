@@ -1,0 +1,120 @@
+"""The paper's example inspection trajectory, run as a Drake diagram.
+
+    python sims/inspection_diagram.py [--scenario FILE] [--solver snopt|ipopt]
+        [--duration SECONDS | --orbits K] [--output-dir DIR] [--no-plots]
+
+Writes trajectory.csv, summary.json and the paper's figures into the output
+directory and prints a short summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+from drake_inspect.closed_loop import ClosedLoopRun, run_closed_loop
+from drake_inspect.plotting import write_figures
+from drake_inspect.progress import ProgressBar
+from drake_inspect.scenario import Scenario, load_scenario
+
+DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
+
+
+def simulate(
+    scenario: Scenario | None = None,
+    solver: str | None = None,
+    duration_s: float | None = None,
+    progress: bool = False,
+) -> ClosedLoopRun:
+    """Runs the closed loop; ``solver`` and ``duration_s`` override the scenario's."""
+    scenario = dataclasses.replace(scenario) if scenario is not None else Scenario()
+    if solver is not None:
+        scenario.mpc = dataclasses.replace(scenario.mpc, solver=solver)
+    if duration_s is not None:
+        if not duration_s > 0:
+            raise ValueError(f"duration must be > 0 s, got {duration_s}")
+        scenario.duration_orbits = duration_s / scenario.plant.orbital_period_s
+    scenario.validate()
+    if not progress:
+        return run_closed_loop(scenario)
+    bar = ProgressBar(scenario.num_steps, "closed loop")
+    last = [0]
+
+    def monitor(time_s: float) -> None:
+        done = min(scenario.num_steps, int(time_s / scenario.time_step_s + 1e-9))
+        bar.update(done - last[0])
+        last[0] = done
+
+    try:
+        run = run_closed_loop(scenario, monitor)
+        bar.update(bar.total - bar.done)
+        return run
+    finally:
+        bar.close()
+
+
+def write_outputs(run: ClosedLoopRun, output_dir: Path, plots: bool = True) -> list[Path]:
+    output_dir.mkdir(parents=True, exist_ok=True)
+    paths = [output_dir / "trajectory.csv", output_dir / "summary.json"]
+    run.write_csv(paths[0])
+    run.write_summary(paths[1])
+    if plots:
+        paths += write_figures(run, output_dir)
+    return paths
+
+
+def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
+    s = run.summary()
+    reach = s["time_to_within_1pct_of_r_min_s"]
+    rows = [
+        ("solver", s["solver"]),
+        (f"steps (dt = {run.scenario.time_step_s:g} s)", s["steps"]),
+        ("solver status counts", ", ".join(f"{k}={v}" for k, v in s["solver_status_counts"].items() if v)),
+        ("solve time median / max [ms]", f"{1e3 * s['solve_time_median_s']:.1f} / {1e3 * s['solve_time_max_s']:.1f}"),
+        ("total delta-v [m/s]", f"{s['total_delta_v_m_s']:.4f}"),
+        ("within 1% of r_min at [s]", "never" if reach is None else f"{reach:.0f}"),
+        (
+            "min distance samples / continuous [km]",
+            f"{s['min_distance_at_samples_km']:.6f} / {s['min_distance_continuous_km']:.6f}",
+        ),
+        ("max |thrust| per axis [N]", f"{s['max_thrust_N']:.6f}"),
+        ("final measurement variance [km^2]", f"{s['final_measurement_variance_km2']:.4g}"),
+        ("final covariance trace [km^2]", f"{s['final_covariance_trace_km2']:.4g}"),
+        ("wall time [s]", f"{s['wall_time_s']:.2f}"),
+    ]
+    width = max(len(name) for name, _ in rows)
+    for name, value in rows:
+        print(f"{name:<{width}}  {value}")
+    print(f"outputs in {paths[0].parent}: " + ", ".join(p.name for p in paths))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: paper.yaml)")
+    parser.add_argument("--solver", choices=("snopt", "ipopt"), help="override the scenario's solver")
+    length = parser.add_mutually_exclusive_group()
+    length.add_argument("--duration", type=float, metavar="SECONDS", help="simulated time [s]")
+    length.add_argument("--orbits", type=float, metavar="K", help="simulated time in orbital periods")
+    parser.add_argument("--output-dir", type=Path, default=Path("output/inspection_diagram"))
+    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    args = parser.parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario)
+        duration = args.duration
+        if args.orbits is not None:
+            if not args.orbits > 0:
+                raise ValueError(f"--orbits must be > 0, got {args.orbits}")
+            duration = args.orbits * scenario.plant.orbital_period_s
+        run = simulate(scenario, args.solver, duration, progress=True)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    paths = write_outputs(run, args.output_dir, plots=not args.no_plots)
+    print_summary(run, paths)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,37 @@
+# The paper's Table 1 scenario, every field present.  Units: km, km/s, s, N.
+# Copy this file and change any value; a field left out keeps this default,
+# an unknown or misspelled field is an error.
+
+time_step_s: 60.0            # dt [s]: discretization step, sensor and MPC period
+duration_orbits: 1.0         # t_f in target orbital periods T = 2 pi / n (5553.5 s)
+# x(t_0) [km, km, km, km/s, km/s, km/s]: the NMC with b = 0.5 km, phi = 0,
+# velocities with the unrounded n = 1.1314e-3 rad/s.
+initial_state: [0.0, 1.0, 0.0, 0.0005657004776628542, 0.0, 0.00011314009553257084]
+plant:
+  gravitational_parameter_km3_s2: 398600.4418   # mu [km^3/s^2]
+  orbit_radius_km: 6778.0                        # target's circular orbit radius [km]
+  agent_mass_kg: 50.0                            # m [kg]
+sensor:
+  cube_side_length_km: 0.001       # d [km]: 1 m cube, points of interest at its corners
+  variance_distance_scale: 1.0e-05 # zeta [-]: V = (zeta |r|^2 + eps) I
+  min_variance_km2: 1.0e-08        # eps [km^2]
+  noise_seed: 0                    # measurement noise seed
+estimator:
+  initial_covariance_km2:          # P(t_0) per point [km^2] (I_24 overall)
+  - [1.0, 0.0, 0.0]
+  - [0.0, 1.0, 0.0]
+  - [0.0, 0.0, 1.0]
+  process_noise_km2: 1.0e-06       # W = w I [km^2]
+mpc:
+  horizon_steps: 8                         # N [steps]
+  control_weight_per_kN2: 1.0              # R = r I_3, thrust in kN (1e6 = "I_3 per N^2")
+  covariance_weight_per_km2: 10.0          # S [1/km^2]
+  min_distance_km: 0.05                    # r_min [km]
+  max_terminal_distance_km: 1.5            # r_max [km]
+  max_thrust_N: 1.0                        # u_max [N], per axis
+  terminal_covariance_trace_km2: 5.0e-06   # Gamma_f [km^2]
+  solver: snopt                            # snopt | ipopt
+  max_iterations: 200                      # major / outer iterations
+  constraint_tolerance: 1.0e-06            # on the scaled constraints
+  optimality_tolerance: 1.0e-06            # SNOPT major optimality tolerance
+  ipopt_tolerance: 1.0e-08                 # IPOPT tol

@@ -1,0 +1,9 @@
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+ROOT = Path(__file__).resolve().parents[1]
+# The sims are scripts, not a package; tests import their simulate() functions.
+sys.path.insert(0, str(ROOT / "sims"))

@@ -1,0 +1,127 @@
+"""The paper's closed loop, end to end (sims/inspection_diagram.py)."""
+
+import csv
+import json
+
+import inspection_diagram
+import numpy as np
+import pytest
+
+from drake_inspect.closed_loop import TRAJECTORY_COLUMNS
+from drake_inspect.inspection_loop import BuildInspectionDiagram
+from drake_inspect.kalman import covariance_step, vector_to_blocks
+from drake_inspect.mpc_program import SolverStatus
+from drake_inspect.scenario import Scenario
+
+PAPER_MEASUREMENT_VARIANCE_KM2 = 3.5e-8  # zeta r_min^2 + eps, the paper's plateau
+
+
+@pytest.fixture(scope="module", params=["snopt", "ipopt"])
+def paper_run(request):
+    return inspection_diagram.simulate(Scenario(), solver=request.param)
+
+
+@pytest.mark.slow
+def test_paper_run_reproduces_the_papers_behaviour(paper_run):
+    run = paper_run
+    mpc = run.scenario.mpc
+    assert len(run.times_s) == 93
+    np.testing.assert_array_equal(run.solver_status, SolverStatus.CONVERGED)
+    assert np.abs(run.thrust_N).max() <= mpc.max_thrust_N
+    distances = np.linalg.norm(run.states[:, :3], axis=1)
+    assert distances.min() >= mpc.min_distance_km * (1 - 1e-6)
+    # Thrust near the bound through the approach, the keep-out boundary within 10 minutes.
+    assert np.abs(run.thrust_N[:8]).max() > 0.99 * mpc.max_thrust_N
+    reached = run.times_s[np.argmax(distances <= 1.01 * mpc.min_distance_km)]
+    assert distances.min() <= 1.01 * mpc.min_distance_km and reached <= 600.0
+    settled = run.times_s >= 600.0
+    np.testing.assert_allclose(run.measurement_variance_km2[settled], PAPER_MEASUREMENT_VARIANCE_KM2, rtol=0.01)
+    assert run.covariance_trace_km2[-1] <= mpc.terminal_covariance_trace_km2
+    # The value function falls from S tr P(t_0) = 240 and levels off.
+    assert run.value[0] > 240 and run.value[-1] < 1e-4
+
+
+@pytest.mark.slow
+def test_solvers_agree_on_the_paper_run():
+    snopt = inspection_diagram.simulate(Scenario(), solver="snopt", duration_s=600.0)
+    ipopt = inspection_diagram.simulate(Scenario(), solver="ipopt", duration_s=600.0)
+    np.testing.assert_allclose(snopt.value, ipopt.value, rtol=1e-4)
+    np.testing.assert_allclose(snopt.states, ipopt.states, atol=1e-5)
+
+
+def test_no_lag_between_estimator_and_controller():
+    """The diagram's t_i data equal a plain loop where the MPC at t_i sees P(t_i)."""
+    scenario = Scenario()
+    scenario.duration_orbits = 5 * scenario.time_step_s / scenario.plant.orbital_period_s
+    run = inspection_diagram.simulate(scenario)
+    diagram, loop, _ = BuildInspectionDiagram(scenario)
+    program = loop.controller.program
+    A, B = program.dynamics_matrices
+    state = np.array(scenario.initial_state)
+    blocks = np.tile(np.eye(3), (8, 1, 1))
+    guess = None
+    for i in range(len(run.times_s)):
+        np.testing.assert_allclose(run.states[i], state, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(vector_to_blocks(run.covariance_km2[i]), blocks, rtol=1e-9, atol=1e-20)
+        solution = program.solve(state, blocks, guess)
+        np.testing.assert_allclose(run.thrust_N[i], solution.plan.thrust_N[0], atol=1e-6)
+        state = A @ state + B @ run.thrust_N[i]
+        blocks = covariance_step(
+            blocks, scenario.estimator.process_noise_km2, program.measurement_variance_km2(state[:3])[0]
+        )
+        guess = program.shifted_plan(solution.plan, state)
+    # t_0 sees the prior, t_1 already the posterior of the measurement at t_1.
+    np.testing.assert_allclose(run.covariance_trace_km2[0], 24.0)
+    assert run.covariance_trace_km2[1] < 1e-3
+
+
+def test_outputs_files(tmp_path):
+    run = inspection_diagram.simulate(Scenario(), duration_s=600.0)
+    paths = inspection_diagram.write_outputs(run, tmp_path)
+    with open(tmp_path / "trajectory.csv") as stream:
+        rows = list(csv.reader(stream))
+    assert tuple(rows[0]) == TRAJECTORY_COLUMNS
+    assert len(rows) == 1 + 10
+    assert float(rows[1][0]) == 0.0 and float(rows[2][0]) == 60.0
+    np.testing.assert_allclose([float(v) for v in rows[1][7:10]], run.thrust_N[0])
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    for key in [
+        "drake_version", "total_delta_v_m_s", "time_to_within_1pct_of_r_min_s", "final_covariance_trace_km2",
+        "min_distance_at_samples_km", "min_distance_continuous_km", "max_thrust_N", "solver_status_counts",
+        "wall_time_s", "scenario", "solver",
+    ]:  # fmt: skip
+        assert key in summary
+    assert summary["solver_status_counts"]["CONVERGED"] == 10
+    assert summary["min_distance_continuous_km"] <= summary["min_distance_at_samples_km"]
+    for path in paths:
+        assert path.exists() and path.stat().st_size > 0
+    assert {p.suffix for p in paths} == {".csv", ".json", ".png"}
+
+
+def test_cli_runs_and_reports(tmp_path, capsys):
+    code = inspection_diagram.main(["--duration", "180", "--no-plots", "--output-dir", str(tmp_path)])
+    assert code == 0
+    assert "CONVERGED=3" in capsys.readouterr().out
+    assert (tmp_path / "trajectory.csv").exists() and not (tmp_path / "thrust.png").exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--duration", "-5"], "duration must be > 0"),
+        (["--orbits", "0"], "--orbits must be > 0"),
+        (["--scenario", "missing.yaml"], "does not exist"),
+    ],
+)
+def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, message):
+    assert inspection_diagram.main(args + ["--output-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and "Traceback" not in err[0]
+
+
+def test_cli_bad_scenario_field(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("mpc:\n  min_distance_km: 3.0\n")
+    assert inspection_diagram.main(["--scenario", str(bad), "--output-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "mpc.min_distance_km must be < mpc.max_terminal_distance_km" in err[0]

@@ -1,0 +1,77 @@
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from drake_inspect.hcw_plant import HcwPlantParams, natural_motion_circumnavigation
+from drake_inspect.mpc_controller import InspectionMpcController
+from drake_inspect.mpc_program import SolverStatus
+
+IDENTITY = np.tile(np.eye(3), (8, 1, 1)).reshape(-1)
+
+
+def test_ports_and_sizes():
+    dut = InspectionMpcController()
+    N = dut.program.horizon_steps
+    assert dut.get_state_input_port().size() == 6
+    assert dut.get_covariance_input_port().size() == 72
+    sizes = {
+        "thrust": 3,
+        "value": 1,
+        "solver_status": 1,
+        "solve_time": 1,
+        "iterations": 1,
+        "planned_states": (N + 1) * 6,
+        "planned_thrust": N * 3,
+        "planned_covariance_trace": N + 1,
+    }
+    for name, size in sizes.items():
+        port = getattr(dut, f"get_{name}_output_port")()
+        assert port.get_name() == name and port.size() == size
+    # Outputs come from state only, so the controller never closes an algebraic loop.
+    assert not dut.HasAnyDirectFeedthrough()
+
+
+def test_update_solves_and_holds_first_thrust():
+    dut = InspectionMpcController()
+    context = dut.CreateDefaultContext()
+    state = natural_motion_circumnavigation(0.5, 0.0, HcwPlantParams().mean_motion_rad_s)
+    dut.get_state_input_port().FixValue(context, state)
+    dut.get_covariance_input_port().FixValue(context, IDENTITY)
+    np.testing.assert_array_equal(dut.get_thrust_output_port().Eval(context), np.zeros(3))
+    assert np.isnan(dut.get_solver_status_output_port().Eval(context)[0])
+    updated = dut.EvalUniquePeriodicDiscreteUpdate(context)
+    context.SetDiscreteState(updated)
+    expected = dut.program.solve(state, IDENTITY.reshape(8, 3, 3))
+    assert dut.get_solver_status_output_port().Eval(context)[0] == SolverStatus.CONVERGED
+    np.testing.assert_allclose(dut.get_thrust_output_port().Eval(context), expected.plan.thrust_N[0], atol=1e-9)
+    np.testing.assert_allclose(dut.get_value_output_port().Eval(context), [expected.value], rtol=1e-9)
+    plan = dut.get_planned_states_output_port().Eval(context).reshape(-1, 6)
+    np.testing.assert_allclose(plan[0], state, atol=1e-12)
+    assert dut.get_iterations_output_port().Eval(context)[0] > 0
+    assert dut.get_solve_time_output_port().Eval(context)[0] > 0
+
+
+def _diagram():
+    builder = DiagramBuilder()
+    dut = builder.AddSystem(InspectionMpcController())
+    state = natural_motion_circumnavigation(0.5, 0.0, HcwPlantParams().mean_motion_rad_s)
+    builder.Connect(builder.AddSystem(ConstantVectorSource(state)).get_output_port(), dut.get_state_input_port())
+    builder.Connect(
+        builder.AddSystem(ConstantVectorSource(IDENTITY)).get_output_port(), dut.get_covariance_input_port()
+    )
+    return builder.Build(), dut
+
+
+def test_warm_start_lives_in_the_context_so_reruns_repeat():
+    diagram, dut = _diagram()
+    runs = []
+    for _ in range(2):
+        simulator = Simulator(diagram)
+        simulator.AdvanceTo(130.0)
+        context = dut.GetMyContextFromRoot(simulator.get_context())
+        runs.append(
+            (dut.get_thrust_output_port().Eval(context).copy(), dut.get_value_output_port().Eval(context).copy())
+        )
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])

@@ -1,0 +1,122 @@
+import numpy as np
+import pytest
+from pydrake.solvers import SolutionResult
+
+from drake_inspect.hcw_plant import HcwPlantParams, natural_motion_circumnavigation
+from drake_inspect.mpc_program import (
+    InspectionMpcProgram,
+    MpcParams,
+    SolverStatus,
+    covariance_channels,
+    map_solution_result,
+)
+from drake_inspect.target_sensor import SensorParams
+
+IDENTITY_BLOCKS = np.tile(np.eye(3), (8, 1, 1))
+
+
+def make_program(solver="snopt", channels=1, **mpc):
+    return InspectionMpcProgram(HcwPlantParams(), SensorParams(), 1e-6, MpcParams(solver=solver, **mpc), 60.0, channels)
+
+
+def table1_state():
+    return natural_motion_circumnavigation(0.5, 0.0, HcwPlantParams().mean_motion_rad_s)
+
+
+def test_channels_group_equal_eigenvalues():
+    variances, multiplicities = covariance_channels(IDENTITY_BLOCKS, 2)
+    np.testing.assert_allclose(variances, [1.0, 1.0])
+    np.testing.assert_array_equal(multiplicities, [24, 0])
+    blocks = np.tile(np.diag([1.0, 2.0, 2.0]), (4, 1, 1))
+    variances, multiplicities = covariance_channels(blocks, 2)
+    np.testing.assert_allclose(variances, [1.0, 2.0])
+    np.testing.assert_array_equal(multiplicities, [4, 8])
+    with pytest.raises(ValueError, match="3 distinct eigenvalues but the MPC program was built for 2"):
+        covariance_channels(np.tile(np.diag([1.0, 2.0, 3.0]), (2, 1, 1)), 2)
+
+
+def test_status_mapping_follows_fmincon_flags():
+    assert map_solution_result(SolutionResult.kSolutionFound) == 1
+    assert map_solution_result(SolutionResult.kIterationLimit) == 0
+    assert map_solution_result(SolutionResult.kInfeasibleConstraints) == -2
+    assert map_solution_result(SolutionResult.kUnbounded) == -3
+    assert map_solution_result(SolutionResult.kSolverSpecificError) == SolverStatus.FAILED
+    assert len({int(s) for s in SolverStatus}) == len(SolverStatus)
+
+
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+def test_first_horizon_solution_satisfies_every_constraint(solver):
+    dut = make_program(solver)
+    state = table1_state()
+    solution = dut.solve(state, IDENTITY_BLOCKS)
+    assert solution.status == SolverStatus.CONVERGED
+    assert solution.iterations > 0
+    violations = dut.constraint_violations(state, IDENTITY_BLOCKS, solution.plan)
+    assert max(violations.values()) < 1e-6, violations
+    # The plan's covariance, carried as log-eigenvalue channels, matches a
+    # full-block numpy propagation of the Kalman map along the plan.
+    np.testing.assert_allclose(
+        solution.covariance_trace_km2, dut.predicted_covariance_trace(IDENTITY_BLOCKS, solution.plan), rtol=1e-5
+    )
+    # J* recomputed from the plan.
+    p = dut.params
+    thrust_cost = 1e-6 * p.control_weight_per_kN2 * np.sum(solution.plan.thrust_N**2)
+    trace = solution.covariance_trace_km2
+    expected = thrust_cost + p.covariance_weight_per_km2 * trace.sum()
+    np.testing.assert_allclose(solution.value, expected, rtol=1e-6)
+    assert np.abs(solution.plan.thrust_N).max() <= p.max_thrust_N + 1e-6
+
+
+def test_solvers_agree_on_the_first_horizon():
+    state = table1_state()
+    snopt = make_program("snopt").solve(state, IDENTITY_BLOCKS)
+    ipopt = make_program("ipopt").solve(state, IDENTITY_BLOCKS)
+    np.testing.assert_allclose(snopt.value, ipopt.value, rtol=1e-6)
+    np.testing.assert_allclose(snopt.plan.thrust_N, ipopt.plan.thrust_N, atol=1e-3)
+
+
+def test_anisotropic_covariance_uses_several_channels():
+    prior = np.diag([1.0, 0.5, 0.25])
+    blocks = np.tile(prior, (8, 1, 1))
+    dut = make_program(channels=3)
+    state = table1_state()
+    solution = dut.solve(state, blocks)
+    assert solution.status == SolverStatus.CONVERGED
+    np.testing.assert_allclose(
+        solution.covariance_trace_km2, dut.predicted_covariance_trace(blocks, solution.plan), rtol=1e-5
+    )
+    with pytest.raises(ValueError, match="covariance_channels >= 3"):
+        make_program(channels=1).solve(state, blocks)
+
+
+def test_warm_start_guess_is_consistent_and_cuts_iterations():
+    dut = make_program()
+    state = table1_state()
+    first = dut.solve(state, IDENTITY_BLOCKS)
+    A, B = dut.dynamics_matrices
+    next_state = A @ state + B @ first.plan.thrust_N[0]
+    guess = dut.shifted_plan(first.plan, next_state)
+    np.testing.assert_allclose(guess.states[:-1], first.plan.states[1:], atol=1e-6)
+    np.testing.assert_array_equal(guess.thrust_N[-1], np.zeros(3))
+    from drake_inspect.kalman import covariance_step
+
+    next_blocks = covariance_step(IDENTITY_BLOCKS, 1e-6, dut.measurement_variance_km2(next_state[:3])[0])
+    warm = dut.solve(next_state, next_blocks, guess)
+    # From the zero-thrust guess SQP needs a few hundred major iterations here.
+    cold = make_program(max_iterations=1000).solve(next_state, next_blocks)
+    assert warm.status == cold.status == SolverStatus.CONVERGED
+    np.testing.assert_allclose(warm.value, cold.value, rtol=1e-6)
+    assert 2 * warm.iterations < cold.iterations
+
+
+def test_bad_input_is_rejected():
+    with pytest.raises(ValueError, match="mpc.min_distance_km must be < mpc.max_terminal_distance_km"):
+        make_program(min_distance_km=2.0)
+    with pytest.raises(ValueError, match="mpc.max_thrust_N must be > 0"):
+        make_program(max_thrust_N=0.0)
+    with pytest.raises(ValueError, match="mpc.horizon_steps must be an integer >= 1"):
+        make_program(horizon_steps=0)
+    with pytest.raises(ValueError, match="mpc.solver must be one of"):
+        make_program(solver="fmincon")
+    with pytest.raises(ValueError, match="state must be finite"):
+        make_program().solve(np.full(6, np.nan), IDENTITY_BLOCKS)
