@@ -2,10 +2,12 @@
 
 import csv
 import json
+import re
 
 import inspection_diagram
 import numpy as np
 import pytest
+import test_scenario
 
 from drake_inspect.closed_loop import TRAJECTORY_COLUMNS
 from drake_inspect.inspection_loop import BuildInspectionDiagram
@@ -125,3 +127,12 @@ def test_cli_bad_scenario_field(tmp_path, capsys):
     assert inspection_diagram.main(["--scenario", str(bad), "--output-dir", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "mpc.min_distance_km must be < mpc.max_terminal_distance_km" in err[0]
+
+
+@pytest.mark.parametrize("text, message", test_scenario.BAD)
+def test_cli_rejects_every_bad_scenario_with_one_line(tmp_path, capsys, text, message):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    assert inspection_diagram.main(["--scenario", str(bad), "--output-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(message, err[0]) and err[0].startswith("error: ")

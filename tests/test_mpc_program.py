@@ -120,3 +120,16 @@ def test_bad_input_is_rejected():
         make_program(solver="fmincon")
     with pytest.raises(ValueError, match="state must be finite"):
         make_program().solve(np.full(6, np.nan), IDENTITY_BLOCKS)
+
+
+def test_missing_snopt_falls_back_to_ipopt_and_says_so_once(monkeypatch, caplog):
+    import drake_inspect.mpc_program as mpc_program
+
+    monkeypatch.setattr(mpc_program, "_snopt_available", lambda: False)
+    monkeypatch.setattr(mpc_program, "_warned_snopt_missing", False)
+    with caplog.at_level("WARNING", logger="drake_inspect"):
+        first = make_program("snopt")
+        second = make_program("snopt")
+    assert first.solver_name == second.solver_name == "ipopt"
+    assert sum("SNOPT is not available" in record.message for record in caplog.records) == 1
+    assert first.solve(table1_state(), IDENTITY_BLOCKS).status == SolverStatus.CONVERGED
