@@ -15,6 +15,19 @@ from drake_inspect.kalman import vector_to_blocks  # noqa: E402
 _AXES = ("x (radial)", "y (along-track)", "z (cross-track)")
 
 
+def _save(fig, path: Path) -> None:
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def _finish_time_plot(fig, ax, path: Path, **labels) -> None:
+    ax.set(xlabel="time [s]", **labels)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    _save(fig, path)
+
+
 def _sphere(ax, radius_km: float, color: str, label: str) -> None:
     u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 40), np.linspace(0, np.pi, 20))
     ax.plot_surface(
@@ -52,9 +65,7 @@ def plot_trajectory(run, path: Path) -> None:
         ax.set_box_aspect((1, 1, 1))
         ax.legend(loc="upper left", fontsize=8)
     fig.suptitle("Agent trajectory in the target's LVLH frame")
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def plot_thrust(run, path: Path) -> None:
@@ -69,9 +80,7 @@ def plot_thrust(run, path: Path) -> None:
         ax.set_title(_AXES[axis], fontsize=9, loc="left")
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(f"Control input per LVLH axis (dashed: +-u_max = {u_max:g} N)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def plot_measurement_variance(run, path: Path) -> None:
@@ -80,12 +89,7 @@ def plot_measurement_variance(run, path: Path) -> None:
     floor = run.scenario.sensor.variance_distance_scale * run.scenario.mpc.min_distance_km**2
     floor += run.scenario.sensor.min_variance_km2
     ax.axhline(floor, color="C3", ls=":", label=f"V at r_min = {floor:.3g} km^2")
-    ax.set(xlabel="time [s]", ylabel="measurement variance v [km^2]", title="Measurement covariance V = v I")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    _finish_time_plot(fig, ax, path, ylabel="measurement variance v [km^2]", title="Measurement covariance V = v I")
 
 
 def plot_covariance_trace(run, path: Path) -> None:
@@ -96,16 +100,13 @@ def plot_covariance_trace(run, path: Path) -> None:
         ax.semilogy(run.times_s, per_point[:, j], lw=1, label="per point" if j == 0 else None, color="C0", alpha=0.6)
     ax.semilogy(run.times_s, run.covariance_trace_km2, color="k", lw=1.5, label="sum over points")
     ax.axhline(run.scenario.mpc.terminal_covariance_trace_km2, color="C3", ls=":", label="terminal bound Gamma_f")
-    ax.set(
-        xlabel="time [s]",
+    _finish_time_plot(
+        fig,
+        ax,
+        path,
         ylabel="trace of estimation covariance [km^2]",
         title="Estimation covariance: trace per point and total",
     )
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
 
 
 def plot_covariance_ellipsoids(run, path: Path, num_snapshots: int = 4) -> None:
@@ -134,9 +135,7 @@ def plot_covariance_ellipsoids(run, path: Path, num_snapshots: int = 4) -> None:
         ax.set_zlabel("z [km]", fontsize=8)
         ax.tick_params(labelsize=6)
     fig.suptitle("1-sigma covariance ellipsoids of the points of interest (note each panel's scale)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def _cube_edges(points: np.ndarray):
@@ -152,12 +151,7 @@ def plot_value(run, path: Path) -> None:
     converged = run.solver_status == 1
     ax.semilogy(run.times_s, run.value, color="C0", lw=1, label="J*")
     ax.semilogy(run.times_s[~converged], run.value[~converged], "rx", label="not converged")
-    ax.set(xlabel="time [s]", ylabel="value function J* [-]", title="Value function of the MPC solution")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    _finish_time_plot(fig, ax, path, ylabel="value function J* [-]", title="Value function of the MPC solution")
 
 
 FIGURES = {
