@@ -1,0 +1,555 @@
+"""The paper's initial-condition feasibility mesh, plus a solver-independent thrust answer.
+
+Each initial condition is a natural-motion circumnavigation (b, phi).  For it,
+the first horizon is solved once with the paper's program and settings (zero-
+thrust guess, Table 1), and once with the same constraints but the per-axis
+thrust bound as the variable to minimize: u*, the smallest bound for which the
+first-horizon constraints can be met.  The paper's thrust-infeasible region is
+an artefact of fmincon returning points outside its bounds; {u* > u_max} is
+the region where no solver can meet every constraint with u_max.
+
+The sweep is embarrassingly parallel.  Every solve is a deterministic function
+of (b, phi) (fresh guess, fixed settings), so the rows do not depend on the
+number of workers or the order they finish in; the CSV is written as rows
+arrive and sorted by (b, phi) at the end.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import csv
+import dataclasses
+import json
+import math
+import multiprocessing
+import os
+import sys
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+
+import numpy as np
+
+from drake_inspect.hcw_plant import natural_motion_circumnavigation
+from drake_inspect.mpc_program import InspectionMpcProgram, SolverStatus, covariance_channels
+from drake_inspect.progress import ProgressBar
+from drake_inspect.scenario import Scenario
+from drake_inspect.target_sensor import cube_corner_points
+from drake_inspect.validation import require_positive, require_positive_int
+
+#: The CSV's columns, in order.  Booleans are written 1 (holds) or 0 (violated).
+MESH_COLUMNS = (
+    "b_km",
+    "phi_deg",
+    "initial_distance_km",
+    "solver_status",
+    "value",
+    "solve_time_s",
+    "thrust_ok",
+    "min_distance_ok",
+    "terminal_distance_ok",
+    "terminal_covariance_ok",
+    "min_thrust_needed_N",
+)
+#: The constraints the paper maps one by one (its Fig. 10), as constraint_violations keys.
+CONSTRAINTS = ("thrust", "min_distance", "terminal_distance", "terminal_covariance")
+#: A constraint "holds" if its violation is within this many solver tolerances of its bound; the solver's own
+#: tolerance (on the scaled constraint) must count as holding.
+_CHECK_TOLERANCES = 10.0
+#: The settings file written next to the CSV, checked by a resumed run.
+SETTINGS_FILE = "mesh_settings.json"
+
+
+@dataclasses.dataclass(frozen=True)
+class MeshGrid:
+    """The (b, phi) grid; both ends of each range are included."""
+
+    b_km: tuple[float, ...]  # semi-minor axes b, km, increasing
+    phi_deg: tuple[float, ...]  # in-plane phases phi, deg, increasing
+
+    def points(self) -> list[tuple[float, float]]:
+        """Every (b, phi), sorted by b then phi: the CSV's row order."""
+        return [(b, phi) for b in self.b_km for phi in self.phi_deg]
+
+    @property
+    def size(self) -> int:
+        return len(self.b_km) * len(self.phi_deg)
+
+
+def make_grid(
+    b_range_km: tuple[float, float] = (0.05, 10.0),
+    b_points: int = 40,
+    phi_range_deg: tuple[float, float] = (0.0, 360.0),
+    phi_points: int = 37,
+) -> MeshGrid:
+    """Evenly spaced b (km) and phi (deg), ends included; the default is 40 x 37 over the paper's ranges."""
+    require_positive_int("b_points", b_points)
+    require_positive_int("phi_points", phi_points)
+    b_min, b_max = (float(v) for v in b_range_km)
+    phi_min, phi_max = (float(v) for v in phi_range_deg)
+    require_positive("b_range minimum", b_min)
+    for name, low, high, count in (("b_range", b_min, b_max, b_points), ("phi_range", phi_min, phi_max, phi_points)):
+        if not (math.isfinite(low) and math.isfinite(high)) or low > high:
+            raise ValueError(f"{name} must be finite with MIN <= MAX, got {low:g} {high:g}")
+        if count > 1 and low == high:
+            raise ValueError(f"{name} MIN == MAX ({low:g}) needs exactly 1 point, got {count}")
+    return MeshGrid(
+        b_km=tuple(float(v) for v in np.linspace(b_min, b_max, b_points)),
+        phi_deg=tuple(float(v) for v in np.linspace(phi_min, phi_max, phi_points)),
+    )
+
+
+@dataclasses.dataclass
+class MeshRow:
+    """One initial condition's results (one CSV row)."""
+
+    b_km: float  # NMC semi-minor axis b, km
+    phi_deg: float  # NMC in-plane phase phi, deg
+    initial_distance_km: float  # |r(t_0)|, km (b at phi = 90 deg, 2b at 0 or 180 deg)
+    solver_status: int  # SolverStatus of the first-horizon solve (fmincon numbering)
+    value: float  # J* of that solve (eq. 22), whatever its status
+    solve_time_s: float  # wall time inside that solver call, s
+    thrust_ok: bool  # |beta_k|_inf <= u_max at the returned point
+    min_distance_ok: bool  # |r_k| >= r_min, k = 0..N
+    terminal_distance_ok: bool  # |r_N| <= r_max
+    terminal_covariance_ok: bool  # tr(Gamma_N) <= Gamma_f (full Kalman propagation)
+    min_thrust_needed_N: float  # u*, N: smallest per-axis bound with a verified feasible plan; NaN if none found
+
+    @property
+    def key(self) -> tuple[float, float]:
+        return (self.b_km, self.phi_deg)
+
+    def to_csv(self) -> list[str]:
+        values = dataclasses.astuple(self)
+        return [str(int(v)) if isinstance(v, bool | np.bool_) else repr(v) for v in values]
+
+    @classmethod
+    def from_csv(cls, record: dict[str, str]) -> MeshRow:
+        """Parses a CSV record; raises ValueError or KeyError if it is malformed (e.g. cut short)."""
+        kwargs = {}
+        for field in dataclasses.fields(cls):
+            text = record[field.name]
+            if field.type == "bool":
+                if text not in ("0", "1"):
+                    raise ValueError(f"{field.name} must be 0 or 1, got {text!r}")
+                kwargs[field.name] = text == "1"
+            elif field.type == "int":
+                kwargs[field.name] = int(text)
+            else:
+                kwargs[field.name] = float(text)
+        return cls(**kwargs)
+
+
+def _max_thrust(plan) -> float:
+    return float(np.abs(plan.thrust_N).max()) if plan.thrust_N.size else 0.0
+
+
+class InitialConditionEvaluator:
+    """Both first-horizon programs of one scenario, built once; evaluates any (b, phi).
+
+    Args:
+        scenario: Table 1 (or a variant); its initial_state is ignored.
+        solver: the solver of the paper's solve, "snopt" or "ipopt"; the
+            scenario's if None.  u* is always solved with SNOPT (IPOPT stalls on
+            the minimum-thrust problem); where SNOPT is missing, with IPOPT.
+    """
+
+    def __init__(self, scenario: Scenario, solver: str | None = None):
+        scenario.validate()
+        mpc = dataclasses.replace(scenario.mpc, solver=solver or scenario.mpc.solver)
+        self.scenario = scenario
+        num_points = len(cube_corner_points(scenario.sensor.cube_side_length_km))
+        prior = np.asarray(scenario.estimator.initial_covariance_km2, float)
+        self.covariance_blocks = np.repeat(prior[None], num_points, axis=0)
+        # Up to 3 distinct eigenvalues per block; one channel each is enough.
+        _, multiplicities = covariance_channels(self.covariance_blocks, 3)
+        channels = int(np.count_nonzero(multiplicities))
+        args = (scenario.plant, scenario.sensor, scenario.estimator.process_noise_km2)
+        self.program = InspectionMpcProgram(*args, mpc, scenario.time_step_s, channels)
+        self.min_thrust_program = InspectionMpcProgram(
+            *args,
+            dataclasses.replace(mpc, solver="snopt"),
+            scenario.time_step_s,
+            channels,
+            objective="min_thrust_bound",
+        )
+
+    def initial_state(self, b_km: float, phi_deg: float) -> np.ndarray:
+        return natural_motion_circumnavigation(b_km, math.radians(phi_deg), self.scenario.plant.mean_motion_rad_s)
+
+    def constraints_hold(self, violations: dict[str, float]) -> dict[str, bool]:
+        """Per constraint of :data:`CONSTRAINTS`: does its violation stay within tolerance of its bound?"""
+        p = self.program.params
+        bounds = {
+            "thrust": p.max_thrust_N,
+            "min_distance": p.min_distance_km,
+            "terminal_distance": p.max_terminal_distance_km,
+            "terminal_covariance": p.terminal_covariance_trace_km2,
+        }
+        tolerance = _CHECK_TOLERANCES * p.constraint_tolerance
+        return {name: violations[name] <= tolerance * bounds[name] for name in CONSTRAINTS}
+
+    def min_thrust_needed(self, state: np.ndarray) -> float:
+        """u*, N: the minimum-thrust solution's largest |beta|, if its plan meets every other constraint.
+
+        The plan is checked independently of the solver (constraint_violations),
+        so u* is always the bound of a plan that truly works; NaN if the solve
+        returned none.
+        """
+        program, blocks = self.min_thrust_program, self.covariance_blocks
+        plan = program.solve(state, blocks).plan
+        violations = program.constraint_violations(state, blocks, plan)
+        holds = self.constraints_hold(violations)
+        tolerance = _CHECK_TOLERANCES * program.params.constraint_tolerance
+        exact = violations["initial_state"] <= tolerance and violations["dynamics"] <= tolerance
+        feasible = exact and all(holds[name] for name in CONSTRAINTS if name != "thrust")
+        return _max_thrust(plan) if feasible else float("nan")
+
+    def evaluate(self, b_km: float, phi_deg: float) -> MeshRow:
+        """The paper's first-horizon solve from the zero-thrust guess, its constraint check, and u*."""
+        state = self.initial_state(b_km, phi_deg)
+        solution = self.program.solve(state, self.covariance_blocks)
+        holds = self.constraints_hold(self.program.constraint_violations(state, self.covariance_blocks, solution.plan))
+        return MeshRow(
+            b_km=float(b_km),
+            phi_deg=float(phi_deg),
+            initial_distance_km=float(np.linalg.norm(state[:3])),
+            solver_status=int(solution.status),
+            value=float(solution.value),
+            solve_time_s=float(solution.solve_time_s),
+            thrust_ok=holds["thrust"],
+            min_distance_ok=holds["min_distance"],
+            terminal_distance_ok=holds["terminal_distance"],
+            terminal_covariance_ok=holds["terminal_covariance"],
+            min_thrust_needed_N=self.min_thrust_needed(state),
+        )
+
+
+# One evaluator per worker process, built on first use and reused for every point.
+_worker_cache: dict[str, InitialConditionEvaluator] = {}
+
+
+def _settings_key(scenario: Scenario, solver: str | None) -> str:
+    return json.dumps({"scenario": dataclasses.asdict(scenario), "solver": solver}, sort_keys=True)
+
+
+def _worker_evaluator(scenario: Scenario, solver: str | None) -> InitialConditionEvaluator:
+    key = _settings_key(scenario, solver)
+    if key not in _worker_cache:
+        _worker_cache.clear()
+        _worker_cache[key] = InitialConditionEvaluator(scenario, solver)
+    return _worker_cache[key]
+
+
+def _init_worker(scenario: Scenario, solver: str | None) -> None:
+    _worker_evaluator(scenario, solver)
+
+
+def evaluate_point(point: tuple[float, float], scenario: Scenario, solver: str | None) -> MeshRow:
+    """Evaluates one (b, phi) with this process's cached evaluator (what pool and Dask workers run)."""
+    return _worker_evaluator(scenario, solver).evaluate(*point)
+
+
+def _evaluate_in_pool(point: tuple[float, float]) -> MeshRow:
+    # The pool initializer has built the only evaluator this process holds.
+    (evaluator,) = _worker_cache.values()
+    return evaluator.evaluate(*point)
+
+
+# ---------------------------------------------------------------------- CSV
+def read_mesh_csv(path: str | Path) -> list[MeshRow]:
+    """The complete rows of a mesh CSV; a row cut short by an interruption is skipped."""
+    path = Path(path)
+    with open(path, newline="") as stream:
+        reader = csv.DictReader(stream)
+        if tuple(reader.fieldnames or ()) != MESH_COLUMNS:
+            raise ValueError(f"{path} is not a mesh CSV: columns {reader.fieldnames} != {list(MESH_COLUMNS)}")
+        rows = []
+        for record in reader:
+            try:
+                rows.append(MeshRow.from_csv(record))
+            except (KeyError, TypeError, ValueError):
+                continue
+    return rows
+
+
+def write_mesh_csv(path: str | Path, rows: Iterable[MeshRow]) -> None:
+    """Writes ``rows`` sorted by (b, phi), replacing ``path`` atomically."""
+    path = Path(path)
+    temporary = path.with_name(path.name + ".tmp")
+    with open(temporary, "w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(MESH_COLUMNS)
+        for row in sorted(rows, key=lambda r: r.key):
+            writer.writerow(row.to_csv())
+    os.replace(temporary, path)
+
+
+# -------------------------------------------------------------------- sweep
+def _run_local(
+    points: list[tuple[float, float]], scenario: Scenario, solver: str | None, workers: int
+) -> Iterator[MeshRow]:
+    if workers == 1:
+        evaluator = _worker_evaluator(scenario, solver)
+        for point in points:
+            yield evaluator.evaluate(*point)
+        return
+    # Drake is not fork-safe (its threads and solver state); spawned workers import it afresh.
+    with concurrent.futures.ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_init_worker,
+        initargs=(scenario, solver),
+    ) as pool:
+        futures = [pool.submit(_evaluate_in_pool, point) for point in points]
+        try:
+            for future in concurrent.futures.as_completed(futures):
+                yield future.result()
+        finally:
+            for future in futures:
+                future.cancel()
+
+
+def _run_dask(points: list[tuple[float, float]], scenario: Scenario, solver: str | None, address: str):
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ValueError("--dask-scheduler needs dask[distributed]: pip install 'drake_inspect[cluster]'") from None
+    try:
+        client = Client(address, timeout="20s")
+    except (OSError, TimeoutError) as error:
+        raise ValueError(f"cannot reach the Dask scheduler at {address!r}: {error}") from None
+    with client:
+        futures = client.map(evaluate_point, points, scenario=scenario, solver=solver, pure=False)
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+        finally:
+            client.cancel(futures)
+
+
+def run_mesh(
+    scenario: Scenario,
+    grid: MeshGrid,
+    csv_path: str | Path,
+    solver: str | None = None,
+    workers: int | None = None,
+    dask_scheduler: str | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    on_row: Callable[[MeshRow], None] | None = None,
+) -> list[MeshRow]:
+    """Evaluates every grid point and returns the rows sorted by (b, phi).
+
+    Rows are appended to ``csv_path`` as they complete, so an interrupted run
+    loses only the solves in flight; with ``resume`` the rows already there
+    (for the same scenario and solver) are kept and their points skipped.  At
+    the end the CSV holds exactly the grid's rows, sorted.
+
+    Args:
+        scenario: the settings every point shares (Table 1 by default).
+        grid: the (b, phi) points.
+        csv_path: where the mesh CSV goes; its directory also gets
+            ``mesh_settings.json``, which a resumed run must match.
+        solver: "snopt" or "ipopt" for the paper's solve; the scenario's if None.
+        workers: local processes; all cores if None.  Ignored with
+            ``dask_scheduler``.
+        dask_scheduler: address of a Dask distributed scheduler to run on.
+        resume: keep the rows of an earlier run of the same settings.
+        progress: show a progress bar on stderr.
+        on_row: called with every newly computed row (after it is written).
+    """
+    scenario.validate()
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    require_positive_int("workers", workers)
+    csv_path = Path(csv_path)
+    csv_path.parent.mkdir(parents=True, exist_ok=True)
+    settings_path = csv_path.parent / SETTINGS_FILE
+    settings = _settings_key(scenario, solver)
+    wanted = set(grid.points())
+    done: dict[tuple[float, float], MeshRow] = {}
+    if resume and csv_path.exists():
+        if not settings_path.exists() or settings_path.read_text() != settings:
+            raise ValueError(f"--resume: {csv_path} holds a mesh of other settings (scenario or solver)")
+        done = {row.key: row for row in read_mesh_csv(csv_path) if row.key in wanted}
+    settings_path.write_text(settings)
+    # Rewrite what is kept (drops a row cut short by the interruption), then append.
+    write_mesh_csv(csv_path, done.values())
+    todo = [point for point in grid.points() if point not in done]
+    bar = ProgressBar(len(todo), "feasibility mesh") if progress and todo else None
+    if dask_scheduler is not None:
+        stream = _run_dask(todo, scenario, solver, dask_scheduler)
+    else:
+        stream = _run_local(todo, scenario, solver, min(workers, max(1, len(todo))))
+    try:
+        with open(csv_path, "a", newline="") as output:
+            writer = csv.writer(output)
+            for row in stream:
+                writer.writerow(row.to_csv())
+                output.flush()
+                done[row.key] = row
+                if on_row is not None:
+                    on_row(row)
+                if bar is not None:
+                    bar.update()
+    finally:
+        stream.close()
+        if bar is not None:
+            bar.close()
+    write_mesh_csv(csv_path, done.values())
+    return sorted(done.values(), key=lambda r: r.key)
+
+
+# ------------------------------------------------------------------ summary
+def summarize(rows: list[MeshRow], max_thrust_N: float) -> dict:
+    """Counts per solver status, feasible shares, and solve-time statistics."""
+    statuses = Counter(row.solver_status for row in rows)
+    names = {int(s): s.name for s in SolverStatus}
+    times = np.array([row.solve_time_s for row in rows])
+    u_star = np.array([row.min_thrust_needed_N for row in rows])
+    count = max(1, len(rows))
+    all_hold = [all(getattr(row, f"{name}_ok") for name in CONSTRAINTS) for row in rows]
+    return {
+        "initial_conditions": len(rows),
+        "status_counts": {f"{code} {names.get(code, 'OTHER')}": statuses[code] for code in sorted(statuses)},
+        "converged_feasible_share": statuses[int(SolverStatus.CONVERGED)] / count,
+        "all_constraints_hold_share": sum(all_hold) / count,
+        "min_thrust_feasible_share": float(np.sum(u_star <= max_thrust_N)) / count,
+        "min_thrust_not_found": int(np.sum(np.isnan(u_star))),
+        "solve_time_mean_s": float(times.mean()) if times.size else float("nan"),
+        "solve_time_median_s": float(np.median(times)) if times.size else float("nan"),
+        "solve_time_max_s": float(times.max()) if times.size else float("nan"),
+    }
+
+
+def print_summary(summary: dict, stream=None) -> None:
+    stream = sys.stdout if stream is None else stream
+    lines = [
+        ("initial conditions", summary["initial_conditions"]),
+        ("solver status counts", ", ".join(f"{k}: {v}" for k, v in summary["status_counts"].items())),
+        ("converged feasible (status 1)", f"{100 * summary['converged_feasible_share']:.1f} %"),
+        ("all four constraints hold", f"{100 * summary['all_constraints_hold_share']:.1f} %"),
+        ("feasible by u* <= u_max", f"{100 * summary['min_thrust_feasible_share']:.1f} %"),
+        (
+            "solve time mean / median / max [ms]",
+            f"{1e3 * summary['solve_time_mean_s']:.1f} / {1e3 * summary['solve_time_median_s']:.1f} / "
+            f"{1e3 * summary['solve_time_max_s']:.1f}",
+        ),
+    ]
+    if summary["min_thrust_not_found"]:
+        lines.append(("u* not found (NaN)", summary["min_thrust_not_found"]))
+    if "wall_time_s" in summary:
+        lines.append(("wall time [s]", f"{summary['wall_time_s']:.1f}"))
+    width = max(len(name) for name, _ in lines)
+    for name, value in lines:
+        print(f"{name:<{width}}  {value}", file=stream)
+
+
+# ------------------------------------------------------------------ figures
+#: Colours of the status map: the paper's black/gray/white, other failures distinct.
+STATUS_COLORS = {
+    int(SolverStatus.INFEASIBLE): ("black", "-2: converged, infeasible"),
+    int(SolverStatus.ITERATION_LIMIT): ("gray", "0: iteration limit"),
+    int(SolverStatus.CONVERGED): ("white", "1: converged, feasible"),
+    int(SolverStatus.UNBOUNDED): ("tab:blue", "-3: unbounded"),
+    int(SolverStatus.FAILED): ("tab:red", "-4: other failure"),
+}
+
+
+def mesh_arrays(rows: list[MeshRow], column: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(b_km, phi_deg, values) with values[i, j] at (phi_deg[i], b_km[j]); NaN where a point is missing."""
+    b = np.array(sorted({row.b_km for row in rows}))
+    phi = np.array(sorted({row.phi_deg for row in rows}))
+    values = np.full((phi.size, b.size), np.nan)
+    column_of_b = {v: j for j, v in enumerate(b)}
+    row_of_phi = {v: i for i, v in enumerate(phi)}
+    for row in rows:
+        values[row_of_phi[row.phi_deg], column_of_b[row.b_km]] = float(getattr(row, column))
+    return b, phi, values
+
+
+def write_mesh_figures(rows: list[MeshRow], output_dir: str | Path, max_thrust_N: float) -> list[Path]:
+    """The value-function, solver-status, per-constraint and u* maps over (b, phi), as PNGs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+
+    def axes_setup(ax, title):
+        ax.set(xlabel="semi-minor axis b [km]", ylabel="in-plane phase $\\phi$ [deg]", title=title)
+        ax.set_facecolor("0.85")  # missing points (NaN) show as light gray
+
+    def save(fig, name, rect=(0, 0, 1, 1)):
+        fig.tight_layout(rect=rect)
+        path = output_dir / name
+        fig.savefig(path, dpi=130)
+        plt.close(fig)
+        paths.append(path)
+
+    def log_norm(values, floor=0.0):
+        positive = values[np.isfinite(values) & (values > floor)]
+        if positive.size == 0:
+            return None
+        low, high = positive.min(), positive.max()
+        return LogNorm(vmin=low, vmax=high if high > low else low * 10, clip=True)
+
+    b, phi, value = mesh_arrays(rows, "value")
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    mesh = ax.pcolormesh(b, phi, np.where(value > 0, value, np.nan), shading="nearest", norm=log_norm(value))
+    fig.colorbar(mesh, ax=ax, label="J* (eq. 22, log scale)")
+    axes_setup(ax, "Value function of the first horizon (valid where status = 1)")
+    save(fig, "value_function.png")
+
+    _, _, status = mesh_arrays(rows, "solver_status")
+    codes = sorted(STATUS_COLORS)
+    cmap = ListedColormap([STATUS_COLORS[c][0] for c in codes])
+    norm = BoundaryNorm([c - 0.5 for c in codes] + [codes[-1] + 0.5], cmap.N)
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    ax.pcolormesh(b, phi, status, shading="nearest", cmap=cmap, norm=norm, edgecolors="0.7", linewidth=0.2)
+    present = sorted({row.solver_status for row in rows})
+    handles = [Patch(facecolor=STATUS_COLORS[c][0], edgecolor="0.5", label=STATUS_COLORS[c][1]) for c in present]
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), title="solver status")
+    axes_setup(ax, "Solver status of the first horizon (fmincon flags)")
+    save(fig, "solver_status.png")
+
+    titles = {
+        "thrust": "thrust |$\\beta_k$| $\\leq$ u_max",
+        "min_distance": "minimum distance |$r_k$| $\\geq$ r_min",
+        "terminal_distance": "terminal distance |$r_N$| $\\leq$ r_max",
+        "terminal_covariance": "terminal covariance tr $\\Gamma_N \\leq \\Gamma_f$",
+    }
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), sharex=True, sharey=True)
+    binary = ListedColormap(["black", "white"])
+    for ax, name in zip(axes.flat, CONSTRAINTS):
+        _, _, holds = mesh_arrays(rows, f"{name}_ok")
+        ax.pcolormesh(b, phi, holds, shading="nearest", cmap=binary, vmin=0, vmax=1, edgecolors="0.7", linewidth=0.2)
+        axes_setup(ax, titles[name])
+    fig.legend(
+        handles=[Patch(facecolor="white", edgecolor="0.5", label="holds"), Patch(facecolor="black", label="violated")],
+        loc="lower center",
+        ncol=2,
+    )
+    fig.suptitle("Constraints at the returned point of the first-horizon solve")
+    save(fig, "constraint_feasibility.png", rect=(0, 0.04, 1, 1))
+
+    _, _, u_star = mesh_arrays(rows, "min_thrust_needed_N")
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    # Near the target u* is zero up to solver round-off; colour it with the floor.
+    floor = 1e-3 * max_thrust_N
+    norm = log_norm(u_star, floor)
+    mesh = ax.pcolormesh(b, phi, np.maximum(u_star, floor), shading="nearest", norm=norm, cmap="viridis")
+    fig.colorbar(mesh, ax=ax, label="u* [N] (log scale)", extend="min")
+    finite = u_star[np.isfinite(u_star)]
+    if b.size > 1 and phi.size > 1 and finite.size and finite.min() < max_thrust_N < finite.max():
+        ax.contour(b, phi, u_star, levels=[max_thrust_N], colors="red", linewidths=1.5)
+        ax.legend(handles=[Line2D([], [], color="red", label=f"u* = u_max = {max_thrust_N:g} N")], loc="upper right")
+    axes_setup(ax, f"Smallest thrust bound u* (feasible where u* $\\leq$ {max_thrust_N:g} N)")
+    save(fig, "min_thrust_needed.png")
+    return paths

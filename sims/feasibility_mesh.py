@@ -1,0 +1,131 @@
+"""The paper's initial-condition feasibility mesh over NMC semi-minor axis b and phase phi.
+
+    python sims/feasibility_mesh.py [--scenario FILE] [--solver snopt|ipopt]
+        [--b-range MIN MAX] [--b-points K] [--phi-range MIN MAX] [--phi-points K]
+        [--workers W | --dask-scheduler ADDRESS] [--resume] [--output-dir DIR] [--no-plots]
+
+Writes mesh.csv (one row per initial condition, sorted by b then phi) and the
+maps value_function.png, solver_status.png, constraint_feasibility.png and
+min_thrust_needed.png into the output directory, then prints a summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+from drake_inspect.feasibility_mesh import (
+    MeshRow,
+    make_grid,
+    print_summary,
+    run_mesh,
+    summarize,
+    write_mesh_figures,
+)
+from drake_inspect.scenario import Scenario, load_scenario
+
+DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
+
+
+@dataclasses.dataclass
+class MeshResult:
+    """What one mesh run returns."""
+
+    rows: list[MeshRow]  # one per initial condition, sorted by (b, phi)
+    summary: dict  # see drake_inspect.feasibility_mesh.summarize, plus wall_time_s
+    paths: list[Path]  # mesh.csv, then the figures
+
+
+def simulate(
+    scenario: Scenario | None = None,
+    b_range_km: tuple[float, float] = (0.05, 10.0),
+    b_points: int = 40,
+    phi_range_deg: tuple[float, float] = (0.0, 360.0),
+    phi_points: int = 37,
+    solver: str | None = None,
+    workers: int | None = None,
+    dask_scheduler: str | None = None,
+    output_dir: str | Path = "output/feasibility_mesh",
+    resume: bool = False,
+    plots: bool = True,
+    progress: bool = False,
+) -> MeshResult:
+    """Runs the mesh (Table 1 unless ``scenario``) and writes its CSV and figures into ``output_dir``."""
+    scenario = dataclasses.replace(scenario) if scenario is not None else Scenario()
+    grid = make_grid(b_range_km, b_points, phi_range_deg, phi_points)
+    output_dir = Path(output_dir)
+    csv_path = output_dir / "mesh.csv"
+    start = time.perf_counter()
+    rows = run_mesh(
+        scenario,
+        grid,
+        csv_path,
+        solver=solver,
+        workers=workers,
+        dask_scheduler=dask_scheduler,
+        resume=resume,
+        progress=progress,
+    )
+    summary = summarize(rows, scenario.mpc.max_thrust_N)
+    summary["wall_time_s"] = time.perf_counter() - start
+    paths = [csv_path]
+    if plots:
+        paths += write_mesh_figures(rows, output_dir, scenario.mpc.max_thrust_N)
+    return MeshResult(rows=rows, summary=summary, paths=paths)
+
+
+class _OneLineErrorParser(argparse.ArgumentParser):
+    def error(self, message: str):
+        # main() reports it like every other input error: one line, exit code 2.
+        raise ValueError(message)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _OneLineErrorParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: paper.yaml)")
+    parser.add_argument("--solver", choices=("snopt", "ipopt"), help="override the scenario's solver")
+    parser.add_argument("--b-range", type=float, nargs=2, metavar=("MIN", "MAX"), default=(0.05, 10.0), help="km")
+    parser.add_argument("--b-points", type=int, default=40, metavar="K", help="b values, ends included")
+    parser.add_argument("--phi-range", type=float, nargs=2, metavar=("MIN", "MAX"), default=(0.0, 360.0), help="deg")
+    parser.add_argument("--phi-points", type=int, default=37, metavar="K", help="phi values, ends included")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="W", help="local worker processes (default: all cores)")
+    where.add_argument("--dask-scheduler", metavar="ADDRESS", help="run on this Dask distributed scheduler")
+    parser.add_argument("--resume", action="store_true", help="keep the rows of an interrupted run in DIR")
+    parser.add_argument("--output-dir", type=Path, default=Path("output/feasibility_mesh"), metavar="DIR")
+    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    try:
+        args = parser.parse_args(argv)
+        scenario = load_scenario(args.scenario)
+        result = simulate(
+            scenario,
+            b_range_km=tuple(args.b_range),
+            b_points=args.b_points,
+            phi_range_deg=tuple(args.phi_range),
+            phi_points=args.phi_points,
+            solver=args.solver,
+            workers=args.workers,
+            dask_scheduler=args.dask_scheduler,
+            output_dir=args.output_dir,
+            resume=args.resume,
+            plots=not args.no_plots,
+            progress=True,
+        )
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(
+            f"interrupted; completed rows are in {args.output_dir / 'mesh.csv'} (rerun with --resume)", file=sys.stderr
+        )
+        return 130
+    print_summary(result.summary)
+    print(f"outputs in {args.output_dir}: " + ", ".join(p.name for p in result.paths))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
