@@ -22,7 +22,6 @@ S Gamma_f (the covariance cost at the terminal bound).  None of this changes
 the optimum; J* is reported unscaled and includes the constant S tr(Gamma_0).
 """
 
-
 import dataclasses
 import enum
 import logging
@@ -117,7 +116,9 @@ class MpcParams:
         require_positive(f"{prefix}.min_distance_km", self.min_distance_km)
         require_positive(f"{prefix}.max_terminal_distance_km", self.max_terminal_distance_km)
         require_less(
-            f"{prefix}.min_distance_km", self.min_distance_km, f"{prefix}.max_terminal_distance_km",
+            f"{prefix}.min_distance_km",
+            self.min_distance_km,
+            f"{prefix}.max_terminal_distance_km",
             self.max_terminal_distance_km,
         )
         require_positive(f"{prefix}.max_thrust_N", self.max_thrust_N)
@@ -159,10 +160,19 @@ def covariance_channels(covariance_blocks: np.ndarray, num_channels: int) -> tup
     eigenvalues than channels.
     """
     blocks = np.asarray(covariance_blocks, dtype=float).reshape(-1, 3, 3)
-    eigenvalues = np.sort(np.linalg.eigvalsh(0.5 * (blocks + blocks.swapaxes(1, 2))).ravel())
+    diagonal = np.diagonal(blocks, axis1=1, axis2=2)
+    if np.count_nonzero(blocks) == np.count_nonzero(diagonal):
+        # Diagonal blocks (the paper's filter keeps them so): their eigenvalues
+        # are the diagonal, exactly as eigvalsh returns them, at a fraction of the cost.
+        eigenvalues = np.sort(diagonal.ravel())
+    else:
+        eigenvalues = np.sort(np.linalg.eigvalsh(0.5 * (blocks + blocks.swapaxes(1, 2))).ravel())
     if not (np.all(np.isfinite(eigenvalues)) and eigenvalues[0] > 0):
         raise ValueError("covariance must be finite and positive definite")
     boundaries = np.flatnonzero(np.diff(eigenvalues) > _CHANNEL_RELATIVE_TOLERANCE * eigenvalues[1:]) + 1
+    if boundaries.size == 0 and num_channels == 1:
+        # The paper's case, once per solve: one eigenvalue, one channel.
+        return np.array([eigenvalues.mean()]), np.array([float(eigenvalues.size)])
     groups = np.split(eigenvalues, boundaries)
     if len(groups) > num_channels:
         raise ValueError(
@@ -221,9 +231,11 @@ def solver_options(params: MpcParams, solver_name: str, print_file: str) -> Solv
         options.SetOption(sid, "Major feasibility tolerance", p.constraint_tolerance)
         options.SetOption(sid, "Major optimality tolerance", p.optimality_tolerance)
         # The exit summary, which holds the iteration count, is printed at any
-        # level; the per-iteration log SNOPT writes by default costs ~1 ms a solve.
+        # level; the per-iteration log and the solution listing SNOPT writes by
+        # default cost ~1.5 ms a solve.
         options.SetOption(sid, "Major print level", 0)
         options.SetOption(sid, "Minor print level", 0)
+        options.SetOption(sid, "Solution", "No")
     else:
         sid = IpoptSolver.id()
         options.SetOption(sid, "max_iter", p.max_iterations)
@@ -295,6 +307,12 @@ class InspectionMpcProgram:
         self._A, self._B = discretize_hcw(plant, time_step_s)
         self._num_channels = num_covariance_channels
         self._build()
+        # Positions of the variables in the program's vector, so that solve()
+        # writes guesses and reads solutions by index rather than by Variable lookup.
+        self._index = {
+            name: np.array(self._prog.FindDecisionVariableIndices(variables.reshape(-1)))
+            for name, variables in (("xi", self._xi), ("u", self._u), ("s", self._s), ("m", self._m))
+        }
         self._solver = SnoptSolver() if self.solver_name == "snopt" else IpoptSolver()
         self._workdir = tempfile.TemporaryDirectory(prefix="drake_inspect_")
         self._print_file = os.path.join(self._workdir.name, "solver.out")
@@ -468,15 +486,16 @@ class InspectionMpcProgram:
         self._initial_channels.evaluator().set_bounds(log_variances, log_variances)
         self._multiplicities.evaluator().set_bounds(multiplicities, multiplicities)
 
+        index = self._index
         initial_guess = np.zeros(self._prog.num_vars())
         guess_states = guess.states.copy()
         guess_states[0] = state
         prog = self._prog
-        prog.SetDecisionVariableValueInVector(self._xi, np.linalg.solve(self._D, guess_states.T).T, initial_guess)
-        prog.SetDecisionVariableValueInVector(self._u, guess.thrust_N, initial_guess)
+        initial_guess[index["xi"]] = np.linalg.solve(self._D, guess_states.T).T.reshape(-1)
+        initial_guess[index["u"]] = np.asarray(guess.thrust_N, dtype=float).reshape(-1)
         guess_channels = self._channel_trajectory(guess_states, variances)
-        prog.SetDecisionVariableValueInVector(self._s, np.log(guess_channels), initial_guess)
-        prog.SetDecisionVariableValueInVector(self._m, multiplicities, initial_guess)
+        initial_guess[index["s"]] = np.log(guess_channels).reshape(-1)
+        initial_guess[index["m"]] = multiplicities
         if self.objective == "min_thrust_bound":
             bound_guess = max(float(np.abs(guess.thrust_N).max()), self.params.max_thrust_N)
             prog.SetDecisionVariableValueInVector(self._thrust_bound, [bound_guess], initial_guess)
@@ -485,9 +504,10 @@ class InspectionMpcProgram:
         result = self._solver.Solve(prog, initial_guess, self._options)
         solve_time = time.perf_counter() - start
 
-        states = (self._D @ result.GetSolution(self._xi).T).T
-        thrust = np.array(result.GetSolution(self._u)).reshape(-1, 3)
-        channels = np.exp(np.array(result.GetSolution(self._s)).reshape(-1, self._num_channels))
+        solution = result.get_x_val()
+        states = (self._D @ solution[index["xi"]].reshape(-1, 6).T).T
+        thrust = solution[index["u"]].reshape(-1, 3)
+        channels = np.exp(solution[index["s"]].reshape(-1, self._num_channels))
         trace = channels @ multiplicities
         if self.objective == "min_thrust_bound":
             value = result.GetSolution(self._thrust_bound)[0]

@@ -1,0 +1,569 @@
+"""Times the MPC solve: the project's formulation against the literal transcription of eqs. 22-33.
+
+One run, one machine, so every target is a ratio measured in the same run:
+
+* the paper's closed loop, project formulation (Drake diagram, Simulator)
+  and literal transcription (exact ZOH step + Kalman covariance step in numpy,
+  the literal program deciding the thrust), each with SNOPT and IPOPT;
+* J* of both formulations on the same (state, covariance) inputs: along each
+  literal closed loop the project's program is solved at the states it visits,
+  and the literal one, with IPOPT's tol tightened, at the states of the
+  project's SNOPT loop;
+* warm (shifted plan) against cold (the paper's zero-thrust guess; an
+  all-zero plan) starts of the project's program, replayed on the project's
+  SNOPT closed loop;
+* growth of the solve time with the horizon N and the number of points.
+
+Writes ``bench.json`` into ``--output-dir`` and prints a table; about four
+minutes on two cores.  ``--quick`` is a smoke run (six literal steps, four
+steps per horizon and point count, the literal program up to N = 16).
+"""
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from importlib.metadata import version
+from pathlib import Path
+
+import numpy as np
+
+from drake_inspect.closed_loop import run_closed_loop
+from drake_inspect.hcw_plant import discretize_hcw
+from drake_inspect.kalman import covariance_step, vector_to_blocks
+from drake_inspect.mpc_program import InspectionMpcProgram, MpcPlan, MpcSolution, SolverStatus
+from drake_inspect.reference_mpc import solve_literal_transcription
+from drake_inspect.scenario import Scenario
+from drake_inspect.target_sensor import cube_face_points
+
+SOLVERS = ("snopt", "ipopt")
+HORIZONS = (8, 16, 32, 64)
+POINT_COUNTS = (8, 64, 512)
+#: Targets of the issue, as ratios measured in one run.
+MIN_SPEEDUP = 20.0
+MAX_VALUE_RELATIVE_DIFFERENCE = 1e-6
+MAX_WARM_TO_COLD_ITERATIONS = 0.5
+MAX_GROWTH_EXPONENT = 1.0
+MAX_GLUE_FRACTION = 0.2
+#: IPOPT's tol for the literal program in the accuracy check (the project's default is 1e-8).
+REFERENCE_IPOPT_TOLERANCE = 1e-10
+
+
+@dataclasses.dataclass
+class Budget:
+    """How much of each measurement a run does."""
+
+    literal_steps: int | None  # literal closed-loop steps; None: the whole run
+    scaling_steps: int  # closed-loop steps per horizon / point count
+    literal_scaling_steps: int  # literal solves per horizon / point count
+    literal_point_counts: tuple[int, ...]
+    literal_horizons: tuple[int, ...]
+    closed_loop_repeats: int  # runs of each project closed loop (the machine is noisy)
+
+
+# The literal program at 512 points (12k variables) did not finish one IPOPT solve in six minutes; its
+# solve time grows faster than linearly in N, so N = 64 is left out too.
+FULL = Budget(None, 10, 1, (8, 64), (8, 16, 32), 5)
+QUICK = Budget(6, 4, 1, (8, 64), (8, 16), 2)
+
+
+def cpu_name() -> str:
+    try:
+        for line in subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout.splitlines():
+            if line.startswith("Model name"):
+                return line.split(":", 1)[1].strip()
+    except (OSError, subprocess.CalledProcessError):
+        pass
+    return platform.processor() or "unknown"
+
+
+def stats(solve_times_s, iterations) -> dict:
+    """Per-step timing and iteration statistics (times in ms)."""
+    t = 1e3 * np.asarray(solve_times_s, float)
+    its = np.asarray(iterations, float)
+    return {
+        "steps": int(t.size),
+        "median_ms": float(np.median(t)),
+        "p90_ms": float(np.percentile(t, 90)),
+        "max_ms": float(t.max()),
+        "total_s": float(t.sum() / 1e3),
+        "median_iterations": float(np.median(its)),
+        "mean_iterations": float(its.mean()),
+    }
+
+
+def status_counts(statuses) -> dict:
+    return {s.name: int(sum(1 for x in statuses if x == s)) for s in SolverStatus}
+
+
+def growth_exponent(sizes, times) -> float:
+    """p of the least-squares fit time ~ size^p (log-log)."""
+    return float(np.polyfit(np.log(sizes), np.log(times), 1)[0])
+
+
+def make_program(scenario: Scenario, solver: str, horizon: int | None = None, **mpc) -> InspectionMpcProgram:
+    params = dataclasses.replace(scenario.mpc, solver=solver, **mpc)
+    if horizon is not None:
+        params.horizon_steps = horizon
+    return InspectionMpcProgram(
+        scenario.plant, scenario.sensor, scenario.estimator.process_noise_km2, params, scenario.time_step_s
+    )
+
+
+def initial_blocks(scenario: Scenario, num_points: int) -> np.ndarray:
+    return np.repeat(np.array(scenario.estimator.initial_covariance_km2)[None], num_points, axis=0)
+
+
+class NumpyLoop:
+    """The paper's loop without the Simulator: exact ZOH plant step and the Kalman covariance step."""
+
+    def __init__(self, scenario: Scenario):
+        self._scenario = scenario
+        self._A, self._B = discretize_hcw(scenario.plant, scenario.time_step_s)
+
+    def step(self, state, blocks, thrust):
+        u_max = self._scenario.mpc.max_thrust_N
+        state = self._A @ state + self._B @ np.clip(thrust, -u_max, u_max)
+        variance = float(self._scenario.sensor.measurement_variance_km2(state[:3]))
+        return state, covariance_step(blocks, self._scenario.estimator.process_noise_km2, variance)
+
+
+def solve_warm(program: InspectionMpcProgram, state, blocks, previous: MpcSolution | None) -> MpcSolution:
+    warm = previous is not None and previous.status in (SolverStatus.CONVERGED, SolverStatus.ITERATION_LIMIT)
+    return program.solve(state, blocks, program.shifted_plan(previous.plan, state) if warm else None)
+
+
+def relative_difference(a: float, b: float) -> float:
+    return abs(a - b) / abs(b)
+
+
+# ---------------------------------------------------------------- measurements
+def project_closed_loops(scenario: Scenario, budget: Budget) -> dict:
+    """The Drake diagram, ``budget.closed_loop_repeats`` times; the run of median wall time is reported."""
+    runs = {}
+    for solver in SOLVERS:
+        repeats = [
+            run_closed_loop(dataclasses.replace(scenario, mpc=dataclasses.replace(scenario.mpc, solver=solver)))
+            for _ in range(budget.closed_loop_repeats)
+        ]
+        glue = [1.0 - float(r.solve_time_s.sum()) / r.wall_time_s for r in repeats]
+        run = sorted(repeats, key=lambda r: r.wall_time_s)[len(repeats) // 2]
+        solver_time = float(run.solve_time_s.sum())
+        runs[solver] = {
+            **stats(run.solve_time_s, run.iterations),
+            "status_counts": status_counts(run.solver_status),
+            "closed_loop_wall_s": run.wall_time_s,
+            "solver_fraction": solver_time / run.wall_time_s,
+            "glue_fraction": 1.0 - solver_time / run.wall_time_s,
+            "repeats_wall_s": [r.wall_time_s for r in repeats],
+            "repeats_glue_fraction": glue,
+            "_run": run,
+        }
+    return runs
+
+
+def literal_closed_loops(scenario: Scenario, budget: Budget) -> dict:
+    """Literal program in the loop; the project's program solved on the same inputs at every step."""
+    loop = NumpyLoop(scenario)
+    steps = scenario.num_steps if budget.literal_steps is None else budget.literal_steps
+    out = {}
+    for solver in SOLVERS:
+        params = dataclasses.replace(scenario.mpc, solver=solver)
+        projects = {s: make_program(scenario, s) for s in SOLVERS}
+        previous = dict.fromkeys(SOLVERS)
+        state, blocks = np.array(scenario.initial_state), initial_blocks(scenario, 8)
+        times, step_times, its, statuses = [], [], [], []
+        differences = {s: [] for s in SOLVERS}
+        optimized_part_differences = {s: [] for s in SOLVERS}
+        thrust_differences = {s: [] for s in SOLVERS}
+        S = scenario.mpc.covariance_weight_per_km2
+        start = time.perf_counter()
+        for _ in range(steps):
+            call = time.perf_counter()
+            literal = solve_literal_transcription(
+                state,
+                blocks,
+                scenario.plant,
+                scenario.sensor,
+                scenario.estimator.process_noise_km2,
+                params,
+                scenario.time_step_s,
+            )
+            step_times.append(time.perf_counter() - call)
+            times.append(literal.solve_time_s)
+            its.append(literal.iterations)
+            statuses.append(literal.status)
+            for s, program in projects.items():
+                project = previous[s] = solve_warm(program, state, blocks, previous[s])
+                if literal.status == project.status == SolverStatus.CONVERGED:
+                    constant = S * float(np.trace(blocks, axis1=1, axis2=2).sum())
+                    differences[s].append(relative_difference(literal.value, project.value))
+                    optimized_part_differences[s].append(
+                        relative_difference(literal.value - constant, project.value - constant)
+                    )
+                    thrust_difference = np.abs(literal.plan.thrust_N[0] - project.plan.thrust_N[0]).max()
+                    thrust_differences[s].append(float(thrust_difference))
+            state, blocks = loop.step(state, blocks, literal.plan.thrust_N[0])
+        wall = time.perf_counter() - start
+        out[solver] = {
+            **stats(times, its),
+            "per_step_with_build": stats(step_times, its),
+            "status_counts": status_counts(statuses),
+            "closed_loop_wall_s": wall,
+            "value_comparison": {
+                f"project_{s}": {
+                    "steps_both_converged": len(differences[s]),
+                    "max_relative_difference": float(max(differences[s], default=np.nan)),
+                    "max_relative_difference_excluding_S_tr_Gamma0": float(
+                        max(optimized_part_differences[s], default=np.nan)
+                    ),
+                    "max_first_thrust_difference_N": float(max(thrust_differences[s], default=np.nan)),
+                }
+                for s in SOLVERS
+            },
+        }
+    return out
+
+
+def reference_accuracy(scenario: Scenario, project_runs: dict, budget: Budget) -> dict:
+    """The literal program with IPOPT's tol tightened, on the inputs of the project's SNOPT closed loop.
+
+    At Table 1's tolerances the unscaled literal problem lets IPOPT stop while
+    J* (~1e-4 on the keep-out sphere) still carries a relative error far above
+    1e-6; this shows how closely the two optima agree when it does not.
+    """
+    run = project_runs["snopt"]["_run"]
+    steps = len(run.states) if budget.literal_steps is None else budget.literal_steps
+    params = dataclasses.replace(scenario.mpc, solver="ipopt", ipopt_tolerance=REFERENCE_IPOPT_TOLERANCE)
+    differences, thrust_differences, statuses = [], [], []
+    for i in range(steps):
+        blocks = vector_to_blocks(run.covariance_km2[i])
+        literal = solve_literal_transcription(
+            run.states[i],
+            blocks,
+            scenario.plant,
+            scenario.sensor,
+            scenario.estimator.process_noise_km2,
+            params,
+            scenario.time_step_s,
+        )
+        statuses.append(literal.status)
+        if literal.status == run.solver_status[i] == SolverStatus.CONVERGED:
+            differences.append(relative_difference(literal.value, run.value[i]))
+            thrust_differences.append(float(np.abs(literal.plan.thrust_N[0] - run.thrust_N[i]).max()))
+    return {
+        "ipopt_tolerance": REFERENCE_IPOPT_TOLERANCE,
+        "steps": steps,
+        "status_counts": status_counts(statuses),
+        "steps_both_converged": len(differences),
+        "max_relative_difference": float(max(differences, default=np.nan)),
+        "median_relative_difference": float(np.median(differences)) if differences else float("nan"),
+        "max_first_thrust_difference_N": float(max(thrust_differences, default=np.nan)),
+    }
+
+
+def cold_versus_warm(scenario: Scenario, project_runs: dict) -> dict:
+    """The project's program replayed on the project's SNOPT closed loop, warm and cold."""
+    run = project_runs["snopt"]["_run"]
+    inputs = [(x, vector_to_blocks(p)) for x, p in zip(run.states, run.covariance_km2)]
+    out = {}
+    for solver in SOLVERS:
+        program = make_program(scenario, solver)
+        warm, previous = [], None
+        for state, blocks in inputs:
+            previous = solve_warm(program, state, blocks, previous)
+            warm.append(previous)
+        N = program.horizon_steps
+        zero_plan = MpcPlan(states=np.zeros((N + 1, 6)), thrust_N=np.zeros((N, 3)))
+        starts = {
+            "warm": warm,
+            # The paper's first-horizon guess, used at every step.
+            "cold": [program.solve(state, blocks) for state, blocks in inputs],
+            # No information at all: every state and thrust zero (the channels follow them).
+            "cold_zero_plan": [program.solve(state, blocks, zero_plan) for state, blocks in inputs],
+        }
+        row = {}
+        for name, solutions in starts.items():
+            row[name] = stats([s.solve_time_s for s in solutions], [s.iterations for s in solutions])
+            row[name]["status_counts"] = status_counts([s.status for s in solutions])
+        for cold in ("cold", "cold_zero_plan"):
+            row[f"warm_to_{cold}_median_iterations"] = row["warm"]["median_iterations"] / row[cold]["median_iterations"]
+            row[f"warm_to_{cold}_median_time"] = row["warm"]["median_ms"] / row[cold]["median_ms"]
+            row[f"warm_to_{cold}_mean_iterations"] = row["warm"]["mean_iterations"] / row[cold]["mean_iterations"]
+        out[solver] = row
+    return out
+
+
+def horizon_scaling(scenario: Scenario, budget: Budget) -> dict:
+    loop = NumpyLoop(scenario)
+    out = {}
+    for solver in SOLVERS:
+        rows = []
+        for N in HORIZONS:
+            program = make_program(scenario, solver, horizon=N)
+            state, blocks, previous, solutions = np.array(scenario.initial_state), initial_blocks(scenario, 8), None, []
+            for _ in range(budget.scaling_steps):
+                previous = solve_warm(program, state, blocks, previous)
+                solutions.append(previous)
+                state, blocks = loop.step(state, blocks, previous.plan.thrust_N[0])
+            row = stats([s.solve_time_s for s in solutions], [s.iterations for s in solutions])
+            row["horizon_steps"] = N
+            row["median_ms_per_stage"] = row["median_ms"] / N
+            row["median_ms_per_iteration"] = float(
+                np.median([1e3 * s.solve_time_s / max(s.iterations, 1) for s in solutions])
+            )
+            row["status_counts"] = status_counts([s.status for s in solutions])
+            converged = [1e3 * s.solve_time_s for s in solutions if s.status == SolverStatus.CONVERGED]
+            row["median_ms_converged_steps"] = float(np.median(converged)) if converged else float("nan")
+            rows.append(row)
+        out[f"project_{solver}"] = rows
+    rows = []
+    literal_params = dataclasses.replace(scenario.mpc, solver="ipopt")
+    state, blocks = np.array(scenario.initial_state), initial_blocks(scenario, 8)
+    for N in budget.literal_horizons:
+        solutions = [
+            solve_literal_transcription(
+                state,
+                blocks,
+                scenario.plant,
+                scenario.sensor,
+                scenario.estimator.process_noise_km2,
+                dataclasses.replace(literal_params, horizon_steps=N),
+                scenario.time_step_s,
+            )
+            for _ in range(budget.literal_scaling_steps)
+        ]
+        row = stats([s.solve_time_s for s in solutions], [s.iterations for s in solutions])
+        row.update(horizon_steps=N, median_ms_per_stage=row["median_ms"] / N)
+        row["status_counts"] = status_counts([s.status for s in solutions])
+        rows.append(row)
+    out["literal_ipopt"] = rows
+    for name, series in out.items():
+        sizes = [r["horizon_steps"] for r in series]
+        out[name] = {
+            "rows": series,
+            "growth_exponent": growth_exponent(sizes, [r["median_ms"] for r in series]),
+            "growth_exponent_per_iteration": growth_exponent(
+                sizes, [r["median_ms"] / max(r["median_iterations"], 1.0) for r in series]
+            ),
+        }
+    return out
+
+
+def point_scaling(scenario: Scenario, budget: Budget) -> dict:
+    """Points spread over the cube's faces, with Gamma_f scaled by a/8 and S by 8/a.
+
+    The scaling keeps the per-point problem Table 1's (the same optimum for
+    every count), so the times measure size, not a different trade-off.
+    With isotropic sensing the points' positions never enter the MPC, only
+    their number: the project's program is the same for every count (one
+    covariance channel of multiplicity 3a), the literal one carries 3a
+    covariance variables per stage.
+    """
+    loop = NumpyLoop(scenario)
+    out = {"project_snopt": [], "literal_ipopt": []}
+    for count in POINT_COUNTS:
+        points = cube_face_points(scenario.sensor.cube_side_length_km, count)
+        per_point = {
+            "terminal_covariance_trace_km2": scenario.mpc.terminal_covariance_trace_km2 * count / 8,
+            "covariance_weight_per_km2": scenario.mpc.covariance_weight_per_km2 * 8 / count,
+        }
+        program = make_program(scenario, "snopt", **per_point)
+        state, blocks, previous = np.array(scenario.initial_state), initial_blocks(scenario, len(points)), None
+        solutions, calls, kalman = [], [], []
+        for _ in range(budget.scaling_steps):
+            start = time.perf_counter()
+            previous = solve_warm(program, state, blocks, previous)
+            calls.append(time.perf_counter() - start)
+            solutions.append(previous)
+            start = time.perf_counter()
+            state, blocks = loop.step(state, blocks, previous.plan.thrust_N[0])
+            kalman.append(time.perf_counter() - start)
+        row = stats([s.solve_time_s for s in solutions], [s.iterations for s in solutions])
+        row.update(
+            points=count,
+            median_solve_call_ms=1e3 * float(np.median(calls)),
+            median_kalman_step_ms=1e3 * float(np.median(kalman)),
+            status_counts=status_counts([s.status for s in solutions]),
+        )
+        out["project_snopt"].append(row)
+        if count not in budget.literal_point_counts:
+            continue
+        params = dataclasses.replace(scenario.mpc, solver="ipopt", **per_point)
+        state, blocks, solutions, calls = np.array(scenario.initial_state), initial_blocks(scenario, count), [], []
+        for _ in range(budget.literal_scaling_steps):
+            start = time.perf_counter()
+            solutions.append(
+                solve_literal_transcription(
+                    state,
+                    blocks,
+                    scenario.plant,
+                    scenario.sensor,
+                    scenario.estimator.process_noise_km2,
+                    params,
+                    scenario.time_step_s,
+                )
+            )
+            calls.append(time.perf_counter() - start)
+        row = stats([s.solve_time_s for s in solutions], [s.iterations for s in solutions])
+        row.update(
+            points=count,
+            covariance_variables_per_stage=3 * count,
+            median_build_and_solve_ms=1e3 * float(np.median(calls)),
+            status_counts=status_counts([s.status for s in solutions]),
+        )
+        out["literal_ipopt"].append(row)
+    for name, series in out.items():
+        counts = [r["points"] for r in series]
+        out[name] = {
+            "rows": series,
+            "growth_exponent": growth_exponent(counts, [r["median_ms"] for r in series]),
+            "growth_exponent_per_iteration": growth_exponent(
+                counts, [r["median_ms"] / max(r["median_iterations"], 1.0) for r in series]
+            ),
+        }
+    return out
+
+
+# --------------------------------------------------------------------- report
+def targets(report: dict) -> dict:
+    project, literal = report["closed_loop"]["project"], report["closed_loop"]["literal"]
+    comparison = literal["ipopt"]["value_comparison"]["project_snopt"]
+    accuracy = report["reference_accuracy"]
+    speedup = literal["ipopt"]["median_ms"] / project["snopt"]["median_ms"]
+    warm = report["cold_versus_warm"]["snopt"]["warm_to_cold_median_iterations"]
+    warm_zero = report["cold_versus_warm"]["snopt"]["warm_to_cold_zero_plan_median_iterations"]
+    horizon = report["horizon_scaling"]["project_snopt"]["growth_exponent"]
+    points = report["point_scaling"]["project_snopt"]["growth_exponent"]
+    glue = project["snopt"]["glue_fraction"]
+    return {
+        "speedup_project_snopt_vs_literal_ipopt": {"value": speedup, "target": f">= {MIN_SPEEDUP}"},
+        "max_relative_value_difference": {
+            "value": comparison["max_relative_difference"],
+            "target": f"<= {MAX_VALUE_RELATIVE_DIFFERENCE}",
+        },
+        "max_relative_value_difference_literal_tightened": {
+            "value": accuracy["max_relative_difference"],
+            "target": f"<= {MAX_VALUE_RELATIVE_DIFFERENCE}",
+        },
+        "warm_to_cold_median_iterations_snopt": {"value": warm, "target": f"<= {MAX_WARM_TO_COLD_ITERATIONS}"},
+        "warm_to_cold_zero_plan_median_iterations_snopt": {
+            "value": warm_zero,
+            "target": f"<= {MAX_WARM_TO_COLD_ITERATIONS}",
+        },
+        "horizon_growth_exponent_project_snopt": {"value": horizon, "target": f"<= {MAX_GROWTH_EXPONENT}"},
+        "point_growth_exponent_project_snopt": {"value": points, "target": f"<= {MAX_GROWTH_EXPONENT}"},
+        "glue_fraction_project_snopt": {"value": glue, "target": f"< {MAX_GLUE_FRACTION}"},
+        "held": {
+            "speedup": speedup >= MIN_SPEEDUP,
+            "value": comparison["max_relative_difference"] <= MAX_VALUE_RELATIVE_DIFFERENCE,
+            "value_literal_tightened": accuracy["max_relative_difference"] <= MAX_VALUE_RELATIVE_DIFFERENCE,
+            "warm_start_vs_zero_thrust_guess": warm <= MAX_WARM_TO_COLD_ITERATIONS,
+            "warm_start_vs_zero_plan": warm_zero <= MAX_WARM_TO_COLD_ITERATIONS,
+            "horizon_growth": horizon <= MAX_GROWTH_EXPONENT,
+            "point_growth": points <= MAX_GROWTH_EXPONENT,
+            "glue": glue < MAX_GLUE_FRACTION,
+        },
+    }
+
+
+def print_table(report: dict) -> None:
+    m = report["machine"]
+    print(f"\nCPU: {m['cpu']} ({m['cpus']} cpus), load average {m['load_average_start']} -> {m['load_average_end']}")
+    header = f"{'closed loop':<22}{'median ms':>10}{'p90 ms':>9}{'max ms':>9}{'its':>6}{'wall s':>8}  converged/steps"
+    print(header + "\n" + "-" * len(header))
+    for formulation in ("project", "literal"):
+        for solver, r in report["closed_loop"][formulation].items():
+            converged = r["status_counts"]["CONVERGED"]
+            print(
+                f"{formulation + ' ' + solver:<22}{r['median_ms']:>10.2f}{r['p90_ms']:>9.2f}{r['max_ms']:>9.2f}"
+                f"{r['median_iterations']:>6.0f}{r['closed_loop_wall_s']:>8.2f}  {converged}/{r['steps']}"
+            )
+    for solver in SOLVERS:
+        r = report["closed_loop"]["literal"][solver]
+        print(f"literal {solver}, build + solve per step: median {r['per_step_with_build']['median_ms']:.1f} ms")
+    for solver in SOLVERS:
+        for s, c in report["closed_loop"]["literal"][solver]["value_comparison"].items():
+            print(
+                f"J*: literal {solver} vs {s}: max rel diff {c['max_relative_difference']:.2e} "
+                f"(without S tr Gamma_0: {c['max_relative_difference_excluding_S_tr_Gamma0']:.2e}), "
+                f"max |du_0| {c['max_first_thrust_difference_N']:.1e} N over {c['steps_both_converged']} steps"
+            )
+    r = report["reference_accuracy"]
+    print(
+        f"J*: literal ipopt (tol {r['ipopt_tolerance']:.0e}) on the project snopt loop's inputs: max rel diff "
+        f"{r['max_relative_difference']:.2e} (median {r['median_relative_difference']:.2e}), "
+        f"max |du_0| {r['max_first_thrust_difference_N']:.1e} N over {r['steps_both_converged']}/{r['steps']} steps"
+    )
+    r = report["closed_loop"]["project"]["snopt"]
+    repeats = ", ".join(f"{g:.0%}" for g in r["repeats_glue_fraction"])
+    print(
+        f"project snopt closed loop (median of {len(r['repeats_wall_s'])} runs): solver {r['solver_fraction']:.0%} "
+        f"of wall, the rest {r['glue_fraction']:.0%} (runs: {repeats})"
+    )
+    for solver, r in report["cold_versus_warm"].items():
+        cells = ", ".join(
+            f"{name} {r[name]['median_iterations']:.0f} ({r[name]['median_ms']:.1f} ms)"
+            for name in ("warm", "cold", "cold_zero_plan")
+        )
+        ratios = f"x{r['warm_to_cold_median_iterations']:.2f}, x{r['warm_to_cold_zero_plan_median_iterations']:.2f}"
+        ratios += f" (means x{r['warm_to_cold_mean_iterations']:.2f})"
+        print(f"{solver} median iterations: {cells}; warm/cold {ratios}")
+    for name, r in report["horizon_scaling"].items():
+        cells = ", ".join(
+            f"N={row['horizon_steps']}: {row['median_ms']:.1f} ms ({row['median_ms_per_stage']:.2f}/stage, "
+            f"{row['median_iterations']:.0f} its, {row['status_counts']['CONVERGED']}/{row['steps']} converged)"
+            for row in r["rows"]
+        )
+        exponents = f"{r['growth_exponent']:.2f} (per iteration {r['growth_exponent_per_iteration']:.2f})"
+        print(f"horizon {name}: {cells}; exponent {exponents}")
+    for name, r in report["point_scaling"].items():
+        cells = ", ".join(f"a={row['points']}: {row['median_ms']:.1f} ms" for row in r["rows"])
+        print(f"points {name}: {cells}; exponent {r['growth_exponent']:.2f}")
+    print("targets: " + ", ".join(f"{k} {'held' if v else 'MISSED'}" for k, v in report["targets"]["held"].items()))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--output-dir", type=Path, default=Path("output/benchmarks"))
+    parser.add_argument("--quick", action="store_true", help="smoke run: fewer steps, smaller literal problems")
+    args = parser.parse_args(argv)
+    budget = QUICK if args.quick else FULL
+    scenario = Scenario()
+    report = {
+        "machine": {
+            "cpu": cpu_name(),
+            "cpus": os.cpu_count(),
+            "load_average_start": [round(x, 2) for x in os.getloadavg()],
+            "python": platform.python_version(),
+            "drake": version("drake"),
+        },
+        "quick": args.quick,
+    }
+    start = time.perf_counter()
+    project = project_closed_loops(scenario, budget)
+    report["closed_loop"] = {"project": project, "literal": literal_closed_loops(scenario, budget)}
+    report["reference_accuracy"] = reference_accuracy(scenario, project, budget)
+    report["cold_versus_warm"] = cold_versus_warm(scenario, project)
+    report["horizon_scaling"] = horizon_scaling(scenario, budget)
+    report["point_scaling"] = point_scaling(scenario, budget)
+    for r in project.values():
+        del r["_run"]
+    report["targets"] = targets(report)
+    report["machine"]["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
+    report["benchmark_wall_s"] = time.perf_counter() - start
+    args.output_dir.mkdir(parents=True, exist_ok=True)
+    path = args.output_dir / "bench.json"
+    with open(path, "w") as stream:
+        json.dump(report, stream, indent=2)
+    print_table(report)
+    print(f"wrote {path} ({report['benchmark_wall_s']:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,106 @@
+"""The literal transcription of eqs. 22-33 against the project's formulation, on the paper's first horizons."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from drake_inspect.kalman import covariance_step
+from drake_inspect.mpc_program import InspectionMpcProgram, SolverStatus
+from drake_inspect.reference_mpc import diagonal_storage_vector, solve_literal_transcription
+from drake_inspect.scenario import Scenario
+from drake_inspect.target_sensor import cube_face_points
+
+#: First closed-loop steps compared: the approach from the NMC, where the optimum moves most.
+_STEPS = 4
+#: Achievable with Table 1's options: IPOPT stops at tol 1e-8 on the unscaled
+#: problem, where J* is ~1e-3, and the thrust, weighted 1e-6 per N^2, is only
+#: weakly determined by the optimum.
+_VALUE_RELATIVE_TOLERANCE = 1e-6
+_THRUST_TOLERANCE_N = 1e-3
+
+
+@pytest.fixture(scope="module")
+def paper_horizons():
+    """(scenario, project program, [(state, covariance blocks, project SNOPT solution)] per step of the loop)."""
+    scenario = Scenario()
+    program = InspectionMpcProgram(
+        scenario.plant, scenario.sensor, scenario.estimator.process_noise_km2, scenario.mpc, scenario.time_step_s
+    )
+    A, B = program.dynamics_matrices
+    state = np.array(scenario.initial_state)
+    blocks = np.repeat(np.array(scenario.estimator.initial_covariance_km2)[None], 8, axis=0)
+    horizons, guess = [], None
+    for _ in range(_STEPS):
+        solution = program.solve(state, blocks, guess)
+        assert solution.status == SolverStatus.CONVERGED
+        horizons.append((state, blocks, solution))
+        thrust = np.clip(solution.plan.thrust_N[0], -scenario.mpc.max_thrust_N, scenario.mpc.max_thrust_N)
+        state = A @ state + B @ thrust
+        blocks = covariance_step(
+            blocks, scenario.estimator.process_noise_km2, program.measurement_variance_km2(state[:3])[0]
+        )
+        guess = program.shifted_plan(solution.plan, state)
+    return scenario, program, horizons
+
+
+@pytest.mark.parametrize("step", range(_STEPS))
+def test_literal_ipopt_reaches_the_project_optimum(paper_horizons, step):
+    scenario, program, horizons = paper_horizons
+    state, blocks, project = horizons[step]
+    literal = solve_literal_transcription(
+        state,
+        blocks,
+        scenario.plant,
+        scenario.sensor,
+        scenario.estimator.process_noise_km2,
+        dataclasses.replace(scenario.mpc, solver="ipopt"),
+        scenario.time_step_s,
+    )
+    assert literal.status == SolverStatus.CONVERGED
+    assert literal.solver == "ipopt" and literal.iterations > 0
+    assert abs(literal.value - project.value) <= _VALUE_RELATIVE_TOLERANCE * abs(project.value)
+    np.testing.assert_allclose(literal.plan.thrust_N[0], project.plan.thrust_N[0], atol=_THRUST_TOLERANCE_N)
+    # The literal program's covariance is the full Kalman map's along its own plan, to IPOPT's tol on
+    # the unscaled equality rows.
+    np.testing.assert_allclose(
+        literal.covariance_trace_km2, program.predicted_covariance_trace(blocks, literal.plan), rtol=1e-5
+    )
+    violations = program.constraint_violations(state, blocks, literal.plan)
+    assert max(violations.values()) < 1e-6, violations
+
+
+def test_diagonal_storage_vector_is_the_papers_gamma():
+    blocks = np.stack([np.diag([1.0, 2.0, 3.0]), np.diag([4.0, 5.0, 6.0])])
+    np.testing.assert_array_equal(diagonal_storage_vector(blocks), [1, 2, 3, 4, 5, 6])
+    blocks[1, 0, 2] = blocks[1, 2, 0] = 0.5
+    with pytest.raises(ValueError, match="diagonal"):
+        diagonal_storage_vector(blocks)
+
+
+@pytest.mark.parametrize("count", [8, 64, 512])
+def test_cube_face_points_lie_on_every_face(count):
+    points = cube_face_points(2.0, count)
+    assert points.shape == (count, 3)
+    np.testing.assert_allclose(np.abs(points).max(axis=1), 1.0)
+    axis = np.argmax(np.abs(points), axis=1)
+    faces = 2 * axis + (points[np.arange(count), axis] > 0)
+    assert set(faces) == set(range(6))
+    assert len(np.unique(points.round(12), axis=0)) == count
+
+
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+def test_iteration_count_is_read_from_the_print_file(paper_horizons, solver):
+    scenario, _, horizons = paper_horizons
+    state, blocks, _ = horizons[0]
+    literal = solve_literal_transcription(
+        state,
+        blocks,
+        scenario.plant,
+        scenario.sensor,
+        scenario.estimator.process_noise_km2,
+        dataclasses.replace(scenario.mpc, solver=solver, max_iterations=3),
+        scenario.time_step_s,
+    )
+    assert literal.status == SolverStatus.ITERATION_LIMIT
+    assert literal.iterations == 3
