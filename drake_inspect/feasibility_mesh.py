@@ -53,9 +53,6 @@ MESH_COLUMNS = (
 )
 #: The constraints the paper maps one by one (its Fig. 10), as constraint_violations keys.
 CONSTRAINTS = ("thrust", "min_distance", "terminal_distance", "terminal_covariance")
-#: A constraint "holds" if its violation is within this many solver tolerances of its bound; the solver's own
-#: tolerance (on the scaled constraint) must count as holding.
-_CHECK_TOLERANCES = 10.0
 #: The settings file written next to the CSV, checked by a resumed run.
 SETTINGS_FILE = "mesh_settings.json"
 
@@ -177,18 +174,6 @@ class InitialConditionEvaluator:
     def initial_state(self, b_km: float, phi_deg: float) -> np.ndarray:
         return natural_motion_circumnavigation(b_km, math.radians(phi_deg), self.scenario.plant.mean_motion_rad_s)
 
-    def constraints_hold(self, violations: dict[str, float]) -> dict[str, bool]:
-        """Per constraint of :data:`CONSTRAINTS`: does its violation stay within tolerance of its bound?"""
-        p = self.program.params
-        bounds = {
-            "thrust": p.max_thrust_N,
-            "min_distance": p.min_distance_km,
-            "terminal_distance": p.max_terminal_distance_km,
-            "terminal_covariance": p.terminal_covariance_trace_km2,
-        }
-        tolerance = _CHECK_TOLERANCES * p.constraint_tolerance
-        return {name: violations[name] <= tolerance * bounds[name] for name in CONSTRAINTS}
-
     def min_thrust_needed(self, state: np.ndarray) -> float:
         """u*, N: the minimum-thrust solution's largest |beta|, if its plan meets every other constraint.
 
@@ -196,20 +181,15 @@ class InitialConditionEvaluator:
         so u* is always the bound of a plan that truly works; NaN if the solve
         returned none.
         """
-        program, blocks = self.min_thrust_program, self.covariance_blocks
-        plan = program.solve(state, blocks).plan
-        violations = program.constraint_violations(state, blocks, plan)
-        holds = self.constraints_hold(violations)
-        tolerance = _CHECK_TOLERANCES * program.params.constraint_tolerance
-        exact = violations["initial_state"] <= tolerance and violations["dynamics"] <= tolerance
-        feasible = exact and all(holds[name] for name in CONSTRAINTS if name != "thrust")
-        return _max_thrust(plan) if feasible else float("nan")
+        solution = self.min_thrust_program.solve(state, self.covariance_blocks)
+        holds = self.min_thrust_program.check.holds(solution.violations, ignore=("thrust",))
+        return _max_thrust(solution.plan) if all(holds.values()) else float("nan")
 
     def evaluate(self, b_km: float, phi_deg: float) -> MeshRow:
         """The paper's first-horizon solve from the zero-thrust guess, its constraint check, and u*."""
         state = self.initial_state(b_km, phi_deg)
         solution = self.program.solve(state, self.covariance_blocks)
-        holds = self.constraints_hold(self.program.constraint_violations(state, self.covariance_blocks, solution.plan))
+        holds = self.program.check.holds(solution.violations)
         return MeshRow(
             b_km=float(b_km),
             phi_deg=float(phi_deg),

@@ -60,6 +60,9 @@ N2_PER_KN2 = 1e-6
 _VELOCITY_SCALE_KM_S = 1e-3
 #: SNOPT "Major step limit" of the "min_thrust_bound" objective (default 2).
 _MIN_THRUST_STEP_LIMIT = 0.02
+#: A constraint holds if its violation is within this many constraint tolerances of its bound
+#: (the solver's own tolerance applies to the scaled constraint, so it must count as holding).
+CHECK_TOLERANCES = 10.0
 #: Eigenvalues closer than this (relative) share a channel.
 _CHANNEL_RELATIVE_TOLERANCE = 1e-9
 
@@ -150,6 +153,9 @@ class MpcSolution:
     solve_time_s: float  # wall time inside the solver call, s
     iterations: int  # major (SNOPT) or outer (IPOPT) iterations; -1 if unknown
     solution_result: str  # Drake's SolutionResult name, for diagnosis
+    # Largest violation per constraint group at the returned plan, checked
+    # independently of the solver (see InspectionMpcProgram.constraint_violations).
+    violations: dict[str, float]
 
 
 def covariance_channels(covariance_blocks: np.ndarray, num_channels: int) -> tuple[np.ndarray, np.ndarray]:
@@ -241,6 +247,9 @@ def solver_options(params: MpcParams, solver_name: str, print_file: str) -> Solv
         options.SetOption(sid, "max_iter", p.max_iterations)
         options.SetOption(sid, "tol", p.ipopt_tolerance)
         options.SetOption(sid, "constr_viol_tol", p.constraint_tolerance)
+        # IPOPT may stop at an "acceptable" point, which Drake reports as solved;
+        # by default such a point may violate constraints by 1e-2.
+        options.SetOption(sid, "acceptable_constr_viol_tol", p.constraint_tolerance)
         # Keep variable bounds exact, so thrust never leaves [-u_max, u_max].
         options.SetOption(sid, "bound_relax_factor", 0.0)
         options.SetOption(sid, "print_level", 0)
@@ -307,6 +316,7 @@ class InspectionMpcProgram:
         self._A, self._B = discretize_hcw(plant, time_step_s)
         self._num_channels = num_covariance_channels
         self._build()
+        self.check = ConstraintCheck((self._A, self._B), self._sensor, self._w, self.params)
         # Positions of the variables in the program's vector, so that solve()
         # writes guesses and reads solutions by index rather than by Variable lookup.
         self._index = {
@@ -414,8 +424,7 @@ class InspectionMpcProgram:
 
     def measurement_variance_km2(self, positions_km: np.ndarray) -> np.ndarray:
         """v = zeta |r|^2 + eps for each row of ``positions_km`` (km^2)."""
-        positions = np.atleast_2d(positions_km)
-        return self._sensor.variance_distance_scale * np.sum(positions**2, axis=1) + self._sensor.min_variance_km2
+        return self._sensor.measurement_variance_km2(np.atleast_2d(positions_km))
 
     # ----------------------------------------------------------------- guess
     def approach_plan(self, state: np.ndarray, num_eigenvalues: float) -> MpcPlan:
@@ -514,51 +523,107 @@ class InspectionMpcProgram:
         else:
             S = self.params.covariance_weight_per_km2
             value = result.get_optimal_cost() / self._cost_scale + S * float(multiplicities @ variances)
+        plan = MpcPlan(states=states, thrust_N=thrust)
+        violations = self.check.violations(state, covariance_blocks, plan)
+        free_bound = ("thrust",) if self.objective == "min_thrust_bound" else ()
+        status = self.check.status(map_solution_result(result.get_solution_result()), violations, free_bound)
         return MpcSolution(
-            plan=MpcPlan(states=states, thrust_N=thrust),
+            plan=plan,
             covariance_trace_km2=trace,
             value=float(value),
-            status=map_solution_result(result.get_solution_result()),
+            status=status,
             solver=self.solver_name,
             solve_time_s=solve_time,
             iterations=read_iterations(self._print_file, self.solver_name),
             solution_result=result.get_solution_result().name,
+            violations=violations,
         )
 
-    # ----------------------------------------------------------------- check
-    def constraint_violations(
-        self, state: np.ndarray, covariance_blocks: np.ndarray, plan: MpcPlan
-    ) -> dict[str, float]:
+
+class ConstraintCheck:
+    """Checks a plan against the constraints of eqs. 23-33, independently of any solver.
+
+    Shared by the project's program and the literal transcription, so both
+    report feasibility the same way.
+
+    Args:
+        dynamics: (A_d, B_d), km, km/s, N.
+        sensor: measurement noise model (zeta, eps in km^2).
+        process_noise_km2: w, km^2.
+        params: the bounds (km, N, km^2) and the constraint tolerance.
+    """
+
+    def __init__(
+        self, dynamics: tuple[np.ndarray, np.ndarray], sensor: SensorParams, process_noise_km2: float, params: MpcParams
+    ):
+        self._A, self._B = dynamics
+        self._sensor = sensor
+        self._w = float(process_noise_km2)
+        self.params = params
+
+    def status(
+        self, reported: SolverStatus, violations: dict[str, float], ignore: tuple[str, ...] = ()
+    ) -> SolverStatus:
+        """The solver's status, with "converged" kept only where every constraint holds.
+
+        A solver's "solved" is checked, not trusted (IPOPT's acceptable points,
+        for one, may break constraints): a point that breaks one is what
+        fmincon calls converged infeasible.
+        """
+        if reported == SolverStatus.CONVERGED and not all(self.holds(violations, ignore).values()):
+            return SolverStatus.INFEASIBLE
+        return reported
+
+    def violations(self, state: np.ndarray, covariance_blocks: np.ndarray, plan: MpcPlan) -> dict[str, float]:
         """Largest violation of each constraint group at ``plan``, in the constraint's unit.
 
         Checked independently of the solver: the covariance is propagated
         block by block through the full Kalman map (eq. 32) along the plan's
-        positions.  Keys: initial_state (km), dynamics (km or km/s), thrust
-        (N), min_distance (km), terminal_distance (km), terminal_covariance
-        (km^2).  Zero means satisfied.
+        positions.  Keys: initial_state (km, km/s), dynamics_position (km),
+        dynamics_velocity (km/s), thrust (N), min_distance (km),
+        terminal_distance (km), terminal_covariance (km^2).  Zero means
+        satisfied.
         """
         p = self.params
         states, thrust = plan.states, plan.thrust_N
         distances = np.linalg.norm(states[:, :3], axis=1)
         predicted = states[:-1] @ self._A.T + thrust @ self._B.T
-        blocks = np.asarray(covariance_blocks, float).reshape(-1, 3, 3)
-        for v in self.measurement_variance_km2(states[1:, :3]):
-            blocks = covariance_step(blocks, self._w, v)
-        terminal_trace = float(np.trace(blocks, axis1=1, axis2=2).sum())
+        terminal_trace = self.covariance_trace(covariance_blocks, plan)[-1]
         return {
             "initial_state": float(np.abs(states[0] - state).max()),
-            "dynamics": float(np.abs(predicted - states[1:]).max()),
+            "dynamics_position": float(np.abs(predicted - states[1:])[:, :3].max()),
+            "dynamics_velocity": float(np.abs(predicted - states[1:])[:, 3:].max()),
             "thrust": float(max(0.0, np.abs(thrust).max() - p.max_thrust_N)),
             "min_distance": float(max(0.0, p.min_distance_km - distances.min())),
             "terminal_distance": float(max(0.0, distances[-1] - p.max_terminal_distance_km)),
-            "terminal_covariance": max(0.0, terminal_trace - p.terminal_covariance_trace_km2),
+            "terminal_covariance": float(max(0.0, terminal_trace - p.terminal_covariance_trace_km2)),
         }
 
-    def predicted_covariance_trace(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> np.ndarray:
+    def holds(self, violations: dict[str, float], ignore: tuple[str, ...] = ()) -> dict[str, bool]:
+        """Per constraint group of :meth:`violations`: is it met within tolerance?
+
+        Tolerance: CHECK_TOLERANCES constraint tolerances of the group's own
+        scale (its bound; 1 km for positions; 1 m/s for velocities, the
+        program's velocity unit).
+        """
+        p = self.params
+        tolerance = CHECK_TOLERANCES * p.constraint_tolerance
+        scale = {
+            "initial_state": _VELOCITY_SCALE_KM_S,
+            "dynamics_position": 1.0,
+            "dynamics_velocity": _VELOCITY_SCALE_KM_S,
+            "thrust": p.max_thrust_N,
+            "min_distance": p.min_distance_km,
+            "terminal_distance": p.max_terminal_distance_km,
+            "terminal_covariance": p.terminal_covariance_trace_km2,
+        }
+        return {name: value <= tolerance * scale[name] for name, value in violations.items() if name not in ignore}
+
+    def covariance_trace(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> np.ndarray:
         """tr(Gamma_k), k = 0..N, by full block propagation along ``plan`` (km^2)."""
         blocks = np.asarray(covariance_blocks, float).reshape(-1, 3, 3)
         traces = [float(np.trace(blocks, axis1=1, axis2=2).sum())]
-        for v in self.measurement_variance_km2(plan.states[1:, :3]):
+        for v in self._sensor.measurement_variance_km2(plan.states[1:, :3]):
             blocks = covariance_step(blocks, self._w, v)
             traces.append(float(np.trace(blocks, axis1=1, axis2=2).sum()))
         return np.array(traces)

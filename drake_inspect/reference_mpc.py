@@ -35,6 +35,7 @@ from drake_inspect.hcw_plant import HcwPlantParams, discretize_hcw
 from drake_inspect.kalman import covariance_step
 from drake_inspect.mpc_program import (
     N2_PER_KN2,
+    ConstraintCheck,
     MpcParams,
     MpcPlan,
     MpcSolution,
@@ -157,16 +158,20 @@ def solve_literal_transcription(
         iterations = read_iterations(print_file, solver_name)
 
     gammas = np.array(result.GetSolution(gamma)).reshape(N + 1, q)
+    plan = MpcPlan(
+        states=np.array(result.GetSolution(alpha)).reshape(N + 1, 6),
+        thrust_N=np.array(result.GetSolution(beta)).reshape(N, 3),
+    )
+    check = ConstraintCheck((A, B), sensor, w, params)
+    violations = check.violations(state, covariance_blocks, plan)
     return MpcSolution(
-        plan=MpcPlan(
-            states=np.array(result.GetSolution(alpha)).reshape(N + 1, 6),
-            thrust_N=np.array(result.GetSolution(beta)).reshape(N, 3),
-        ),
+        plan=plan,
         covariance_trace_km2=gammas.sum(axis=1),
         value=float(result.get_optimal_cost()),
-        status=map_solution_result(result.get_solution_result()),
+        status=check.status(map_solution_result(result.get_solution_result()), violations),
         solver=solver_name,
         solve_time_s=solve_time,
         iterations=iterations,
         solution_result=result.get_solution_result().name,
+        violations=violations,
     )

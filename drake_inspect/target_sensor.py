@@ -30,9 +30,10 @@ class SensorParams:
             raise ValueError(f"{prefix}.noise_seed must be an integer, got {self.noise_seed!r}")
         require_non_negative(f"{prefix}.noise_seed", self.noise_seed)
 
-    def measurement_variance_km2(self, position_km: np.ndarray):
-        """v(x) = zeta |r|^2 + eps, km^2 (eq. 16); also works on symbolic positions."""
-        return self.variance_distance_scale * (position_km @ position_km) + self.min_variance_km2
+    def measurement_variance_km2(self, position_km: np.ndarray) -> np.ndarray:
+        """v(x) = zeta |r|^2 + eps, km^2 (eq. 16), for a position or each row of positions (..., 3), km."""
+        position = np.asarray(position_km, dtype=float)
+        return self.variance_distance_scale * np.sum(position * position, axis=-1) + self.min_variance_km2
 
 
 def cube_corner_points(side_length_km: float) -> np.ndarray:

@@ -148,7 +148,7 @@ def test_min_thrust_is_the_smallest_workable_bound(dut):
             scenario.plant, scenario.sensor, scenario.estimator.process_noise_km2, params, scenario.time_step_s
         )
         solution = program.solve(state, dut.covariance_blocks)
-        violations = program.constraint_violations(state, dut.covariance_blocks, solution.plan)
+        violations = program.check.violations(state, dut.covariance_blocks, solution.plan)
         met = solution.status == SolverStatus.CONVERGED and all(violations[c] < 1e-9 for c in CONSTRAINTS)
         assert met == feasible, (factor, solution.status, violations)
 

@@ -51,12 +51,12 @@ def test_first_horizon_solution_satisfies_every_constraint(solver):
     solution = dut.solve(state, IDENTITY_BLOCKS)
     assert solution.status == SolverStatus.CONVERGED
     assert solution.iterations > 0
-    violations = dut.constraint_violations(state, IDENTITY_BLOCKS, solution.plan)
+    violations = dut.check.violations(state, IDENTITY_BLOCKS, solution.plan)
     assert max(violations.values()) < 1e-6, violations
     # The plan's covariance, carried as log-eigenvalue channels, matches a
     # full-block numpy propagation of the Kalman map along the plan.
     np.testing.assert_allclose(
-        solution.covariance_trace_km2, dut.predicted_covariance_trace(IDENTITY_BLOCKS, solution.plan), rtol=1e-5
+        solution.covariance_trace_km2, dut.check.covariance_trace(IDENTITY_BLOCKS, solution.plan), rtol=1e-5
     )
     # J* recomputed from the plan.
     p = dut.params
@@ -83,7 +83,7 @@ def test_anisotropic_covariance_uses_several_channels():
     solution = dut.solve(state, blocks)
     assert solution.status == SolverStatus.CONVERGED
     np.testing.assert_allclose(
-        solution.covariance_trace_km2, dut.predicted_covariance_trace(blocks, solution.plan), rtol=1e-5
+        solution.covariance_trace_km2, dut.check.covariance_trace(blocks, solution.plan), rtol=1e-5
     )
     with pytest.raises(ValueError, match="covariance_channels >= 3"):
         make_program(channels=1).solve(state, blocks)

@@ -64,9 +64,9 @@ def test_literal_ipopt_reaches_the_project_optimum(paper_horizons, step):
     # The literal program's covariance is the full Kalman map's along its own plan, to IPOPT's tol on
     # the unscaled equality rows.
     np.testing.assert_allclose(
-        literal.covariance_trace_km2, program.predicted_covariance_trace(blocks, literal.plan), rtol=1e-5
+        literal.covariance_trace_km2, program.check.covariance_trace(blocks, literal.plan), rtol=1e-5
     )
-    violations = program.constraint_violations(state, blocks, literal.plan)
+    violations = program.check.violations(state, blocks, literal.plan)
     assert max(violations.values()) < 1e-6, violations
 
 
