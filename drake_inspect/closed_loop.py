@@ -25,7 +25,7 @@ TRAJECTORY_COLUMNS = (
 #: Sub-steps per dt for the continuous trajectory between samples (1 s at dt = 60 s).
 _DENSE_SUBSTEPS = 60
 #: The plant is integrated to this relative accuracy (the MPC's model is exact).
-_INTEGRATOR_ACCURACY = 1e-12
+_INTEGRATOR_ACCURACY = 1e-10
 
 
 @dataclasses.dataclass

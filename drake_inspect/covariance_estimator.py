@@ -3,7 +3,8 @@
 import dataclasses
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_inspect.kalman import blocks_to_vector, joseph_update, predict, vector_to_blocks
 from drake_inspect.target_sensor import cube_corner_points
@@ -94,22 +95,26 @@ class CovarianceEstimator(LeafSystem):
         }
         initial_state = np.concatenate([estimate.reshape(-1), blocks_to_vector(initial_blocks), [0.0, np.nan]])
         self._state_index = self.DeclareDiscreteState(BasicVector(initial_state))
+        # Four outputs and the update read the posterior; compute it once per (time, state, input).
+        self._posterior_cache = self.DeclareCacheEntry(
+            description="posterior",
+            value_producer=ValueProducer(
+                allocate=AbstractValue.Make(np.zeros_like(initial_state)).Clone, calc=self._calc_posterior
+            ),
+            prerequisites_of_calc={self.all_sources_ticket()},
+        )
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
 
         self._measurement_port = self.DeclareVectorInputPort(name="measurement", size=3 * a)
         self._variance_input_port = self.DeclareVectorInputPort(name="measurement_variance", size=1)
         self._estimate_port = self.DeclareVectorOutputPort(
-            name="estimate", size=3 * a, calc=lambda c, o: o.SetFromVector(self._posterior(c)[self._slices["estimate"]])
+            name="estimate", size=3 * a, calc=self._posterior_output("estimate")
         )
         self._covariance_port = self.DeclareVectorOutputPort(
-            name="covariance",
-            size=9 * a,
-            calc=lambda c, o: o.SetFromVector(self._posterior(c)[self._slices["covariance"]]),
+            name="covariance", size=9 * a, calc=self._posterior_output("covariance")
         )
         self._variance_output_port = self.DeclareVectorOutputPort(
-            name="measurement_variance",
-            size=1,
-            calc=lambda c, o: o.SetAtIndex(0, self._posterior(c)[self._slices["variance"]]),
+            name="measurement_variance", size=1, calc=self._posterior_output("variance")
         )
         self._trace_port = self.DeclareVectorOutputPort(name="covariance_trace", size=1, calc=self._calc_trace)
 
@@ -143,6 +148,17 @@ class CovarianceEstimator(LeafSystem):
         elapsed = context.get_time() - stored[self._slices["time"]]
         return elapsed >= self._period * (1.0 - 1e-9)
 
+    def _posterior_output(self, part: str):
+        entries = self._slices[part]
+
+        def calc(context, output):
+            output.SetFromVector(np.atleast_1d(self._posterior_cache.Eval(context)[entries]))
+
+        return calc
+
+    def _calc_posterior(self, context, value) -> None:
+        value.set_value(self._posterior(context))
+
     def _posterior(self, context) -> np.ndarray:
         """The filter state after every measurement due by the context's time."""
         stored = context.get_discrete_state(self._state_index).get_value()
@@ -159,8 +175,8 @@ class CovarianceEstimator(LeafSystem):
         return np.concatenate([estimate.reshape(-1), blocks_to_vector(posterior), [context.get_time(), variance]])
 
     def _update(self, context, discrete_state):
-        discrete_state.get_mutable_vector(self._state_index).SetFromVector(self._posterior(context))
+        discrete_state.get_mutable_vector(self._state_index).SetFromVector(self._posterior_cache.Eval(context))
 
     def _calc_trace(self, context, output):
-        blocks = vector_to_blocks(self._posterior(context)[self._slices["covariance"]])
+        blocks = vector_to_blocks(self._posterior_cache.Eval(context)[self._slices["covariance"]])
         output.SetAtIndex(0, float(np.trace(blocks, axis1=1, axis2=2).sum()))

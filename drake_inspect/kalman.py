@@ -25,30 +25,37 @@ def vector_to_blocks(covariance_vector: np.ndarray) -> np.ndarray:
     return vector.reshape(-1, 3, 3)
 
 
+_IDENTITY = np.eye(3)
+
+
 def predict(P: np.ndarray, process_noise_km2: float) -> np.ndarray:
     """A priori covariance, eq. 18 with A_theta = I: P- = P+ + W, W = w I."""
-    return P + process_noise_km2 * np.eye(3)
+    return P + process_noise_km2 * _IDENTITY
+
+
+def kalman_gain(P_prior: np.ndarray, measurement_variance_km2: float) -> np.ndarray:
+    """K = P- (P- + V)^-1, eq. 19 with C = I and V = v I, on stacked blocks (..., 3, 3).
+
+    P- and P- + V are symmetric, so K = ((P- + V)^-1 P-)^T: one solve, no inverse.
+    """
+    return np.linalg.solve(P_prior + measurement_variance_km2 * _IDENTITY, P_prior).swapaxes(-1, -2)
 
 
 def joseph_update(P_prior: np.ndarray, measurement_variance_km2: float) -> tuple[np.ndarray, np.ndarray]:
     """Kalman gain and Joseph-form a posteriori covariance, eqs. 19 and 21 (C = I).
 
-    K = P- (P- + V)^-1,  P+ = (I - K) P- (I - K)^T + K V K^T, V = v I.
-    Works on stacked blocks (..., 3, 3).
+    P+ = (I - K) P- (I - K)^T + K V K^T, V = v I.  Works on stacked blocks (..., 3, 3).
     """
-    V = measurement_variance_km2 * np.eye(3)
-    K = np.linalg.solve((P_prior + V).swapaxes(-1, -2), P_prior.swapaxes(-1, -2)).swapaxes(-1, -2)
-    I_minus_K = np.eye(3) - K
-    P_post = I_minus_K @ P_prior @ I_minus_K.swapaxes(-1, -2) + K @ V @ K.swapaxes(-1, -2)
+    K = kalman_gain(P_prior, measurement_variance_km2)
+    I_minus_K = _IDENTITY - K
+    P_post = I_minus_K @ P_prior @ I_minus_K.swapaxes(-1, -2) + measurement_variance_km2 * (K @ K.swapaxes(-1, -2))
     # Symmetrize: the Joseph form is symmetric in exact arithmetic only.
     return K, 0.5 * (P_post + P_post.swapaxes(-1, -2))
 
 
 def simple_update(P_prior: np.ndarray, measurement_variance_km2: float) -> np.ndarray:
     """The textbook form P+ = (I - K) P-, equal to Joseph's for the optimal gain."""
-    V = measurement_variance_km2 * np.eye(3)
-    K = np.linalg.solve((P_prior + V).swapaxes(-1, -2), P_prior.swapaxes(-1, -2)).swapaxes(-1, -2)
-    return (np.eye(3) - K) @ P_prior
+    return (_IDENTITY - kalman_gain(P_prior, measurement_variance_km2)) @ P_prior
 
 
 def covariance_step(P: np.ndarray, process_noise_km2: float, measurement_variance_km2: float) -> np.ndarray:
