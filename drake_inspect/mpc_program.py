@@ -372,7 +372,10 @@ class InspectionMpcProgram:
             prog.AddLinearConstraint(np.hstack([-np.eye(flat.size), ones]), lower, upper, both)
             prog.AddBoundingBoxConstraint(0.0, 1e6, bound)
             prog.AddQuadraticCost(2.0 * np.eye(1), np.zeros(1), bound, is_convex=True)
-        for k in range(N + 1):
+        # Eq. 25 at k = 0 bounds alpha_0 = x(t_i), a fixed variable: a constant
+        # row that stalls interior-point solvers when x(t_i) sits on the sphere.
+        # It is enforced by ConstraintCheck, which sees all k = 0..N.
+        for k in range(1, N + 1):
             r = xi[k, :3]
             prog.AddQuadraticConstraint(2.0 * np.eye(3) / p.min_distance_km**2, np.zeros(3), 1.0, np.inf, r)
         prog.AddQuadraticConstraint(

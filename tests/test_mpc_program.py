@@ -133,3 +133,16 @@ def test_missing_snopt_falls_back_to_ipopt_and_says_so_once(monkeypatch, caplog)
     assert first.solver_name == second.solver_name == "ipopt"
     assert sum("SNOPT is not available" in record.message for record in caplog.records) == 1
     assert first.solve(table1_state(), IDENTITY_BLOCKS).status == SolverStatus.CONVERGED
+
+
+def test_a_converged_claim_is_checked_against_every_constraint():
+    # Inside the keep-out sphere at k = 0 no plan is feasible, whatever the solver says.
+    dut = make_program()
+    state = np.array([0.0, 0.04, 0.0, 0.0, 0.0, 0.0])
+    solution = dut.solve(state, IDENTITY_BLOCKS)
+    assert solution.violations["min_distance"] > 0.009
+    assert solution.status != SolverStatus.CONVERGED
+    assert dut.check.status(SolverStatus.CONVERGED, solution.violations) == SolverStatus.INFEASIBLE
+    assert dut.check.status(SolverStatus.ITERATION_LIMIT, solution.violations) == SolverStatus.ITERATION_LIMIT
+    feasible = dut.solve(table1_state(), IDENTITY_BLOCKS)
+    assert dut.check.status(SolverStatus.CONVERGED, feasible.violations) == SolverStatus.CONVERGED
