@@ -8,11 +8,8 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from drake_inspect.covariance_estimator import EstimatorParams
 from drake_inspect.hcw_plant import HcwPlantParams
 from drake_inspect.kalman import vector_to_blocks
-from drake_inspect.mpc_program import InspectionMpcProgram, MpcParams, MpcPlan, SolverStatus
+from drake_inspect.mpc_program import InspectionMpcProgram, MpcParams, MpcPlan
 from drake_inspect.target_sensor import SensorParams
-
-#: Statuses whose plan is worth shifting into the next guess.
-_WARM_STARTABLE = (SolverStatus.CONVERGED, SolverStatus.ITERATION_LIMIT)
 
 
 class InspectionMpcController(LeafSystem):
@@ -51,6 +48,11 @@ class InspectionMpcController(LeafSystem):
     state and a validity flag): the first solve starts from the zero-thrust
     propagation, later ones from the previous plan shifted by one step with
     zero thrust appended.  One diagram can therefore be simulated many times.
+
+    Where a solve returns a plan that breaks a constraint (checked
+    independently of the solver), the controller follows the previous
+    feasible plan, shifted, instead; ``solver_status`` still reports the
+    failure, and the planned_* outputs show the plan being followed.
 
     Outputs: ``thrust`` (3, N); ``value`` J* (eq. 22, includes S tr Gamma_0);
     ``solver_status`` (fmincon numbering, see SolverStatus; NaN before the
@@ -165,16 +167,24 @@ class InspectionMpcController(LeafSystem):
             )
             guess = self._program.shifted_plan(previous, state)
         solution = self._program.solve(state, blocks, guess)
+        plan, trace = solution.plan, solution.covariance_trace_km2
+        feasible = all(self._program.check.holds(solution.violations).values())
+        if not feasible and guess is not None:
+            # A failed solve's plan may break constraints (enter the keep-out
+            # sphere, say); the last feasible plan, shifted, keeps its first
+            # N - 1 steps feasible, so follow it and say so in solver_status.
+            plan, trace = guess, self._program.check.covariance_trace(blocks, guess)
 
         def put(index, value):
             discrete_state.get_mutable_vector(index).SetFromVector(np.atleast_1d(np.asarray(value, float)).ravel())
 
-        put(self._thrust_index, np.clip(solution.plan.thrust_N[0], -self._max_thrust, self._max_thrust))
+        put(self._thrust_index, np.clip(plan.thrust_N[0], -self._max_thrust, self._max_thrust))
         put(self._value_index, solution.value)
         put(self._status_index, int(solution.status))
         put(self._solve_time_index, solution.solve_time_s)
         put(self._iterations_index, solution.iterations)
-        put(self._plan_states_index, solution.plan.states)
-        put(self._plan_thrust_index, solution.plan.thrust_N)
-        put(self._plan_trace_index, solution.covariance_trace_km2)
-        put(self._warm_start_valid_index, 1.0 if solution.status in _WARM_STARTABLE else 0.0)
+        put(self._plan_states_index, plan.states)
+        put(self._plan_thrust_index, plan.thrust_N)
+        put(self._plan_trace_index, trace)
+        # A feasible plan in the state warm-starts the next solve and is the fallback.
+        put(self._warm_start_valid_index, 1.0 if feasible or guess is not None else 0.0)

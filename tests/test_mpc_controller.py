@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -75,3 +77,37 @@ def test_warm_start_lives_in_the_context_so_reruns_repeat():
         )
     np.testing.assert_array_equal(runs[0][0], runs[1][0])
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
+
+
+def test_failed_solve_falls_back_to_the_shifted_feasible_plan():
+    state = natural_motion_circumnavigation(0.5, 0.0, HcwPlantParams().mean_motion_rad_s)
+    normal = InspectionMpcController()
+    context = normal.CreateDefaultContext()
+    normal.get_state_input_port().FixValue(context, state)
+    normal.get_covariance_input_port().FixValue(context, IDENTITY)
+    context.SetDiscreteState(normal.EvalUniquePeriodicDiscreteUpdate(context))
+    first_plan = normal.get_planned_thrust_output_port().Eval(context).reshape(-1, 3).copy()
+    A, B = normal.program.dynamics_matrices
+    next_state = A @ state + B @ first_plan[0]
+
+    # A solve whose plan breaks a constraint: the shifted first plan is what the controller follows.
+    dut = InspectionMpcController()
+    solve = dut.program.solve
+
+    def failing_solve(*args):
+        solution = solve(*args)
+        return dataclasses.replace(
+            solution, status=SolverStatus.INFEASIBLE, violations={**solution.violations, "min_distance": 0.01}
+        )
+
+    dut.program.solve = failing_solve
+    dut_context = dut.CreateDefaultContext()
+    dut_context.SetDiscreteState(context.get_discrete_state().Clone())
+    dut.get_state_input_port().FixValue(dut_context, next_state)
+    dut.get_covariance_input_port().FixValue(dut_context, IDENTITY)
+    dut_context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(dut_context))
+    assert dut.get_solver_status_output_port().Eval(dut_context)[0] != SolverStatus.CONVERGED
+    np.testing.assert_allclose(dut.get_thrust_output_port().Eval(dut_context), first_plan[1], atol=1e-12)
+    np.testing.assert_allclose(
+        dut.get_planned_thrust_output_port().Eval(dut_context).reshape(-1, 3)[:-1], first_plan[1:], atol=1e-12
+    )
