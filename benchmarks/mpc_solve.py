@@ -342,16 +342,19 @@ def horizon_scaling(scenario: Scenario, budget: Budget) -> dict:
         row["status_counts"] = status_counts([s.status for s in solutions])
         rows.append(row)
     out["literal_ipopt"] = rows
-    for name, series in out.items():
-        sizes = [r["horizon_steps"] for r in series]
-        out[name] = {
-            "rows": series,
-            "growth_exponent": growth_exponent(sizes, [r["median_ms"] for r in series]),
-            "growth_exponent_per_iteration": growth_exponent(
-                sizes, [r["median_ms"] / max(r["median_iterations"], 1.0) for r in series]
-            ),
-        }
-    return out
+    return {name: growth_summary(series, "horizon_steps") for name, series in out.items()}
+
+
+def growth_summary(series: list[dict], size_key: str) -> dict:
+    """The rows of one scaling series and how its median solve time grows with ``size_key``."""
+    sizes = [r[size_key] for r in series]
+    return {
+        "rows": series,
+        "growth_exponent": growth_exponent(sizes, [r["median_ms"] for r in series]),
+        "growth_exponent_per_iteration": growth_exponent(
+            sizes, [r["median_ms"] / max(r["median_iterations"], 1.0) for r in series]
+        ),
+    }
 
 
 def point_scaling(scenario: Scenario, budget: Budget) -> dict:
@@ -417,16 +420,7 @@ def point_scaling(scenario: Scenario, budget: Budget) -> dict:
             status_counts=status_counts([s.status for s in solutions]),
         )
         out["literal_ipopt"].append(row)
-    for name, series in out.items():
-        counts = [r["points"] for r in series]
-        out[name] = {
-            "rows": series,
-            "growth_exponent": growth_exponent(counts, [r["median_ms"] for r in series]),
-            "growth_exponent_per_iteration": growth_exponent(
-                counts, [r["median_ms"] / max(r["median_iterations"], 1.0) for r in series]
-            ),
-        }
-    return out
+    return {name: growth_summary(series, "points") for name, series in out.items()}
 
 
 # --------------------------------------------------------------------- report
