@@ -394,13 +394,10 @@ class InspectionMpcProgram:
         prog.AddConstraint(terminal_trace / p.terminal_covariance_trace_km2, -np.inf, 1.0)
 
         R = p.control_weight_per_kN2 * N2_PER_KN2
-        if self.objective == "min_thrust_bound":
-            self._prog = prog
-            return
-        if R > 0:
+        if self.objective == "inspection" and R > 0:
             for k in range(N):
                 prog.AddQuadraticCost(2.0 * self._cost_scale * R * np.eye(3), np.zeros(3), u[k], is_convex=True)
-        if S > 0:
+        if self.objective == "inspection" and S > 0:
             # Eq. 22 weights every tr(Gamma_k), k = 0..N, once; k = 0 is the constant added to J*.
             for k in range(1, N + 1):
                 prog.AddCost(self._cost_scale * S * sum(m[c] * sym.exp(s[k, c]) for c in range(C)))
