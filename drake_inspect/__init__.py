@@ -14,6 +14,7 @@ from drake_inspect.hcw_plant import (
 from drake_inspect.inspection_loop import AddInspectionLoop, BuildInspectionDiagram, InspectionLoop
 from drake_inspect.mpc_controller import InspectionMpcController
 from drake_inspect.mpc_program import (
+    ConstraintCheck,
     InspectionMpcProgram,
     MpcParams,
     MpcPlan,
@@ -21,13 +22,15 @@ from drake_inspect.mpc_program import (
     SolverStatus,
     covariance_channels,
 )
+from drake_inspect.reference_mpc import solve_literal_transcription
 from drake_inspect.scenario import Scenario, load_scenario
-from drake_inspect.target_sensor import SensorParams, TargetPointSensor, cube_corner_points
+from drake_inspect.target_sensor import SensorParams, TargetPointSensor, cube_corner_points, cube_face_points
 
 __all__ = [
     "AddInspectionLoop",
     "BuildInspectionDiagram",
     "ClosedLoopRun",
+    "ConstraintCheck",
     "CovarianceEstimator",
     "EstimatorParams",
     "HcwPlant",
@@ -46,9 +49,11 @@ __all__ = [
     "clohessy_wiltshire_stm",
     "covariance_channels",
     "cube_corner_points",
+    "cube_face_points",
     "discretize_hcw",
     "hcw_continuous_matrices",
     "load_scenario",
     "natural_motion_circumnavigation",
     "run_closed_loop",
+    "solve_literal_transcription",
 ]
