@@ -11,12 +11,12 @@ min_thrust_needed.png into the output directory, then prints a summary.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 import time
 from pathlib import Path
 
+from drake_inspect.cli import OneLineErrorParser
 from drake_inspect.feasibility_mesh import (
     MeshRow,
     make_grid,
@@ -77,14 +77,8 @@ def simulate(
     return MeshResult(rows=rows, summary=summary, paths=paths)
 
 
-class _OneLineErrorParser(argparse.ArgumentParser):
-    def error(self, message: str):
-        # main() reports it like every other input error: one line, exit code 2.
-        raise ValueError(message)
-
-
 def main(argv: list[str] | None = None) -> int:
-    parser = _OneLineErrorParser(description=__doc__.split("\n")[0])
+    parser = OneLineErrorParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: paper.yaml)")
     parser.add_argument("--solver", choices=("snopt", "ipopt"), help="override the scenario's solver")
     parser.add_argument("--b-range", type=float, nargs=2, metavar=("MIN", "MAX"), default=(0.05, 10.0), help="km")

@@ -9,11 +9,11 @@ directory and prints a short summary.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 from pathlib import Path
 
+from drake_inspect.cli import OneLineErrorParser
 from drake_inspect.closed_loop import ClosedLoopRun, run_closed_loop
 from drake_inspect.plotting import write_figures
 from drake_inspect.progress import ProgressBar
@@ -91,16 +91,16 @@ def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = OneLineErrorParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: paper.yaml)")
     parser.add_argument("--solver", choices=("snopt", "ipopt"), help="override the scenario's solver")
     length = parser.add_mutually_exclusive_group()
     length.add_argument("--duration", type=float, metavar="SECONDS", help="simulated time [s]")
     length.add_argument("--orbits", type=float, metavar="K", help="simulated time in orbital periods")
-    parser.add_argument("--output-dir", type=Path, default=Path("output/inspection_diagram"))
+    parser.add_argument("--output-dir", type=Path, default=Path("output/inspection_diagram"), metavar="DIR")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
-    args = parser.parse_args(argv)
     try:
+        args = parser.parse_args(argv)
         scenario = load_scenario(args.scenario)
         duration = args.duration
         if args.orbits is not None:

@@ -113,6 +113,8 @@ def test_cli_runs_and_reports(tmp_path, capsys):
         (["--duration", "-5"], "duration must be > 0"),
         (["--orbits", "0"], "--orbits must be > 0"),
         (["--scenario", "missing.yaml"], "does not exist"),
+        (["--solver", "fmincon"], "--solver"),
+        (["--duration", "60", "--orbits", "1"], "not allowed with argument"),
     ],
 )
 def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, message):
