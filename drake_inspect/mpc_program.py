@@ -197,6 +197,15 @@ def _snopt_available() -> bool:
     return SnoptSolver().available() and SnoptSolver().enabled()
 
 
+def cost_scale(params: MpcParams) -> float:
+    """1 / (S Gamma_f): the covariance cost at the terminal bound, the objective's natural unit.
+
+    J* runs from about 1e-2 to 1e-4 over the paper run; divided by S Gamma_f it
+    is O(1), where the solvers' optimality tests are meaningful.
+    """
+    return 1.0 / (max(params.covariance_weight_per_km2, 1.0) * params.terminal_covariance_trace_km2)
+
+
 def resolve_solver(name: str) -> str:
     """The solver that will run for ``name``: IPOPT where SNOPT is missing (said once)."""
     global _warned_snopt_missing
@@ -343,7 +352,7 @@ class InspectionMpcProgram:
         B_scaled = np.linalg.solve(D, self._B)
         zeta, eps, w = self._sensor.variance_distance_scale, self._sensor.min_variance_km2, self._w
         S = p.covariance_weight_per_km2
-        self._cost_scale = 1.0 / (max(S, 1.0) * p.terminal_covariance_trace_km2)
+        self._cost_scale = cost_scale(p)
 
         prog = MathematicalProgram()
         xi = prog.NewContinuousVariables(N + 1, 6, "xi")

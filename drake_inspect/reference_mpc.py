@@ -20,7 +20,9 @@ against:
 
 It is correct but slow (symbolic constraints evaluated by Drake, a fresh
 program per call) and badly scaled (gamma spans 1 to 1e-8 km^2), which is
-what the project's formulation fixes.
+what the project's formulation fixes.  With IPOPT it gets one solver option
+beyond Table 1's, obj_scaling_factor = 1 / (S Gamma_f), the unit the
+project divides its cost by: the program itself stays literal.
 """
 
 import os
@@ -39,6 +41,7 @@ from drake_inspect.mpc_program import (
     MpcParams,
     MpcPlan,
     MpcSolution,
+    cost_scale,
     map_solution_result,
     read_iterations,
     resolve_solver,
@@ -152,6 +155,11 @@ def solve_literal_transcription(
     with tempfile.TemporaryDirectory(prefix="drake_inspect_literal_") as workdir:
         print_file = os.path.join(workdir, "solver.out")
         options = solver_options(params, solver_name, print_file)
+        if solver_name == "ipopt":
+            # The literal problem stays unscaled; IPOPT is told the objective's
+            # unit, the factor the project divides its cost by.  Without it IPOPT
+            # stops with J* up to 2e-3 (relative) above the optimum.
+            options.SetOption(IpoptSolver.id(), "obj_scaling_factor", cost_scale(params))
         start = time.perf_counter()
         result = solver.Solve(prog, guess, options)
         solve_time = time.perf_counter() - start

@@ -13,11 +13,11 @@ from drake_inspect.target_sensor import cube_face_points
 
 #: First closed-loop steps compared: the approach from the NMC, where the optimum moves most.
 _STEPS = 4
-#: Achievable with Table 1's options: IPOPT stops at tol 1e-8 on the unscaled
-#: problem, where J* is ~1e-3, and the thrust, weighted 1e-6 per N^2, is only
-#: weakly determined by the optimum.
-_VALUE_RELATIVE_TOLERANCE = 1e-6
-_THRUST_TOLERANCE_N = 1e-3
+#: With IPOPT told the objective's unit (obj_scaling_factor), the literal optimum matches
+#: the project's to 1e-8 in J*; the thrust, weighted 1e-6 per N^2, is only weakly
+#: determined by the optimum, so it matches to 1e-4 N.
+_VALUE_RELATIVE_TOLERANCE = 1e-8
+_THRUST_TOLERANCE_N = 1e-4
 
 
 @pytest.fixture(scope="module")
