@@ -7,8 +7,7 @@ One run, one machine, so every target is a ratio measured in the same run:
   the literal program deciding the thrust), each with SNOPT and IPOPT;
 * J* of both formulations on the same (state, covariance) inputs: along each
   literal closed loop the project's program is solved at the states it visits,
-  and the literal one, with IPOPT's tol tightened, at the states of the
-  project's SNOPT loop;
+  and the literal one (IPOPT) at the states of the project's SNOPT loop;
 * warm (shifted plan) against cold (the paper's zero-thrust guess; an
   all-zero plan) starts of the project's program, replayed on the project's
   SNOPT closed loop;
@@ -49,8 +48,6 @@ MAX_VALUE_RELATIVE_DIFFERENCE = 1e-6
 MAX_WARM_TO_COLD_ITERATIONS = 0.5
 MAX_GROWTH_EXPONENT = 1.0
 MAX_GLUE_FRACTION = 0.2
-#: IPOPT's tol for the literal program in the accuracy check (the project's default is 1e-8).
-REFERENCE_IPOPT_TOLERANCE = 1e-10
 
 
 @dataclasses.dataclass
@@ -230,15 +227,10 @@ def literal_closed_loops(scenario: Scenario, budget: Budget) -> dict:
 
 
 def reference_accuracy(scenario: Scenario, project_runs: dict, budget: Budget) -> dict:
-    """The literal program with IPOPT's tol tightened, on the inputs of the project's SNOPT closed loop.
-
-    At Table 1's tolerances the unscaled literal problem lets IPOPT stop while
-    J* (~1e-4 on the keep-out sphere) still carries a relative error far above
-    1e-6; this shows how closely the two optima agree when it does not.
-    """
+    """The literal program (IPOPT) on the inputs of the project's SNOPT closed loop: J* the other way round."""
     run = project_runs["snopt"]["_run"]
     steps = len(run.states) if budget.literal_steps is None else budget.literal_steps
-    params = dataclasses.replace(scenario.mpc, solver="ipopt", ipopt_tolerance=REFERENCE_IPOPT_TOLERANCE)
+    params = dataclasses.replace(scenario.mpc, solver="ipopt")
     differences, thrust_differences, statuses = [], [], []
     for i in range(steps):
         blocks = vector_to_blocks(run.covariance_km2[i])
@@ -256,7 +248,6 @@ def reference_accuracy(scenario: Scenario, project_runs: dict, budget: Budget) -
             differences.append(relative_difference(literal.value, run.value[i]))
             thrust_differences.append(float(np.abs(literal.plan.thrust_N[0] - run.thrust_N[i]).max()))
     return {
-        "ipopt_tolerance": REFERENCE_IPOPT_TOLERANCE,
         "steps": steps,
         "status_counts": status_counts(statuses),
         "steps_both_converged": len(differences),
@@ -440,7 +431,7 @@ def targets(report: dict) -> dict:
             "value": comparison["max_relative_difference"],
             "target": f"<= {MAX_VALUE_RELATIVE_DIFFERENCE}",
         },
-        "max_relative_value_difference_literal_tightened": {
+        "max_relative_value_difference_on_project_inputs": {
             "value": accuracy["max_relative_difference"],
             "target": f"<= {MAX_VALUE_RELATIVE_DIFFERENCE}",
         },
@@ -455,7 +446,7 @@ def targets(report: dict) -> dict:
         "held": {
             "speedup": speedup >= MIN_SPEEDUP,
             "value": comparison["max_relative_difference"] <= MAX_VALUE_RELATIVE_DIFFERENCE,
-            "value_literal_tightened": accuracy["max_relative_difference"] <= MAX_VALUE_RELATIVE_DIFFERENCE,
+            "value_on_project_inputs": accuracy["max_relative_difference"] <= MAX_VALUE_RELATIVE_DIFFERENCE,
             "warm_start_vs_zero_thrust_guess": warm <= MAX_WARM_TO_COLD_ITERATIONS,
             "warm_start_vs_zero_plan": warm_zero <= MAX_WARM_TO_COLD_ITERATIONS,
             "horizon_growth": horizon <= MAX_GROWTH_EXPONENT,
@@ -489,7 +480,7 @@ def print_table(report: dict) -> None:
             )
     r = report["reference_accuracy"]
     print(
-        f"J*: literal ipopt (tol {r['ipopt_tolerance']:.0e}) on the project snopt loop's inputs: max rel diff "
+        f"J*: literal ipopt on the project snopt loop's inputs: max rel diff "
         f"{r['max_relative_difference']:.2e} (median {r['median_relative_difference']:.2e}), "
         f"max |du_0| {r['max_first_thrust_difference_N']:.1e} N over {r['steps_both_converged']}/{r['steps']} steps"
     )
