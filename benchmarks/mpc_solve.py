@@ -34,7 +34,7 @@ import numpy as np
 from drake_inspect.closed_loop import run_closed_loop
 from drake_inspect.hcw_plant import discretize_hcw
 from drake_inspect.kalman import covariance_step, vector_to_blocks
-from drake_inspect.mpc_program import InspectionMpcProgram, MpcPlan, MpcSolution, SolverStatus
+from drake_inspect.mpc_program import ConstraintCheck, InspectionMpcProgram, MpcPlan, MpcSolution, SolverStatus
 from drake_inspect.reference_mpc import solve_literal_transcription
 from drake_inspect.scenario import Scenario
 from drake_inspect.target_sensor import cube_face_points
@@ -227,11 +227,23 @@ def literal_closed_loops(scenario: Scenario, budget: Budget) -> dict:
 
 
 def reference_accuracy(scenario: Scenario, project_runs: dict, budget: Budget) -> dict:
-    """The literal program (IPOPT) on the inputs of the project's SNOPT closed loop: J* the other way round."""
+    """The literal program (IPOPT) on the inputs of the project's SNOPT closed loop: J* the other way round.
+
+    Also J of eq. 22 re-evaluated at the literal plan by full Kalman
+    propagation: the literal's raw gamma rows meet their equality only to the
+    absolute constraint tolerance, so its reported J* can be off where its own
+    plan is not.
+    """
     run = project_runs["snopt"]["_run"]
     steps = len(run.states) if budget.literal_steps is None else budget.literal_steps
     params = dataclasses.replace(scenario.mpc, solver="ipopt")
-    differences, thrust_differences, statuses = [], [], []
+    check = ConstraintCheck(
+        discretize_hcw(scenario.plant, scenario.time_step_s),
+        scenario.sensor,
+        scenario.estimator.process_noise_km2,
+        scenario.mpc,
+    )
+    differences, reevaluated, thrust_differences, statuses = [], [], [], []
     for i in range(steps):
         blocks = vector_to_blocks(run.covariance_km2[i])
         literal = solve_literal_transcription(
@@ -246,6 +258,8 @@ def reference_accuracy(scenario: Scenario, project_runs: dict, budget: Budget) -
         statuses.append(literal.status)
         if literal.status == run.solver_status[i] == SolverStatus.CONVERGED:
             differences.append(relative_difference(literal.value, run.value[i]))
+            # Signed: > 0 where the literal plan is worse, < 0 where it beats the project's optimum.
+            reevaluated.append((check.cost(blocks, literal.plan) - run.value[i]) / abs(run.value[i]))
             thrust_differences.append(float(np.abs(literal.plan.thrust_N[0] - run.thrust_N[i]).max()))
     return {
         "steps": steps,
@@ -253,6 +267,8 @@ def reference_accuracy(scenario: Scenario, project_runs: dict, budget: Budget) -
         "steps_both_converged": len(differences),
         "max_relative_difference": float(max(differences, default=np.nan)),
         "median_relative_difference": float(np.median(differences)) if differences else float("nan"),
+        "max_relative_difference_reevaluated": float(max(np.abs(reevaluated), default=np.nan)),
+        "largest_literal_improvement_reevaluated": float(-min(reevaluated, default=np.nan)),
         "max_first_thrust_difference_N": float(max(thrust_differences, default=np.nan)),
     }
 
@@ -481,7 +497,9 @@ def print_table(report: dict) -> None:
     r = report["reference_accuracy"]
     print(
         f"J*: literal ipopt on the project snopt loop's inputs: max rel diff "
-        f"{r['max_relative_difference']:.2e} (median {r['median_relative_difference']:.2e}), "
+        f"{r['max_relative_difference']:.2e} (median {r['median_relative_difference']:.2e}; "
+        f"J re-evaluated at the literal plans: {r['max_relative_difference_reevaluated']:.2e}, "
+        f"literal better by at most {r['largest_literal_improvement_reevaluated']:.1e}), "
         f"max |du_0| {r['max_first_thrust_difference_N']:.1e} N over {r['steps_both_converged']}/{r['steps']} steps"
     )
     r = report["closed_loop"]["project"]["snopt"]

@@ -628,6 +628,12 @@ class ConstraintCheck:
         }
         return {name: value <= tolerance * scale[name] for name, value in violations.items() if name not in ignore}
 
+    def cost(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> float:
+        """J of eq. 22 at ``plan``, with Gamma_k by full block propagation: the value, re-evaluated."""
+        p = self.params
+        thrust_cost = p.control_weight_per_kN2 * N2_PER_KN2 * float(np.sum(plan.thrust_N**2))
+        return thrust_cost + p.covariance_weight_per_km2 * float(self.covariance_trace(covariance_blocks, plan).sum())
+
     def covariance_trace(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> np.ndarray:
         """tr(Gamma_k), k = 0..N, by full block propagation along ``plan`` (km^2)."""
         blocks = np.asarray(covariance_blocks, float).reshape(-1, 3, 3)

@@ -58,12 +58,15 @@ def test_first_horizon_solution_satisfies_every_constraint(solver):
     np.testing.assert_allclose(
         solution.covariance_trace_km2, dut.check.covariance_trace(IDENTITY_BLOCKS, solution.plan), rtol=1e-5
     )
-    # J* recomputed from the plan.
+    # J* equals eq. 22 re-evaluated at the plan, by hand from the plan's own traces and by full-block propagation.
     p = dut.params
     thrust_cost = 1e-6 * p.control_weight_per_kN2 * np.sum(solution.plan.thrust_N**2)
-    trace = solution.covariance_trace_km2
-    expected = thrust_cost + p.covariance_weight_per_km2 * trace.sum()
-    np.testing.assert_allclose(solution.value, expected, rtol=1e-6)
+    expected = thrust_cost + p.covariance_weight_per_km2 * solution.covariance_trace_km2.sum()
+    np.testing.assert_allclose(solution.value, expected, rtol=1e-9)
+    constant = p.covariance_weight_per_km2 * 24.0  # S tr Gamma_0, which no plan changes
+    np.testing.assert_allclose(
+        solution.value - constant, dut.check.cost(IDENTITY_BLOCKS, solution.plan) - constant, rtol=1e-6
+    )
     assert np.abs(solution.plan.thrust_N).max() <= p.max_thrust_N + 1e-6
 
 
