@@ -181,15 +181,7 @@ def literal_closed_loops(scenario: Scenario, budget: Budget) -> dict:
         start = time.perf_counter()
         for _ in range(steps):
             call = time.perf_counter()
-            literal = solve_literal_transcription(
-                state,
-                blocks,
-                scenario.plant,
-                scenario.sensor,
-                scenario.estimator.process_noise_km2,
-                params,
-                scenario.time_step_s,
-            )
+            literal = solve_literal_transcription(state, blocks, scenario, params)
             step_times.append(time.perf_counter() - call)
             times.append(literal.solve_time_s)
             its.append(literal.iterations)
@@ -246,15 +238,7 @@ def reference_accuracy(scenario: Scenario, project_runs: dict, budget: Budget) -
     differences, reevaluated, thrust_differences, statuses = [], [], [], []
     for i in range(steps):
         blocks = vector_to_blocks(run.covariance_km2[i])
-        literal = solve_literal_transcription(
-            run.states[i],
-            blocks,
-            scenario.plant,
-            scenario.sensor,
-            scenario.estimator.process_noise_km2,
-            params,
-            scenario.time_step_s,
-        )
+        literal = solve_literal_transcription(run.states[i], blocks, scenario, params)
         statuses.append(literal.status)
         if literal.status == run.solver_status[i] == SolverStatus.CONVERGED:
             differences.append(relative_difference(literal.value, run.value[i]))
@@ -333,15 +317,7 @@ def horizon_scaling(scenario: Scenario, budget: Budget) -> dict:
     state, blocks = np.array(scenario.initial_state), initial_blocks(scenario, 8)
     for N in budget.literal_horizons:
         solutions = [
-            solve_literal_transcription(
-                state,
-                blocks,
-                scenario.plant,
-                scenario.sensor,
-                scenario.estimator.process_noise_km2,
-                dataclasses.replace(literal_params, horizon_steps=N),
-                scenario.time_step_s,
-            )
+            solve_literal_transcription(state, blocks, scenario, dataclasses.replace(literal_params, horizon_steps=N))
             for _ in range(budget.literal_scaling_steps)
         ]
         row = stats([s.solve_time_s for s in solutions], [s.iterations for s in solutions])
@@ -407,17 +383,7 @@ def point_scaling(scenario: Scenario, budget: Budget) -> dict:
         state, blocks, solutions, calls = np.array(scenario.initial_state), initial_blocks(scenario, count), [], []
         for _ in range(budget.literal_scaling_steps):
             start = time.perf_counter()
-            solutions.append(
-                solve_literal_transcription(
-                    state,
-                    blocks,
-                    scenario.plant,
-                    scenario.sensor,
-                    scenario.estimator.process_noise_km2,
-                    params,
-                    scenario.time_step_s,
-                )
-            )
+            solutions.append(solve_literal_transcription(state, blocks, scenario, params))
             calls.append(time.perf_counter() - start)
         row = stats([s.solve_time_s for s in solutions], [s.iterations for s in solutions])
         row.update(

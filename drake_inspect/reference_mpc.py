@@ -33,7 +33,7 @@ import numpy as np
 import pydrake.symbolic as sym
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver
 
-from drake_inspect.hcw_plant import HcwPlantParams, discretize_hcw
+from drake_inspect.hcw_plant import discretize_hcw
 from drake_inspect.kalman import covariance_step
 from drake_inspect.mpc_program import (
     N2_PER_KN2,
@@ -47,6 +47,7 @@ from drake_inspect.mpc_program import (
     resolve_solver,
     solver_options,
 )
+from drake_inspect.scenario import Scenario
 from drake_inspect.target_sensor import SensorParams
 from drake_inspect.validation import require_positive
 
@@ -112,18 +113,19 @@ def _build_program(
 def solve_literal_transcription(
     state: np.ndarray,
     covariance_blocks: np.ndarray,
-    plant: HcwPlantParams,
-    sensor: SensorParams,
-    process_noise_km2: float,
-    params: MpcParams,
-    time_step_s: float,
+    scenario: Scenario,
+    params: MpcParams | None = None,
 ) -> MpcSolution:
     """Builds eqs. 22-33 literally for ``state`` (km, km/s) and P(t_i) (a, 3, 3 blocks, km^2), and solves it.
 
-    ``params`` selects the solver and its Table 1 options exactly as for the
-    project's program.  ``solve_time_s`` is the solver call alone; building the
-    program (every call) is not included.
+    The plant, sensor, process noise and dt come from ``scenario``; ``params``
+    (the scenario's ``mpc`` if None) sets the horizon, bounds, solver and its
+    Table 1 options exactly as for the project's program.  ``solve_time_s`` is
+    the solver call alone; building the program (every call) is not included.
     """
+    params = scenario.mpc if params is None else params
+    plant, sensor, time_step_s = scenario.plant, scenario.sensor, scenario.time_step_s
+    process_noise_km2 = scenario.estimator.process_noise_km2
     state = np.asarray(state, dtype=float).reshape(6)
     if not np.all(np.isfinite(state)):
         raise ValueError(f"state must be finite, got {state}")

@@ -48,15 +48,7 @@ def paper_horizons():
 def test_literal_ipopt_reaches_the_project_optimum(paper_horizons, step):
     scenario, program, horizons = paper_horizons
     state, blocks, project = horizons[step]
-    literal = solve_literal_transcription(
-        state,
-        blocks,
-        scenario.plant,
-        scenario.sensor,
-        scenario.estimator.process_noise_km2,
-        dataclasses.replace(scenario.mpc, solver="ipopt"),
-        scenario.time_step_s,
-    )
+    literal = solve_literal_transcription(state, blocks, scenario, dataclasses.replace(scenario.mpc, solver="ipopt"))
     assert literal.status == SolverStatus.CONVERGED
     assert literal.solver == "ipopt" and literal.iterations > 0
     assert abs(literal.value - project.value) <= _VALUE_RELATIVE_TOLERANCE * abs(project.value)
@@ -94,13 +86,7 @@ def test_iteration_count_is_read_from_the_print_file(paper_horizons, solver):
     scenario, _, horizons = paper_horizons
     state, blocks, _ = horizons[0]
     literal = solve_literal_transcription(
-        state,
-        blocks,
-        scenario.plant,
-        scenario.sensor,
-        scenario.estimator.process_noise_km2,
-        dataclasses.replace(scenario.mpc, solver=solver, max_iterations=3),
-        scenario.time_step_s,
+        state, blocks, scenario, dataclasses.replace(scenario.mpc, solver=solver, max_iterations=3)
     )
     assert literal.status == SolverStatus.ITERATION_LIMIT
     assert literal.iterations == 3
