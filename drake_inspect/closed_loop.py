@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import EventStatus
 
 from drake_inspect.hcw_plant import discretize_hcw
 from drake_inspect.inspection_loop import BuildInspectionDiagram
@@ -112,7 +113,6 @@ def run_closed_loop(scenario: Scenario, monitor: Callable[[float], None] | None 
     ResetIntegratorFromFlags(simulator, "runge_kutta5", dt)
     simulator.get_mutable_integrator().set_target_accuracy(_INTEGRATOR_ACCURACY)
     if monitor is not None:
-        from pydrake.systems.framework import EventStatus
 
         def _monitor(context):
             monitor(context.get_time())
@@ -135,7 +135,8 @@ def run_closed_loop(scenario: Scenario, monitor: Callable[[float], None] | None 
         raise RuntimeError("logger samples do not line up with the MPC steps")
     states = data("state")[:M]
     thrust = data("thrust")[1 : M + 1]
-    run = ClosedLoopRun(
+    dense_times, dense_positions = dense_trajectory(scenario, times[:M], states, thrust, end_time)
+    return ClosedLoopRun(
         scenario=scenario,
         solver=solver,
         times_s=times[:M].copy(),
@@ -150,12 +151,10 @@ def run_closed_loop(scenario: Scenario, monitor: Callable[[float], None] | None 
         iterations=data("iterations")[1 : M + 1, 0].astype(int),
         points_km=loop.sensor.points_km,
         end_time_s=end_time,
-        dense_times_s=np.empty(0),
-        dense_positions_km=np.empty((0, 3)),
+        dense_times_s=dense_times,
+        dense_positions_km=dense_positions,
         wall_time_s=wall,
     )
-    run.dense_times_s, run.dense_positions_km = dense_trajectory(scenario, run.times_s, states, thrust, end_time)
-    return run
 
 
 def dense_trajectory(
