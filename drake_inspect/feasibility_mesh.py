@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_inspect.hcw_plant import natural_motion_circumnavigation
-from drake_inspect.mpc_program import InspectionMpcProgram, SolverStatus, covariance_channels
+from drake_inspect.mpc_program import InspectionMpcProgram, SolverStatus, channels_needed
 from drake_inspect.progress import ProgressBar
 from drake_inspect.scenario import Scenario
 from drake_inspect.target_sensor import cube_corner_points
@@ -158,9 +158,7 @@ class InitialConditionEvaluator:
         num_points = len(cube_corner_points(scenario.sensor.cube_side_length_km))
         prior = np.asarray(scenario.estimator.initial_covariance_km2, float)
         self.covariance_blocks = np.repeat(prior[None], num_points, axis=0)
-        # Up to 3 distinct eigenvalues per block; one channel each is enough.
-        _, multiplicities = covariance_channels(self.covariance_blocks, 3)
-        channels = int(np.count_nonzero(multiplicities))
+        channels = channels_needed(self.covariance_blocks)
         args = (scenario.plant, scenario.sensor, scenario.estimator.process_noise_km2)
         self.program = InspectionMpcProgram(*args, mpc, scenario.time_step_s, channels)
         self.min_thrust_program = InspectionMpcProgram(
@@ -177,7 +175,7 @@ class InitialConditionEvaluator:
     def min_thrust_needed(self, state: np.ndarray) -> float:
         """u*, N: the minimum-thrust solution's largest |beta|, if its plan meets every other constraint.
 
-        The plan is checked independently of the solver (constraint_violations),
+        The plan is checked independently of the solver (ConstraintCheck),
         so u* is always the bound of a plan that truly works; NaN if the solve
         returned none.
         """

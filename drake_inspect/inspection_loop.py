@@ -11,7 +11,7 @@ from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 from drake_inspect.covariance_estimator import CovarianceEstimator
 from drake_inspect.hcw_plant import HcwPlant
 from drake_inspect.mpc_controller import InspectionMpcController
-from drake_inspect.mpc_program import covariance_channels
+from drake_inspect.mpc_program import channels_needed
 from drake_inspect.scenario import Scenario
 from drake_inspect.target_sensor import TargetPointSensor
 
@@ -40,10 +40,6 @@ def AddInspectionLoop(builder: DiagramBuilder, scenario: Scenario) -> Inspection
     estimator = builder.AddNamedSystem(
         "estimator", CovarianceEstimator(scenario.estimator, dt, initial_estimate_km=sensor.points_km)
     )
-    initial_blocks = np.array(scenario.estimator.initial_covariance_km2)[None]
-    # Eigenvalues of equal value evolve identically, so P(t_0)'s distinct ones
-    # are all the channels the whole run needs.
-    _, multiplicities = covariance_channels(initial_blocks, 3)
     controller = builder.AddNamedSystem(
         "controller",
         InspectionMpcController(
@@ -53,7 +49,7 @@ def AddInspectionLoop(builder: DiagramBuilder, scenario: Scenario) -> Inspection
             scenario.mpc,
             dt,
             num_points=estimator.num_points,
-            num_covariance_channels=int(np.count_nonzero(multiplicities)),
+            num_covariance_channels=channels_needed(np.array(scenario.estimator.initial_covariance_km2)[None]),
         ),
     )
     builder.Connect(controller.get_thrust_output_port(), plant.get_thrust_input_port())

@@ -193,6 +193,16 @@ def covariance_channels(covariance_blocks: np.ndarray, num_channels: int) -> tup
     return variances, multiplicities
 
 
+def channels_needed(covariance_blocks: np.ndarray) -> int:
+    """How many covariance channels a program needs for a run starting from these blocks.
+
+    Equal eigenvalues evolve identically and distinct ones stay distinct, so
+    the distinct eigenvalues of P(t_0) are all the channels the whole run needs.
+    """
+    _, multiplicities = covariance_channels(covariance_blocks, 3 * len(np.asarray(covariance_blocks).reshape(-1, 3, 3)))
+    return int(np.count_nonzero(multiplicities))
+
+
 def _snopt_available() -> bool:
     return SnoptSolver().available() and SnoptSolver().enabled()
 

@@ -7,6 +7,7 @@ from drake_inspect.mpc_program import (
     InspectionMpcProgram,
     MpcParams,
     SolverStatus,
+    channels_needed,
     covariance_channels,
     map_solution_result,
 )
@@ -31,6 +32,7 @@ def test_channels_group_equal_eigenvalues():
     variances, multiplicities = covariance_channels(blocks, 2)
     np.testing.assert_allclose(variances, [1.0, 2.0])
     np.testing.assert_array_equal(multiplicities, [4, 8])
+    assert channels_needed(IDENTITY_BLOCKS) == 1 and channels_needed(blocks) == 2
     with pytest.raises(ValueError, match="3 distinct eigenvalues but the MPC program was built for 2"):
         covariance_channels(np.tile(np.diag([1.0, 2.0, 3.0]), (2, 1, 1)), 2)
 
