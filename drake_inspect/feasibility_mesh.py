@@ -180,14 +180,13 @@ class InitialConditionEvaluator:
         returned none.
         """
         solution = self.min_thrust_program.solve(state, self.covariance_blocks)
-        holds = self.min_thrust_program.check.holds(solution.violations, ignore=("thrust",))
-        return _max_thrust(solution.plan) if all(holds.values()) else float("nan")
+        return _max_thrust(solution.plan) if all(solution.holds.values()) else float("nan")
 
     def evaluate(self, b_km: float, phi_deg: float) -> MeshRow:
         """The paper's first-horizon solve from the zero-thrust guess, its constraint check, and u*."""
         state = self.initial_state(b_km, phi_deg)
         solution = self.program.solve(state, self.covariance_blocks)
-        holds = self.program.check.holds(solution.violations)
+        holds = solution.holds
         return MeshRow(
             b_km=float(b_km),
             phi_deg=float(phi_deg),

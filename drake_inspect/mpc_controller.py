@@ -168,7 +168,7 @@ class InspectionMpcController(LeafSystem):
             guess = self._program.shifted_plan(previous, state)
         solution = self._program.solve(state, blocks, guess)
         plan, trace = solution.plan, solution.covariance_trace_km2
-        feasible = all(self._program.check.holds(solution.violations).values())
+        feasible = all(solution.holds.values())
         if not feasible and guess is not None:
             # A failed solve's plan may break constraints (enter the keep-out
             # sphere, say); the last feasible plan, shifted, keeps its first

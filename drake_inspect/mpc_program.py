@@ -42,7 +42,7 @@ from pydrake.solvers import (
 )
 
 from drake_inspect.hcw_plant import HcwPlantParams, discretize_hcw
-from drake_inspect.kalman import covariance_step, variance_step
+from drake_inspect.kalman import covariance_traces, variance_step
 from drake_inspect.target_sensor import SensorParams
 from drake_inspect.validation import (
     require_choice,
@@ -154,8 +154,11 @@ class MpcSolution:
     iterations: int  # major (SNOPT) or outer (IPOPT) iterations; -1 if unknown
     solution_result: str  # Drake's SolutionResult name, for diagnosis
     # Largest violation per constraint group at the returned plan, checked
-    # independently of the solver (see InspectionMpcProgram.constraint_violations).
+    # independently of the solver (see ConstraintCheck.violations).
     violations: dict[str, float]
+    # Per group of ``violations``: met within tolerance (ConstraintCheck.holds); the
+    # "min_thrust_bound" objective leaves out "thrust", its bound being the variable.
+    holds: dict[str, bool]
 
 
 def covariance_channels(covariance_blocks: np.ndarray, num_channels: int) -> tuple[np.ndarray, np.ndarray]:
@@ -244,7 +247,7 @@ def map_solution_result(result: SolutionResult) -> SolverStatus:
 def solver_options(params: MpcParams, solver_name: str, print_file: str) -> SolverOptions:
     """Table 1's solver settings for ``solver_name`` ("snopt" or "ipopt"), printing to ``print_file``.
 
-    The print file is where :func:`read_iterations` finds the iteration count
+    The print file is where :class:`SolverPrintFile` finds the iteration count
     (neither solver's details report it).
     """
     require_choice("solver_name", solver_name, SOLVERS)
@@ -277,19 +280,40 @@ def solver_options(params: MpcParams, solver_name: str, print_file: str) -> Solv
     return options
 
 
-def read_iterations(print_file: str, solver_name: str) -> int:
-    """Major (SNOPT) or outer (IPOPT) iterations of the last solve, from its print file; -1 if unknown.
+class SolverPrintFile:
+    """The solver's print file, where each solve's iteration count is read (neither solver's details report it).
 
-    Removes the file, so the next solve starts a fresh one.
+    SNOPT appends to the file, so each read starts where the last one ended;
+    IPOPT rewrites it every solve.  Reading, not removing, the file per solve
+    saves ~70 us a step; it is restarted once it passes a megabyte.
     """
-    pattern = r"No\. of major iterations\s+(\d+)" if solver_name == "snopt" else r"Number of Iterations\.+:\s+(\d+)"
-    try:
-        with open(print_file) as stream:
-            found = re.findall(pattern, stream.read())
-        os.remove(print_file)
-    except OSError:
-        return -1
-    return int(found[-1]) if found else -1
+
+    _MAX_BYTES = 1 << 20
+
+    def __init__(self, path: str, solver_name: str):
+        require_choice("solver_name", solver_name, SOLVERS)
+        self.path = path
+        self._appends = solver_name == "snopt"
+        self._pattern = re.compile(
+            rb"No\. of major iterations\s+(\d+)" if self._appends else rb"Number of Iterations\.+:\s+(\d+)"
+        )
+        self._offset = 0
+
+    def read_iterations(self) -> int:
+        """Major (SNOPT) or outer (IPOPT) iterations of the solve since the last call; -1 if unknown."""
+        try:
+            with open(self.path, "rb") as stream:
+                if self._appends:
+                    stream.seek(self._offset)
+                text = stream.read()
+                self._offset = stream.tell() if self._appends else 0
+            if self._offset > self._MAX_BYTES:
+                os.remove(self.path)
+                self._offset = 0
+        except OSError:
+            return -1
+        found = self._pattern.findall(text)
+        return int(found[-1]) if found else -1
 
 
 class InspectionMpcProgram:
@@ -344,8 +368,8 @@ class InspectionMpcProgram:
         }
         self._solver = SnoptSolver() if self.solver_name == "snopt" else IpoptSolver()
         self._workdir = tempfile.TemporaryDirectory(prefix="drake_inspect_")
-        self._print_file = os.path.join(self._workdir.name, "solver.out")
-        self._options = solver_options(self.params, self.solver_name, self._print_file)
+        self._print_file = SolverPrintFile(os.path.join(self._workdir.name, "solver.out"), self.solver_name)
+        self._options = solver_options(self.params, self.solver_name, self._print_file.path)
         if objective == "min_thrust_bound" and self.solver_name == "snopt":
             # With the thrust bound free, SNOPT's first quasi-Newton steps are
             # huge and leave the covariance constraint's region of validity
@@ -356,8 +380,9 @@ class InspectionMpcProgram:
     def _build(self) -> None:
         p = self.params
         N, C = p.horizon_steps, self._num_channels
-        D = np.diag([1, 1, 1] + [_VELOCITY_SCALE_KM_S] * 3)
-        self._D = D
+        # Program state = plant state / this, entry by entry (velocity in m/s).
+        self._state_unit = np.array([1, 1, 1] + [_VELOCITY_SCALE_KM_S] * 3)
+        D = np.diag(self._state_unit)
         A_scaled = np.linalg.solve(D, self._A @ D)
         B_scaled = np.linalg.solve(D, self._B)
         zeta, eps, w = self._sensor.variance_distance_scale, self._sensor.min_variance_km2, self._w
@@ -508,7 +533,7 @@ class InspectionMpcProgram:
                 if self.objective == "inspection"
                 else self.approach_plan(state, float(multiplicities.sum()))
             )
-        scaled_state = np.linalg.solve(self._D, state)
+        scaled_state = state / self._state_unit
         self._initial_state.evaluator().set_bounds(scaled_state, scaled_state)
         log_variances = np.log(variances)
         self._initial_channels.evaluator().set_bounds(log_variances, log_variances)
@@ -519,7 +544,7 @@ class InspectionMpcProgram:
         guess_states = guess.states.copy()
         guess_states[0] = state
         prog = self._prog
-        initial_guess[index["xi"]] = np.linalg.solve(self._D, guess_states.T).T.reshape(-1)
+        initial_guess[index["xi"]] = (guess_states / self._state_unit).reshape(-1)
         initial_guess[index["u"]] = np.asarray(guess.thrust_N, dtype=float).reshape(-1)
         guess_channels = self._channel_trajectory(guess_states, variances)
         initial_guess[index["s"]] = np.log(guess_channels).reshape(-1)
@@ -533,7 +558,7 @@ class InspectionMpcProgram:
         solve_time = time.perf_counter() - start
 
         solution = result.get_x_val()
-        states = (self._D @ solution[index["xi"]].reshape(-1, 6).T).T
+        states = solution[index["xi"]].reshape(-1, 6) * self._state_unit
         thrust = solution[index["u"]].reshape(-1, 3)
         channels = np.exp(solution[index["s"]].reshape(-1, self._num_channels))
         trace = channels @ multiplicities
@@ -544,8 +569,8 @@ class InspectionMpcProgram:
             value = result.get_optimal_cost() / self._cost_scale + S * float(multiplicities @ variances)
         plan = MpcPlan(states=states, thrust_N=thrust)
         violations = self.check.violations(state, covariance_blocks, plan)
-        free_bound = ("thrust",) if self.objective == "min_thrust_bound" else ()
-        status = self.check.status(map_solution_result(result.get_solution_result()), violations, free_bound)
+        holds = self.check.holds(violations, ("thrust",) if self.objective == "min_thrust_bound" else ())
+        status = self.check.status(map_solution_result(result.get_solution_result()), holds)
         return MpcSolution(
             plan=plan,
             covariance_trace_km2=trace,
@@ -553,9 +578,10 @@ class InspectionMpcProgram:
             status=status,
             solver=self.solver_name,
             solve_time_s=solve_time,
-            iterations=read_iterations(self._print_file, self.solver_name),
+            iterations=self._print_file.read_iterations(),
             solution_result=result.get_solution_result().name,
             violations=violations,
+            holds=holds,
         )
 
 
@@ -580,16 +606,15 @@ class ConstraintCheck:
         self._w = float(process_noise_km2)
         self.params = params
 
-    def status(
-        self, reported: SolverStatus, violations: dict[str, float], ignore: tuple[str, ...] = ()
-    ) -> SolverStatus:
-        """The solver's status, with "converged" kept only where every constraint holds.
+    @staticmethod
+    def status(reported: SolverStatus, holds: dict[str, bool]) -> SolverStatus:
+        """The solver's status, with "converged" kept only where every constraint holds (:meth:`holds`).
 
         A solver's "solved" is checked, not trusted (IPOPT's acceptable points,
         for one, may break constraints): a point that breaks one is what
         fmincon calls converged infeasible.
         """
-        if reported == SolverStatus.CONVERGED and not all(self.holds(violations, ignore).values()):
+        if reported == SolverStatus.CONVERGED and not all(holds.values()):
             return SolverStatus.INFEASIBLE
         return reported
 
@@ -646,9 +671,5 @@ class ConstraintCheck:
 
     def covariance_trace(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> np.ndarray:
         """tr(Gamma_k), k = 0..N, by full block propagation along ``plan`` (km^2)."""
-        blocks = np.asarray(covariance_blocks, float).reshape(-1, 3, 3)
-        traces = [float(np.trace(blocks, axis1=1, axis2=2).sum())]
-        for v in self._sensor.measurement_variance_km2(plan.states[1:, :3]):
-            blocks = covariance_step(blocks, self._w, v)
-            traces.append(float(np.trace(blocks, axis1=1, axis2=2).sum()))
-        return np.array(traces)
+        variances = self._sensor.measurement_variance_km2(plan.states[1:, :3])
+        return covariance_traces(covariance_blocks, self._w, variances)

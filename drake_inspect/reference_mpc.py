@@ -41,9 +41,9 @@ from drake_inspect.mpc_program import (
     MpcParams,
     MpcPlan,
     MpcSolution,
+    SolverPrintFile,
     cost_scale,
     map_solution_result,
-    read_iterations,
     resolve_solver,
     solver_options,
 )
@@ -165,7 +165,7 @@ def solve_literal_transcription(
         start = time.perf_counter()
         result = solver.Solve(prog, guess, options)
         solve_time = time.perf_counter() - start
-        iterations = read_iterations(print_file, solver_name)
+        iterations = SolverPrintFile(print_file, solver_name).read_iterations()
 
     gammas = np.array(result.GetSolution(gamma)).reshape(N + 1, q)
     plan = MpcPlan(
@@ -174,14 +174,16 @@ def solve_literal_transcription(
     )
     check = ConstraintCheck((A, B), sensor, w, params)
     violations = check.violations(state, covariance_blocks, plan)
+    holds = check.holds(violations)
     return MpcSolution(
         plan=plan,
         covariance_trace_km2=gammas.sum(axis=1),
         value=float(result.get_optimal_cost()),
-        status=check.status(map_solution_result(result.get_solution_result()), violations),
+        status=check.status(map_solution_result(result.get_solution_result()), holds),
         solver=solver_name,
         solve_time_s=solve_time,
         iterations=iterations,
         solution_result=result.get_solution_result().name,
         violations=violations,
+        holds=holds,
     )

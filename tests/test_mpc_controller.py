@@ -97,7 +97,10 @@ def test_failed_solve_falls_back_to_the_shifted_feasible_plan():
     def failing_solve(*args):
         solution = solve(*args)
         return dataclasses.replace(
-            solution, status=SolverStatus.INFEASIBLE, violations={**solution.violations, "min_distance": 0.01}
+            solution,
+            status=SolverStatus.INFEASIBLE,
+            violations={**solution.violations, "min_distance": 0.01},
+            holds={**solution.holds, "min_distance": False},
         )
 
     dut.program.solve = failing_solve

@@ -6,6 +6,7 @@ from drake_inspect.hcw_plant import HcwPlantParams, natural_motion_circumnavigat
 from drake_inspect.mpc_program import (
     InspectionMpcProgram,
     MpcParams,
+    SolverPrintFile,
     SolverStatus,
     channels_needed,
     covariance_channels,
@@ -44,6 +45,24 @@ def test_status_mapping_follows_fmincon_flags():
     assert map_solution_result(SolutionResult.kUnbounded) == -3
     assert map_solution_result(SolutionResult.kSolverSpecificError) == SolverStatus.FAILED
     assert len({int(s) for s in SolverStatus}) == len(SolverStatus)
+
+
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+def test_each_solve_reports_its_own_iteration_count(solver, monkeypatch):
+    dut = make_program(solver)
+    state = table1_state()
+
+    def cold_then_from_its_optimum():
+        cold = dut.solve(state, IDENTITY_BLOCKS)
+        return [cold.iterations, dut.solve(state, IDENTITY_BLOCKS, cold.plan).iterations]
+
+    counts = cold_then_from_its_optimum()
+    assert 0 <= counts[1] < counts[0] < 200
+    # Restarting the print file after every solve, as after a long sweep, reads the same counts.
+    monkeypatch.setattr(SolverPrintFile, "_MAX_BYTES", 1)
+    assert cold_then_from_its_optimum() == counts
+    limited = make_program(solver, max_iterations=3).solve(state, IDENTITY_BLOCKS)
+    assert limited.status == SolverStatus.ITERATION_LIMIT and limited.iterations == 3
 
 
 @pytest.mark.parametrize("solver", ["snopt", "ipopt"])
@@ -147,7 +166,9 @@ def test_a_converged_claim_is_checked_against_every_constraint():
     solution = dut.solve(state, IDENTITY_BLOCKS)
     assert solution.violations["min_distance"] > 0.009
     assert solution.status != SolverStatus.CONVERGED
-    assert dut.check.status(SolverStatus.CONVERGED, solution.violations) == SolverStatus.INFEASIBLE
-    assert dut.check.status(SolverStatus.ITERATION_LIMIT, solution.violations) == SolverStatus.ITERATION_LIMIT
+    assert solution.holds == dut.check.holds(solution.violations) and not solution.holds["min_distance"]
+    assert dut.check.status(SolverStatus.CONVERGED, solution.holds) == SolverStatus.INFEASIBLE
+    assert dut.check.status(SolverStatus.ITERATION_LIMIT, solution.holds) == SolverStatus.ITERATION_LIMIT
     feasible = dut.solve(table1_state(), IDENTITY_BLOCKS)
-    assert dut.check.status(SolverStatus.CONVERGED, feasible.violations) == SolverStatus.CONVERGED
+    assert all(feasible.holds.values())
+    assert dut.check.status(SolverStatus.CONVERGED, feasible.holds) == SolverStatus.CONVERGED

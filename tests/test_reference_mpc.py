@@ -18,6 +18,9 @@ _STEPS = 4
 #: determined by the optimum, so it matches to 1e-4 N.
 _VALUE_RELATIVE_TOLERANCE = 1e-8
 _THRUST_TOLERANCE_N = 1e-4
+#: The literal problem takes IPOPT 100-200 iterations on these horizons, and a 1-ulp change
+#: of its guess moves the count by tens; the test is about the optimum, not the count.
+_LITERAL_MAX_ITERATIONS = 1000
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +51,8 @@ def paper_horizons():
 def test_literal_ipopt_reaches_the_project_optimum(paper_horizons, step):
     scenario, program, horizons = paper_horizons
     state, blocks, project = horizons[step]
-    literal = solve_literal_transcription(state, blocks, scenario, dataclasses.replace(scenario.mpc, solver="ipopt"))
+    params = dataclasses.replace(scenario.mpc, solver="ipopt", max_iterations=_LITERAL_MAX_ITERATIONS)
+    literal = solve_literal_transcription(state, blocks, scenario, params)
     assert literal.status == SolverStatus.CONVERGED
     assert literal.solver == "ipopt" and literal.iterations > 0
     assert abs(literal.value - project.value) <= _VALUE_RELATIVE_TOLERANCE * abs(project.value)
