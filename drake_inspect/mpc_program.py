@@ -63,6 +63,12 @@ _MIN_THRUST_STEP_LIMIT = 0.02
 #: A constraint holds if its violation is within this many constraint tolerances of its bound
 #: (the solver's own tolerance applies to the scaled constraint, so it must count as holding).
 CHECK_TOLERANCES = 10.0
+#: SNOPT keeps a dense quasi-Newton Hessian up to this many variables.  Past about 100 its
+#: default is a limited-memory one (10 updates), which from N = 24 on stalls at the iteration
+#: limit: riding the keep-out sphere leaves ~2N nearly flat directions that 10 updates cannot
+#: hold.  A dense one costs O(n^2) and more per iteration; past ~400 variables that outweighs
+#: the iterations it saves (measured on the paper run: benchmarks/mpc_solve.py).
+SNOPT_FULL_MEMORY_MAX_VARIABLES = 400
 #: Eigenvalues closer than this (relative) share a channel.
 _CHANNEL_RELATIVE_TOLERANCE = 1e-9
 
@@ -244,8 +250,11 @@ def map_solution_result(result: SolutionResult) -> SolverStatus:
     return SolverStatus.FAILED
 
 
-def solver_options(params: MpcParams, solver_name: str, print_file: str) -> SolverOptions:
+def solver_options(params: MpcParams, solver_name: str, print_file: str, num_variables: int) -> SolverOptions:
     """Table 1's solver settings for ``solver_name`` ("snopt" or "ipopt"), printing to ``print_file``.
+
+    ``num_variables`` (the program's) picks SNOPT's Hessian storage
+    (:data:`SNOPT_FULL_MEMORY_MAX_VARIABLES`).
 
     The print file is where :class:`SolverPrintFile` finds the iteration count
     (neither solver's details report it).
@@ -264,6 +273,8 @@ def solver_options(params: MpcParams, solver_name: str, print_file: str) -> Solv
         options.SetOption(sid, "Major print level", 0)
         options.SetOption(sid, "Minor print level", 0)
         options.SetOption(sid, "Solution", "No")
+        if num_variables <= SNOPT_FULL_MEMORY_MAX_VARIABLES:
+            options.SetOption(sid, "Hessian full memory", 0)
     else:
         sid = IpoptSolver.id()
         options.SetOption(sid, "max_iter", p.max_iterations)
@@ -369,7 +380,7 @@ class InspectionMpcProgram:
         self._solver = SnoptSolver() if self.solver_name == "snopt" else IpoptSolver()
         self._workdir = tempfile.TemporaryDirectory(prefix="drake_inspect_")
         self._print_file = SolverPrintFile(os.path.join(self._workdir.name, "solver.out"), self.solver_name)
-        self._options = solver_options(self.params, self.solver_name, self._print_file.path)
+        self._options = solver_options(self.params, self.solver_name, self._print_file.path, self._prog.num_vars())
         if objective == "min_thrust_bound" and self.solver_name == "snopt":
             # With the thrust bound free, SNOPT's first quasi-Newton steps are
             # huge and leave the covariance constraint's region of validity

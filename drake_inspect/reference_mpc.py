@@ -156,7 +156,7 @@ def solve_literal_transcription(
     solver = SnoptSolver() if solver_name == "snopt" else IpoptSolver()
     with tempfile.TemporaryDirectory(prefix="drake_inspect_literal_") as workdir:
         print_file = os.path.join(workdir, "solver.out")
-        options = solver_options(params, solver_name, print_file)
+        options = solver_options(params, solver_name, print_file, prog.num_vars())
         if solver_name == "ipopt":
             # The literal problem stays unscaled; IPOPT is told the objective's
             # unit, the factor the project divides its cost by.  Without it IPOPT

@@ -4,6 +4,7 @@ from pydrake.solvers import SolutionResult
 
 from drake_inspect.hcw_plant import HcwPlantParams, natural_motion_circumnavigation
 from drake_inspect.mpc_program import (
+    SNOPT_FULL_MEMORY_MAX_VARIABLES,
     InspectionMpcProgram,
     MpcParams,
     SolverPrintFile,
@@ -11,6 +12,7 @@ from drake_inspect.mpc_program import (
     channels_needed,
     covariance_channels,
     map_solution_result,
+    solver_options,
 )
 from drake_inspect.target_sensor import SensorParams
 
@@ -172,3 +174,26 @@ def test_a_converged_claim_is_checked_against_every_constraint():
     feasible = dut.solve(table1_state(), IDENTITY_BLOCKS)
     assert all(feasible.holds.values())
     assert dut.check.status(SolverStatus.CONVERGED, feasible.holds) == SolverStatus.CONVERGED
+
+
+def test_long_horizons_on_the_keep_out_sphere_converge_with_the_dense_hessian():
+    # Ride the paper's N = 8 loop to the sphere, then solve N = 24 from there.  SNOPT's
+    # limited-memory default reaches Table 1's 200 iterations here; the dense Hessian does not.
+    from drake_inspect.kalman import covariance_step
+
+    loop = make_program()
+    A, B = loop.dynamics_matrices
+    state, blocks, solution = table1_state(), IDENTITY_BLOCKS, None
+    for _ in range(40):
+        guess = None if solution is None else loop.shifted_plan(solution.plan, state)
+        solution = loop.solve(state, blocks, guess)
+        state = A @ state + B @ solution.plan.thrust_N[0]
+        blocks = covariance_step(blocks, 1e-6, loop.measurement_variance_km2(state[:3])[0])
+    assert np.linalg.norm(state[:3]) < 1.1 * loop.params.min_distance_km
+    dut = make_program(horizon_steps=24)
+    dense = solver_options(MpcParams(), "snopt", "unused.out", dut.prog.num_vars())
+    assert "Hessian full memory" in dense.options["SNOPT"]
+    long_horizon = dut.solve(state, blocks)
+    assert long_horizon.status == SolverStatus.CONVERGED and long_horizon.iterations < 200
+    options = solver_options(MpcParams(), "snopt", "unused.out", SNOPT_FULL_MEMORY_MAX_VARIABLES + 1)
+    assert "Hessian full memory" not in options.options["SNOPT"]
