@@ -42,7 +42,7 @@ from pydrake.solvers import (
 )
 
 from drake_inspect.hcw_plant import HcwPlantParams, discretize_hcw
-from drake_inspect.kalman import covariance_traces, variance_step
+from drake_inspect.kalman import covariance_traces, is_diagonal, variance_step
 from drake_inspect.target_sensor import SensorParams
 from drake_inspect.validation import (
     require_choice,
@@ -175,19 +175,22 @@ def covariance_channels(covariance_blocks: np.ndarray, num_channels: int) -> tup
     eigenvalues than channels.
     """
     blocks = np.asarray(covariance_blocks, dtype=float).reshape(-1, 3, 3)
-    diagonal = np.diagonal(blocks, axis1=1, axis2=2)
-    if np.count_nonzero(blocks) == np.count_nonzero(diagonal):
+    if is_diagonal(blocks):
         # Diagonal blocks (the paper's filter keeps them so): their eigenvalues
         # are the diagonal, exactly as eigvalsh returns them, at a fraction of the cost.
-        eigenvalues = np.sort(diagonal.ravel())
+        eigenvalues = np.diagonal(blocks, axis1=1, axis2=2).ravel()
     else:
-        eigenvalues = np.sort(np.linalg.eigvalsh(0.5 * (blocks + blocks.swapaxes(1, 2))).ravel())
-    if not (np.all(np.isfinite(eigenvalues)) and eigenvalues[0] > 0):
+        eigenvalues = np.linalg.eigvalsh(0.5 * (blocks + blocks.swapaxes(1, 2))).ravel()
+    low, high = eigenvalues.min(), eigenvalues.max()
+    if not (np.isfinite(high) and low > 0):
         raise ValueError("covariance must be finite and positive definite")
-    boundaries = np.flatnonzero(np.diff(eigenvalues) > _CHANNEL_RELATIVE_TOLERANCE * eigenvalues[1:]) + 1
-    if boundaries.size == 0 and num_channels == 1:
+    if high - low <= _CHANNEL_RELATIVE_TOLERANCE * low:
         # The paper's case, once per solve: one eigenvalue, one channel.
-        return np.array([eigenvalues.mean()]), np.array([float(eigenvalues.size)])
+        variances, multiplicities = np.full(num_channels, eigenvalues.mean()), np.zeros(num_channels)
+        multiplicities[0] = eigenvalues.size
+        return variances, multiplicities
+    eigenvalues = np.sort(eigenvalues)
+    boundaries = np.flatnonzero(np.diff(eigenvalues) > _CHANNEL_RELATIVE_TOLERANCE * eigenvalues[1:]) + 1
     groups = np.split(eigenvalues, boundaries)
     if len(groups) > num_channels:
         raise ValueError(
@@ -327,6 +330,19 @@ class SolverPrintFile:
         return int(found[-1]) if found else -1
 
 
+def _stacked_propagation(A: np.ndarray, B: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
+    """(F, G) with [x_0; ...; x_N] = F x_0 + G [beta_0; ...; beta_{N-1}] for x' = A x + B beta."""
+    powers = [np.eye(A.shape[0])]
+    for _ in range(N):
+        powers.append(A @ powers[-1])
+    n, m = B.shape
+    forced = np.zeros(((N + 1) * n, N * m))
+    for k in range(1, N + 1):
+        for j in range(k):
+            forced[k * n : (k + 1) * n, j * m : (j + 1) * m] = powers[k - 1 - j] @ B
+    return np.vstack(powers), forced
+
+
 class InspectionMpcProgram:
     """Builds the paper's MPC problem once and solves it for new data.
 
@@ -368,6 +384,7 @@ class InspectionMpcProgram:
         self._sensor = dataclasses.replace(sensor)
         self._w = float(process_noise_km2)
         self._A, self._B = discretize_hcw(plant, time_step_s)
+        self._propagation = _stacked_propagation(self._A, self._B, params.horizon_steps)
         self._num_channels = num_covariance_channels
         self._build()
         self.check = ConstraintCheck((self._A, self._B), self._sensor, self._w, self.params)
@@ -494,8 +511,8 @@ class InspectionMpcProgram:
         """
         p, N = self.params, self.params.horizon_steps
         state = np.asarray(state, float)
-        reach = np.hstack([np.linalg.matrix_power(self._A, N - 1 - k) @ self._B for k in range(N)])[:3]
-        drift = (np.linalg.matrix_power(self._A, N) @ state)[:3]
+        free, forced = self._propagation
+        reach, drift = forced[6 * N : 6 * N + 3], free[6 * N : 6 * N + 3] @ state
         zeta, eps = self._sensor.variance_distance_scale, self._sensor.min_variance_km2
         covariance_radius = np.sqrt(max(0.0, p.terminal_covariance_trace_km2 / num_eigenvalues - eps) / zeta)
         outer = np.clip(covariance_radius, p.min_distance_km, p.max_terminal_distance_km)
@@ -520,16 +537,16 @@ class InspectionMpcProgram:
         return self._propagate(np.asarray(state, float), thrust)
 
     def _propagate(self, state: np.ndarray, thrust: np.ndarray) -> MpcPlan:
-        states = [state]
-        for beta in thrust:
-            states.append(self._A @ states[-1] + self._B @ beta)
-        return MpcPlan(states=np.array(states), thrust_N=thrust.copy())
+        free, forced = self._propagation
+        states = (free @ state + forced @ thrust.reshape(-1)).reshape(-1, 6)
+        return MpcPlan(states=states, thrust_N=thrust.copy())
 
     def _channel_trajectory(self, states: np.ndarray, initial_variances: np.ndarray) -> np.ndarray:
-        variances = [initial_variances]
-        for v in self.measurement_variance_km2(states[1:, :3]):
-            variances.append(variance_step(variances[-1], self._w, v))
-        return np.array(variances)
+        variances = np.empty((len(states), len(initial_variances)))
+        variances[0] = initial_variances
+        for k, v in enumerate(self.measurement_variance_km2(states[1:, :3])):
+            variances[k + 1] = variance_step(variances[k], self._w, v)
+        return variances
 
     # ----------------------------------------------------------------- solve
     def solve(self, state: np.ndarray, covariance_blocks: np.ndarray, guess: MpcPlan | None = None) -> MpcSolution:

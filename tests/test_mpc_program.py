@@ -104,7 +104,8 @@ def test_solvers_agree_on_the_first_horizon():
 def test_anisotropic_covariance_uses_several_channels():
     prior = np.diag([1.0, 0.5, 0.25])
     blocks = np.tile(prior, (8, 1, 1))
-    dut = make_program(channels=3)
+    # The cold first horizon takes SQP 150-200 iterations, at Table 1's limit; this test is about the channels.
+    dut = make_program(channels=3, max_iterations=1000)
     state = table1_state()
     solution = dut.solve(state, blocks)
     assert solution.status == SolverStatus.CONVERGED

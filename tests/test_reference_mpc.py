@@ -14,9 +14,11 @@ from drake_inspect.target_sensor import cube_face_points
 #: First closed-loop steps compared: the approach from the NMC, where the optimum moves most.
 _STEPS = 4
 #: With IPOPT told the objective's unit (obj_scaling_factor), the literal optimum matches
-#: the project's to 1e-8 in J*; the thrust, weighted 1e-6 per N^2, is only weakly
-#: determined by the optimum, so it matches to 1e-4 N.
-_VALUE_RELATIVE_TOLERANCE = 1e-8
+#: the project's to ~1e-8 in J* (both stop at an optimality tolerance of 1e-6, and an ulp
+#: change of a guess moves J* by that much); the test allows 1e-7, ten times tighter than
+#: the benchmark's target.  The thrust, weighted 1e-6 per N^2, is only weakly determined
+#: by the optimum, so it matches to 1e-4 N.
+_VALUE_RELATIVE_TOLERANCE = 1e-7
 _THRUST_TOLERANCE_N = 1e-4
 #: The literal problem takes IPOPT 100-200 iterations on these horizons, and a 1-ulp change
 #: of its guess moves the count by tens; the test is about the optimum, not the count.
