@@ -297,9 +297,11 @@ def solver_options(params: MpcParams, solver_name: str, print_file: str, num_var
 class SolverPrintFile:
     """The solver's print file, where each solve's iteration count is read (neither solver's details report it).
 
-    SNOPT appends to the file, so each read starts where the last one ended;
-    IPOPT rewrites it every solve.  Reading, not removing, the file per solve
-    saves ~70 us a step; it is restarted once it passes a megabyte.
+    SNOPT appends to the file, so each read starts where the last one ended
+    (removing the file per solve cost ~70 us a step); the file is restarted
+    once it passes a megabyte.  IPOPT rewrites the file every solve, so it is
+    removed after each read: a solve that wrote nothing then reads as -1, not
+    as the previous solve's count.
     """
 
     _MAX_BYTES = 1 << 20
@@ -317,11 +319,10 @@ class SolverPrintFile:
         """Major (SNOPT) or outer (IPOPT) iterations of the solve since the last call; -1 if unknown."""
         try:
             with open(self.path, "rb") as stream:
-                if self._appends:
-                    stream.seek(self._offset)
+                stream.seek(self._offset)
                 text = stream.read()
                 self._offset = stream.tell() if self._appends else 0
-            if self._offset > self._MAX_BYTES:
+            if not self._appends or self._offset > self._MAX_BYTES:
                 os.remove(self.path)
                 self._offset = 0
         except OSError:
@@ -658,17 +659,17 @@ class ConstraintCheck:
         """
         p = self.params
         states, thrust = plan.states, plan.thrust_N
-        distances = np.linalg.norm(states[:, :3], axis=1)
-        predicted = states[:-1] @ self._A.T + thrust @ self._B.T
+        distances = np.sqrt(np.einsum("ij,ij->i", states[:, :3], states[:, :3]))
+        dynamics = np.abs(states[:-1] @ self._A.T + thrust @ self._B.T - states[1:]).max(axis=0).tolist()
         terminal_trace = self.covariance_trace(covariance_blocks, plan)[-1]
         return {
             "initial_state": float(np.abs(states[0] - state).max()),
-            "dynamics_position": float(np.abs(predicted - states[1:])[:, :3].max()),
-            "dynamics_velocity": float(np.abs(predicted - states[1:])[:, 3:].max()),
-            "thrust": float(max(0.0, np.abs(thrust).max() - p.max_thrust_N)),
-            "min_distance": float(max(0.0, p.min_distance_km - distances.min())),
-            "terminal_distance": float(max(0.0, distances[-1] - p.max_terminal_distance_km)),
-            "terminal_covariance": float(max(0.0, terminal_trace - p.terminal_covariance_trace_km2)),
+            "dynamics_position": max(dynamics[:3]),
+            "dynamics_velocity": max(dynamics[3:]),
+            "thrust": max(0.0, float(np.abs(thrust).max()) - p.max_thrust_N),
+            "min_distance": max(0.0, p.min_distance_km - float(distances.min())),
+            "terminal_distance": max(0.0, float(distances[-1]) - p.max_terminal_distance_km),
+            "terminal_covariance": max(0.0, float(terminal_trace) - p.terminal_covariance_trace_km2),
         }
 
     def holds(self, violations: dict[str, float], ignore: tuple[str, ...] = ()) -> dict[str, bool]:

@@ -67,6 +67,19 @@ def test_each_solve_reports_its_own_iteration_count(solver, monkeypatch):
     assert limited.status == SolverStatus.ITERATION_LIMIT and limited.iterations == 3
 
 
+@pytest.mark.parametrize(
+    "solver, summary", [("snopt", " No. of major iterations  {}\n"), ("ipopt", "Number of Iterations....: {}\n")]
+)
+def test_a_solve_that_writes_no_summary_reads_as_unknown(solver, summary, tmp_path):
+    dut = SolverPrintFile(str(tmp_path / "solver.out"), solver)
+    assert dut.read_iterations() == -1  # no file yet
+    for count in (7, 12):
+        with open(dut.path, "a" if solver == "snopt" else "w") as stream:
+            stream.write("banner\n" + summary.format(count))
+        assert dut.read_iterations() == count
+        assert dut.read_iterations() == -1  # nothing new since
+
+
 @pytest.mark.parametrize("solver", ["snopt", "ipopt"])
 def test_first_horizon_solution_satisfies_every_constraint(solver):
     dut = make_program(solver)
