@@ -543,11 +543,11 @@ class InspectionMpcProgram:
         return MpcPlan(states=states, thrust_N=thrust.copy())
 
     def _channel_trajectory(self, states: np.ndarray, initial_variances: np.ndarray) -> np.ndarray:
-        variances = np.empty((len(states), len(initial_variances)))
-        variances[0] = initial_variances
-        for k, v in enumerate(self.measurement_variance_km2(states[1:, :3])):
-            variances[k + 1] = variance_step(variances[k], self._w, v)
-        return variances
+        # In Python floats: with a channel or few, numpy's per-call overhead would be most of the cost.
+        rows = [initial_variances.tolist()]
+        for v in self.measurement_variance_km2(states[1:, :3]).tolist():
+            rows.append([variance_step(lam, self._w, v) for lam in rows[-1]])
+        return np.array(rows)
 
     # ----------------------------------------------------------------- solve
     def solve(self, state: np.ndarray, covariance_blocks: np.ndarray, guess: MpcPlan | None = None) -> MpcSolution:
