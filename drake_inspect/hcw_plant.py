@@ -163,8 +163,7 @@ def HcwPlant_(T):
 
         def DoCalcTimeDerivatives(self, context, derivatives):
             x = context.get_continuous_state_vector().CopyToVector()
-            thrust = self._thrust_port.Eval(context)
-            derivatives.get_mutable_vector().SetFromVector(self._A @ x + self._B @ thrust)
+            derivatives.SetFromVector(self._A @ x + self._B @ self._thrust_port.Eval(context))
 
     return Impl
 

@@ -108,17 +108,16 @@ def covariance_traces(
 ) -> np.ndarray:
     """tr(P) of the blocks (a, 3, 3), then after each step of F (eq. 32) with the given v's: (len(v) + 1,) km^2."""
     blocks = np.asarray(covariance_blocks, dtype=float).reshape(-1, 3, 3)
-    traces = np.empty(len(measurement_variances_km2) + 1)
-    traces[0] = np.trace(blocks, axis1=1, axis2=2).sum()
     if is_diagonal(blocks):
         # Diagonal blocks stay diagonal under F, and each diagonal entry follows the
         # scalar map; stepping the entries skips building blocks (a fifth of the cost).
-        variances = np.diagonal(blocks, axis1=1, axis2=2).ravel()
+        steps = np.empty((len(measurement_variances_km2) + 1, 3 * len(blocks)))
+        steps[0] = np.diagonal(blocks, axis1=1, axis2=2).ravel()
         for k, v in enumerate(measurement_variances_km2):
-            variances = variance_step(variances, process_noise_km2, v)
-            traces[k + 1] = variances.sum()
-        return traces
-    for k, v in enumerate(measurement_variances_km2):
+            steps[k + 1] = variance_step(steps[k], process_noise_km2, v)
+        return steps.sum(axis=1)
+    traces = [np.trace(blocks, axis1=1, axis2=2).sum()]
+    for v in measurement_variances_km2:
         blocks = covariance_step(blocks, process_noise_km2, v)
-        traces[k + 1] = np.trace(blocks, axis1=1, axis2=2).sum()
-    return traces
+        traces.append(np.trace(blocks, axis1=1, axis2=2).sum())
+    return np.array(traces)

@@ -175,16 +175,19 @@ class InspectionMpcController(LeafSystem):
             # N - 1 steps feasible, so follow it and say so in solver_status.
             plan, trace = guess, self._program.check.covariance_trace(blocks, guess)
 
-        def put(index, value):
-            discrete_state.get_mutable_vector(index).SetFromVector(np.atleast_1d(np.asarray(value, float)).ravel())
+        def put(index, values):
+            discrete_state.get_mutable_vector(index).SetFromVector(values.reshape(-1))
+
+        def put_scalar(index, value):
+            discrete_state.get_mutable_vector(index).SetAtIndex(0, float(value))
 
         put(self._thrust_index, np.clip(plan.thrust_N[0], -self._max_thrust, self._max_thrust))
-        put(self._value_index, solution.value)
-        put(self._status_index, int(solution.status))
-        put(self._solve_time_index, solution.solve_time_s)
-        put(self._iterations_index, solution.iterations)
+        put_scalar(self._value_index, solution.value)
+        put_scalar(self._status_index, int(solution.status))
+        put_scalar(self._solve_time_index, solution.solve_time_s)
+        put_scalar(self._iterations_index, solution.iterations)
         put(self._plan_states_index, plan.states)
         put(self._plan_thrust_index, plan.thrust_N)
         put(self._plan_trace_index, trace)
         # A feasible plan in the state warm-starts the next solve and is the fallback.
-        put(self._warm_start_valid_index, 1.0 if feasible or guess is not None else 0.0)
+        put_scalar(self._warm_start_valid_index, 1.0 if feasible or guess is not None else 0.0)

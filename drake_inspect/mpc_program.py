@@ -186,7 +186,7 @@ def covariance_channels(covariance_blocks: np.ndarray, num_channels: int) -> tup
         raise ValueError("covariance must be finite and positive definite")
     if high - low <= _CHANNEL_RELATIVE_TOLERANCE * low:
         # The paper's case, once per solve: one eigenvalue, one channel.
-        variances, multiplicities = np.full(num_channels, eigenvalues.mean()), np.zeros(num_channels)
+        variances, multiplicities = np.full(num_channels, eigenvalues.sum() / eigenvalues.size), np.zeros(num_channels)
         multiplicities[0] = eigenvalues.size
         return variances, multiplicities
     eigenvalues = np.sort(eigenvalues)
@@ -553,7 +553,7 @@ class InspectionMpcProgram:
     def solve(self, state: np.ndarray, covariance_blocks: np.ndarray, guess: MpcPlan | None = None) -> MpcSolution:
         """Solves the horizon from ``state`` (km, km/s) and P(t_i) as (a, 3, 3) blocks (km^2)."""
         state = np.asarray(state, dtype=float).reshape(6)
-        if not np.all(np.isfinite(state)):
+        if not np.isfinite(state).all():
             raise ValueError(f"state must be finite, got {state}")
         variances, multiplicities = covariance_channels(covariance_blocks, self._num_channels)
         if guess is None:
@@ -599,7 +599,8 @@ class InspectionMpcProgram:
         plan = MpcPlan(states=states, thrust_N=thrust)
         violations = self.check.violations(state, covariance_blocks, plan)
         holds = self.check.holds(violations, ("thrust",) if self.objective == "min_thrust_bound" else ())
-        status = self.check.status(map_solution_result(result.get_solution_result()), holds)
+        solution_result = result.get_solution_result()
+        status = self.check.status(map_solution_result(solution_result), holds)
         return MpcSolution(
             plan=plan,
             covariance_trace_km2=trace,
@@ -608,7 +609,7 @@ class InspectionMpcProgram:
             solver=self.solver_name,
             solve_time_s=solve_time,
             iterations=self._print_file.read_iterations(),
-            solution_result=result.get_solution_result().name,
+            solution_result=solution_result.name,
             violations=violations,
             holds=holds,
         )
