@@ -48,6 +48,9 @@ MAX_VALUE_RELATIVE_DIFFERENCE = 1e-6
 MAX_WARM_TO_COLD_ITERATIONS = 0.5
 MAX_GROWTH_EXPONENT = 1.0
 MAX_GLUE_FRACTION = 0.2
+#: End of the paper run's approach, s: from here on the agent holds station near r_min, where
+#: the zero-thrust guess is itself close to the optimum (the optimal thrust is ~0.01 N).
+APPROACH_END_S = 600.0
 
 
 @dataclasses.dataclass
@@ -281,6 +284,13 @@ def cold_versus_warm(scenario: Scenario, project_runs: dict) -> dict:
         for name, solutions in starts.items():
             row[name] = stats([s.solve_time_s for s in solutions], [s.iterations for s in solutions])
             row[name]["status_counts"] = status_counts([s.status for s in solutions])
+        approach = run.times_s < APPROACH_END_S
+        row["median_iterations_by_phase"] = {}
+        for phase, mask in (("approach", approach), ("station_keeping", ~approach)):
+            row["median_iterations_by_phase"][phase] = {
+                name: float(np.median(np.array([s.iterations for s in solutions])[mask]))
+                for name, solutions in starts.items()
+            }
         for cold in ("cold", "cold_zero_plan"):
             row[f"warm_to_{cold}_median_iterations"] = row["warm"]["median_iterations"] / row[cold]["median_iterations"]
             row[f"warm_to_{cold}_median_time"] = row["warm"]["median_ms"] / row[cold]["median_ms"]
@@ -481,7 +491,10 @@ def print_table(report: dict) -> None:
         )
         ratios = f"x{r['warm_to_cold_median_iterations']:.2f}, x{r['warm_to_cold_zero_plan_median_iterations']:.2f}"
         ratios += f" (means x{r['warm_to_cold_mean_iterations']:.2f})"
+        by_phase = r["median_iterations_by_phase"].items()
+        phases = "; ".join(f"{phase} warm {m['warm']:.0f} vs cold {m['cold']:.0f}" for phase, m in by_phase)
         print(f"{solver} median iterations: {cells}; warm/cold {ratios}")
+        print(f"  by phase (approach: t < {APPROACH_END_S:.0f} s): {phases}")
     for name, r in report["horizon_scaling"].items():
         cells = ", ".join(
             f"N={row['horizon_steps']}: {row['median_ms']:.1f} ms ({row['median_ms_per_stage']:.2f}/stage, "
