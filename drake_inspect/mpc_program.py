@@ -652,8 +652,9 @@ class ConstraintCheck:
         """Largest violation of each constraint group at ``plan``, in the constraint's unit.
 
         Checked independently of the solver: the covariance is propagated
-        block by block through the full Kalman map (eq. 32) along the plan's
-        positions.  Keys: initial_state (km, km/s), dynamics_position (km),
+        through the Kalman map (eq. 32) of every block along the plan's
+        positions (:func:`drake_inspect.kalman.covariance_traces`), not through
+        the program's channels.  Keys: initial_state (km, km/s), dynamics_position (km),
         dynamics_velocity (km/s), thrust (N), min_distance (km),
         terminal_distance (km), terminal_covariance (km^2).  Zero means
         satisfied.
@@ -694,12 +695,12 @@ class ConstraintCheck:
         return {name: value <= tolerance * scale[name] for name, value in violations.items() if name not in ignore}
 
     def cost(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> float:
-        """J of eq. 22 at ``plan``, with Gamma_k by full block propagation: the value, re-evaluated."""
+        """J of eq. 22 at ``plan``, with Gamma_k by Kalman propagation of every block: the value, re-evaluated."""
         p = self.params
         thrust_cost = p.control_weight_per_kN2 * N2_PER_KN2 * float(np.sum(plan.thrust_N**2))
         return thrust_cost + p.covariance_weight_per_km2 * float(self.covariance_trace(covariance_blocks, plan).sum())
 
     def covariance_trace(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> np.ndarray:
-        """tr(Gamma_k), k = 0..N, by full block propagation along ``plan`` (km^2)."""
+        """tr(Gamma_k), k = 0..N, by Kalman propagation of every block along ``plan`` (km^2)."""
         variances = self._sensor.measurement_variance_km2(plan.states[1:, :3])
         return covariance_traces(covariance_blocks, self._w, variances)

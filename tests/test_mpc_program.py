@@ -89,12 +89,12 @@ def test_first_horizon_solution_satisfies_every_constraint(solver):
     assert solution.iterations > 0
     violations = dut.check.violations(state, IDENTITY_BLOCKS, solution.plan)
     assert max(violations.values()) < 1e-6, violations
-    # The plan's covariance, carried as log-eigenvalue channels, matches a
-    # full-block numpy propagation of the Kalman map along the plan.
+    # The plan's covariance, carried as log-eigenvalue channels, matches a numpy
+    # propagation of the Kalman map of every block along the plan.
     np.testing.assert_allclose(
         solution.covariance_trace_km2, dut.check.covariance_trace(IDENTITY_BLOCKS, solution.plan), rtol=1e-5
     )
-    # J* equals eq. 22 re-evaluated at the plan, by hand from the plan's own traces and by full-block propagation.
+    # J* equals eq. 22 re-evaluated at the plan, by hand from the plan's own traces and by Kalman propagation.
     p = dut.params
     thrust_cost = 1e-6 * p.control_weight_per_kN2 * np.sum(solution.plan.thrust_N**2)
     expected = thrust_cost + p.covariance_weight_per_km2 * solution.covariance_trace_km2.sum()
