@@ -56,7 +56,7 @@ def diagonal_joseph_update(
     Joseph form holds entry by entry: k = p / (p + v), p+ = (1 - k)^2 p + k^2 v.
     """
     gain = prior_variances / (prior_variances + measurement_variance_km2)
-    # Products in the order the matrix form takes them, so both forms agree to the last bit.
+    # Products in the order the matrix form takes them, so the two forms agree to an ulp.
     posterior = (1.0 - gain) * prior_variances * (1.0 - gain) + measurement_variance_km2 * (gain * gain)
     return gain, posterior
 
