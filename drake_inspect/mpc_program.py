@@ -610,10 +610,14 @@ class InspectionMpcProgram:
             S = self.params.covariance_weight_per_km2
             value = result.get_optimal_cost() / self._cost_scale + S * float(multiplicities @ variances)
         plan = MpcPlan(states=states, thrust_N=thrust)
-        violations = self.check.violations(state, covariance_blocks, plan)
-        holds = self.check.holds(violations, ("thrust",) if self.objective == "min_thrust_bound" else ())
         solution_result = result.get_solution_result()
-        status = self.check.status(map_solution_result(solution_result), holds)
+        violations, holds, status = self.check.assess(
+            state,
+            covariance_blocks,
+            plan,
+            map_solution_result(solution_result),
+            ("thrust",) if self.objective == "min_thrust_bound" else (),
+        )
         return MpcSolution(
             plan=plan,
             covariance_trace_km2=trace,
@@ -648,6 +652,19 @@ class ConstraintCheck:
         self._sensor = sensor
         self._w = float(process_noise_km2)
         self.params = params
+
+    def assess(
+        self,
+        state: np.ndarray,
+        covariance_blocks: np.ndarray,
+        plan: MpcPlan,
+        reported: SolverStatus,
+        ignore: tuple[str, ...] = (),
+    ) -> tuple[dict[str, float], dict[str, bool], SolverStatus]:
+        """(:meth:`violations`, :meth:`holds`, :meth:`status`) of a solver's returned ``plan``."""
+        violations = self.violations(state, covariance_blocks, plan)
+        holds = self.holds(violations, ignore)
+        return violations, holds, self.status(reported, holds)
 
     @staticmethod
     def status(reported: SolverStatus, holds: dict[str, bool]) -> SolverStatus:

@@ -173,17 +173,17 @@ def solve_literal_transcription(
         thrust_N=np.array(result.GetSolution(beta)).reshape(N, 3),
     )
     check = ConstraintCheck((A, B), sensor, w, params)
-    violations = check.violations(state, covariance_blocks, plan)
-    holds = check.holds(violations)
+    solution_result = result.get_solution_result()
+    violations, holds, status = check.assess(state, covariance_blocks, plan, map_solution_result(solution_result))
     return MpcSolution(
         plan=plan,
         covariance_trace_km2=gammas.sum(axis=1),
         value=float(result.get_optimal_cost()),
-        status=check.status(map_solution_result(result.get_solution_result()), holds),
+        status=status,
         solver=solver_name,
         solve_time_s=solve_time,
         iterations=iterations,
-        solution_result=result.get_solution_result().name,
+        solution_result=solution_result.name,
         violations=violations,
         holds=holds,
     )
