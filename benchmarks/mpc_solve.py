@@ -11,9 +11,10 @@ One run, one machine, so every target is a ratio measured in the same run:
 * warm (shifted plan) against cold (the paper's zero-thrust guess; an
   all-zero plan) starts of the project's program, replayed on the project's
   SNOPT closed loop;
-* growth of the solve time with the horizon N and the number of points.
+* growth of the solve time with the horizon N (from the paper's x(t_0) and
+  from station keeping) and with the number of points.
 
-Writes ``bench.json`` into ``--output-dir`` and prints a table; about four
+Writes ``bench.json`` into ``--output-dir`` and prints a table; about five
 minutes on two cores.  ``--quick`` is a smoke run (six literal steps, four
 steps per horizon and point count, the literal program up to N = 16).
 """
@@ -21,6 +22,7 @@ steps per horizon and point count, the literal program up to N = 16).
 import argparse
 import dataclasses
 import json
+import logging
 import os
 import platform
 import subprocess
@@ -35,6 +37,7 @@ from drake_inspect.closed_loop import run_closed_loop
 from drake_inspect.hcw_plant import discretize_hcw
 from drake_inspect.kalman import covariance_step, vector_to_blocks
 from drake_inspect.mpc_program import ConstraintCheck, InspectionMpcProgram, MpcPlan, MpcSolution, SolverStatus
+from drake_inspect.progress import ProgressBar
 from drake_inspect.reference_mpc import solve_literal_transcription
 from drake_inspect.scenario import Scenario
 from drake_inspect.target_sensor import cube_face_points
@@ -299,29 +302,47 @@ def cold_versus_warm(scenario: Scenario, project_runs: dict) -> dict:
     return out
 
 
-def horizon_scaling(scenario: Scenario, budget: Budget) -> dict:
+def horizon_series(scenario: Scenario, solver: str, start: tuple[np.ndarray, np.ndarray], steps: int) -> list[dict]:
+    """The project's program warm-started along ``steps`` closed-loop steps from ``start`` (state, blocks), per N."""
     loop = NumpyLoop(scenario)
-    out = {}
-    for solver in SOLVERS:
-        rows = []
-        for N in HORIZONS:
-            program = make_program(scenario, solver, horizon=N)
-            state, blocks, previous, solutions = np.array(scenario.initial_state), initial_blocks(scenario, 8), None, []
-            for _ in range(budget.scaling_steps):
-                previous = solve_warm(program, state, blocks, previous)
-                solutions.append(previous)
-                state, blocks = loop.step(state, blocks, previous.plan.thrust_N[0])
-            row = stats([s.solve_time_s for s in solutions], [s.iterations for s in solutions])
-            row["horizon_steps"] = N
-            row["median_ms_per_stage"] = row["median_ms"] / N
-            row["median_ms_per_iteration"] = float(
-                np.median([1e3 * s.solve_time_s / max(s.iterations, 1) for s in solutions])
-            )
-            row["status_counts"] = status_counts([s.status for s in solutions])
-            converged = [1e3 * s.solve_time_s for s in solutions if s.status == SolverStatus.CONVERGED]
-            row["median_ms_converged_steps"] = float(np.median(converged)) if converged else float("nan")
-            rows.append(row)
-        out[f"project_{solver}"] = rows
+    rows = []
+    for N in HORIZONS:
+        program = make_program(scenario, solver, horizon=N)
+        (state, blocks), previous, solutions = start, None, []
+        for _ in range(steps):
+            previous = solve_warm(program, state, blocks, previous)
+            solutions.append(previous)
+            state, blocks = loop.step(state, blocks, previous.plan.thrust_N[0])
+        row = stats([s.solve_time_s for s in solutions], [s.iterations for s in solutions])
+        row["horizon_steps"] = N
+        row["median_ms_per_stage"] = row["median_ms"] / N
+        per_iteration = [1e3 * s.solve_time_s / max(s.iterations, 1) for s in solutions]
+        row["median_ms_per_iteration"] = float(np.median(per_iteration))
+        row["status_counts"] = status_counts([s.status for s in solutions])
+        converged = [1e3 * s.solve_time_s for s in solutions if s.status == SolverStatus.CONVERGED]
+        row["median_ms_converged_steps"] = float(np.median(converged)) if converged else float("nan")
+        rows.append(row)
+    return rows
+
+
+def horizon_scaling(scenario: Scenario, budget: Budget, project_runs: dict) -> dict:
+    """Growth with N from the paper's x(t_0) (the approach, where the target is judged) and from station keeping.
+
+    Station keeping starts at the project's SNOPT closed loop's first sample at or after
+    APPROACH_END_S, already on the keep-out sphere: most of its distance constraints are
+    active, so it shows the growth of converged solves apart from the approach's stalls.
+    """
+    run = project_runs["snopt"]["_run"]
+    k = int(np.searchsorted(run.times_s, APPROACH_END_S))
+    starts = {
+        "": (np.array(scenario.initial_state), initial_blocks(scenario, 8)),
+        "_station_keeping": (run.states[k], vector_to_blocks(run.covariance_km2[k])),
+    }
+    out = {
+        f"project_{solver}{phase}": horizon_series(scenario, solver, start, budget.scaling_steps)
+        for solver in SOLVERS
+        for phase, start in starts.items()
+    }
     rows = []
     literal_params = dataclasses.replace(scenario.mpc, solver="ipopt")
     state, blocks = np.array(scenario.initial_state), initial_blocks(scenario, 8)
@@ -415,6 +436,7 @@ def targets(report: dict) -> dict:
     warm = report["cold_versus_warm"]["snopt"]["warm_to_cold_median_iterations"]
     warm_zero = report["cold_versus_warm"]["snopt"]["warm_to_cold_zero_plan_median_iterations"]
     horizon = report["horizon_scaling"]["project_snopt"]["growth_exponent"]
+    horizon_station = report["horizon_scaling"]["project_snopt_station_keeping"]["growth_exponent"]
     points = report["point_scaling"]["project_snopt"]["growth_exponent"]
     glue = project["snopt"]["glue_fraction"]
     return {
@@ -433,6 +455,10 @@ def targets(report: dict) -> dict:
             "target": f"<= {MAX_WARM_TO_COLD_ITERATIONS}",
         },
         "horizon_growth_exponent_project_snopt": {"value": horizon, "target": f"<= {MAX_GROWTH_EXPONENT}"},
+        "horizon_growth_exponent_project_snopt_station_keeping": {
+            "value": horizon_station,
+            "target": f"<= {MAX_GROWTH_EXPONENT}",
+        },
         "point_growth_exponent_project_snopt": {"value": points, "target": f"<= {MAX_GROWTH_EXPONENT}"},
         "glue_fraction_project_snopt": {"value": glue, "target": f"< {MAX_GLUE_FRACTION}"},
         "held": {
@@ -442,6 +468,7 @@ def targets(report: dict) -> dict:
             "warm_start_vs_zero_thrust_guess": warm <= MAX_WARM_TO_COLD_ITERATIONS,
             "warm_start_vs_zero_plan": warm_zero <= MAX_WARM_TO_COLD_ITERATIONS,
             "horizon_growth": horizon <= MAX_GROWTH_EXPONENT,
+            "horizon_growth_station_keeping": horizon_station <= MAX_GROWTH_EXPONENT,
             "point_growth": points <= MAX_GROWTH_EXPONENT,
             "glue": glue < MAX_GLUE_FRACTION,
         },
@@ -515,6 +542,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="smoke run: fewer steps, smaller literal problems")
     args = parser.parse_args(argv)
     budget = QUICK if args.quick else FULL
+    # IPOPT's iteration-limit warning would print hundreds of times (long horizons, literal steps);
+    # every limit is counted in the report's status_counts instead.
+    logging.getLogger("drake").setLevel(logging.ERROR)
     scenario = Scenario()
     report = {
         "machine": {
@@ -527,12 +557,20 @@ def main(argv: list[str] | None = None) -> int:
         "quick": args.quick,
     }
     start = time.perf_counter()
+    bar = ProgressBar(6, "benchmark sections")
     project = project_closed_loops(scenario, budget)
+    bar.update()
     report["closed_loop"] = {"project": project, "literal": literal_closed_loops(scenario, budget)}
+    bar.update()
     report["reference_accuracy"] = reference_accuracy(scenario, project, budget)
+    bar.update()
     report["cold_versus_warm"] = cold_versus_warm(scenario, project)
-    report["horizon_scaling"] = horizon_scaling(scenario, budget)
+    bar.update()
+    report["horizon_scaling"] = horizon_scaling(scenario, budget, project)
+    bar.update()
     report["point_scaling"] = point_scaling(scenario, budget)
+    bar.update()
+    bar.close()
     for r in project.values():
         del r["_run"]
     report["targets"] = targets(report)
