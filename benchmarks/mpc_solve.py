@@ -66,6 +66,8 @@ class Budget:
     literal_point_counts: tuple[int, ...]
     literal_horizons: tuple[int, ...]
     closed_loop_repeats: int  # runs of each project closed loop (the machine is noisy)
+    horizons: tuple[int, ...] = HORIZONS
+    point_counts: tuple[int, ...] = POINT_COUNTS
 
 
 # The literal program at 512 points (12k variables) did not finish one IPOPT solve in six minutes; its
@@ -104,7 +106,9 @@ def status_counts(statuses) -> dict:
 
 
 def growth_exponent(sizes, times) -> float:
-    """p of the least-squares fit time ~ size^p (log-log)."""
+    """p of the least-squares fit time ~ size^p (log-log); NaN with fewer than two sizes."""
+    if len(set(sizes)) < 2:
+        return float("nan")
     return float(np.polyfit(np.log(sizes), np.log(times), 1)[0])
 
 
@@ -302,11 +306,13 @@ def cold_versus_warm(scenario: Scenario, project_runs: dict) -> dict:
     return out
 
 
-def horizon_series(scenario: Scenario, solver: str, start: tuple[np.ndarray, np.ndarray], steps: int) -> list[dict]:
+def horizon_series(
+    scenario: Scenario, solver: str, start: tuple[np.ndarray, np.ndarray], steps: int, horizons: tuple[int, ...]
+) -> list[dict]:
     """The project's program warm-started along ``steps`` closed-loop steps from ``start`` (state, blocks), per N."""
     loop = NumpyLoop(scenario)
     rows = []
-    for N in HORIZONS:
+    for N in horizons:
         program = make_program(scenario, solver, horizon=N)
         (state, blocks), previous, solutions = start, None, []
         for _ in range(steps):
@@ -334,12 +340,14 @@ def horizon_scaling(scenario: Scenario, budget: Budget, project_runs: dict) -> d
     """
     run = project_runs["snopt"]["_run"]
     k = int(np.searchsorted(run.times_s, APPROACH_END_S))
+    if k >= len(run.times_s):
+        raise ValueError(f"the scenario must run past {APPROACH_END_S} s to measure station keeping")
     starts = {
         "": (np.array(scenario.initial_state), initial_blocks(scenario, 8)),
         "_station_keeping": (run.states[k], vector_to_blocks(run.covariance_km2[k])),
     }
     out = {
-        f"project_{solver}{phase}": horizon_series(scenario, solver, start, budget.scaling_steps)
+        f"project_{solver}{phase}": horizon_series(scenario, solver, start, budget.scaling_steps, budget.horizons)
         for solver in SOLVERS
         for phase, start in starts.items()
     }
@@ -383,7 +391,7 @@ def point_scaling(scenario: Scenario, budget: Budget) -> dict:
     """
     loop = NumpyLoop(scenario)
     out = {"project_snopt": [], "literal_ipopt": []}
-    for count in POINT_COUNTS:
+    for count in budget.point_counts:
         points = cube_face_points(scenario.sensor.cube_side_length_km, count)
         per_point = {
             "terminal_covariance_trace_km2": scenario.mpc.terminal_covariance_trace_km2 * count / 8,
@@ -536,16 +544,8 @@ def print_table(report: dict) -> None:
     print("targets: " + ", ".join(f"{k} {'held' if v else 'MISSED'}" for k, v in report["targets"]["held"].items()))
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--output-dir", type=Path, default=Path("output/benchmarks"))
-    parser.add_argument("--quick", action="store_true", help="smoke run: fewer steps, smaller literal problems")
-    args = parser.parse_args(argv)
-    budget = QUICK if args.quick else FULL
-    # IPOPT's iteration-limit warning would print hundreds of times (long horizons, literal steps);
-    # every limit is counted in the report's status_counts instead.
-    logging.getLogger("drake").setLevel(logging.ERROR)
-    scenario = Scenario()
+def run_benchmark(scenario: Scenario, budget: Budget) -> dict:
+    """Every measurement of the module docstring, and the targets; JSON-ready (times in ms, s)."""
     report = {
         "machine": {
             "cpu": cpu_name(),
@@ -554,7 +554,7 @@ def main(argv: list[str] | None = None) -> int:
             "python": platform.python_version(),
             "drake": version("drake"),
         },
-        "quick": args.quick,
+        "budget": dataclasses.asdict(budget),
     }
     start = time.perf_counter()
     bar = ProgressBar(6, "benchmark sections")
@@ -576,6 +576,19 @@ def main(argv: list[str] | None = None) -> int:
     report["targets"] = targets(report)
     report["machine"]["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
     report["benchmark_wall_s"] = time.perf_counter() - start
+    return report
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--output-dir", type=Path, default=Path("output/benchmarks"))
+    parser.add_argument("--quick", action="store_true", help="smoke run: fewer steps, smaller literal problems")
+    args = parser.parse_args(argv)
+    # IPOPT's iteration-limit warning would print hundreds of times (long horizons, literal steps);
+    # every limit is counted in the report's status_counts instead.
+    logging.getLogger("drake").setLevel(logging.ERROR)
+    report = run_benchmark(Scenario(), QUICK if args.quick else FULL)
+    report["quick"] = args.quick
     args.output_dir.mkdir(parents=True, exist_ok=True)
     path = args.output_dir / "bench.json"
     with open(path, "w") as stream:

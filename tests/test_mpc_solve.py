@@ -1,0 +1,81 @@
+"""The benchmark end to end on a short run (benchmarks/mpc_solve.py): it runs and its report adds up.
+
+Timings are not asserted (speed targets live in the benchmark itself); what is
+asserted is that every section ran on the inputs it names and that the targets
+are judged from the values reported beside them.
+"""
+
+import dataclasses
+import json
+
+import mpc_solve
+import pytest
+
+from drake_inspect.scenario import Scenario
+
+SMOKE = mpc_solve.Budget(
+    literal_steps=2,
+    scaling_steps=2,
+    literal_scaling_steps=1,
+    literal_point_counts=(8,),
+    literal_horizons=(8,),
+    closed_loop_repeats=1,
+    horizons=(8, 16),
+    point_counts=(8, 64),
+)
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    # 0.15 orbits (833 s) reaches station keeping (t >= 600 s), where the second horizon series starts.
+    scenario = dataclasses.replace(Scenario(), duration_orbits=0.15)
+    return scenario, mpc_solve.run_benchmark(scenario, SMOKE)
+
+
+@pytest.mark.slow
+def test_every_section_runs_on_the_inputs_it_names(short_run):
+    scenario, report = short_run
+    json.dumps(report)
+    steps = scenario.num_steps
+    for solver in mpc_solve.SOLVERS:
+        project = report["closed_loop"]["project"][solver]
+        assert project["steps"] == steps == sum(project["status_counts"].values())
+        assert 0.0 < project["glue_fraction"] < 1.0
+        literal = report["closed_loop"]["literal"][solver]
+        assert literal["steps"] == SMOKE.literal_steps
+        replay = report["cold_versus_warm"][solver]
+        assert all(replay[start]["steps"] == steps for start in ("warm", "cold", "cold_zero_plan"))
+    assert report["reference_accuracy"]["steps"] == SMOKE.literal_steps
+    series = report["horizon_scaling"]
+    assert set(series) == {
+        "project_snopt",
+        "project_snopt_station_keeping",
+        "project_ipopt",
+        "project_ipopt_station_keeping",
+        "literal_ipopt",
+    }
+    for name, r in series.items():
+        horizons = SMOKE.literal_horizons if name == "literal_ipopt" else SMOKE.horizons
+        assert [row["horizon_steps"] for row in r["rows"]] == list(horizons)
+    assert [row["points"] for row in report["point_scaling"]["project_snopt"]["rows"]] == list(SMOKE.point_counts)
+
+
+@pytest.mark.slow
+def test_targets_are_judged_from_the_reported_values(short_run, capsys):
+    _, report = short_run
+    targets, held = report["targets"], report["targets"]["held"]
+    literal_ipopt = report["closed_loop"]["literal"]["ipopt"]
+    project_snopt = report["closed_loop"]["project"]["snopt"]
+    speedup = literal_ipopt["median_ms"] / project_snopt["median_ms"]
+    assert targets["speedup_project_snopt_vs_literal_ipopt"]["value"] == pytest.approx(speedup)
+    assert held["speedup"] == (speedup >= mpc_solve.MIN_SPEEDUP)
+    assert held["glue"] == (project_snopt["glue_fraction"] < mpc_solve.MAX_GLUE_FRACTION)
+    exponent = report["horizon_scaling"]["project_snopt"]["growth_exponent"]
+    assert held["horizon_growth"] == (exponent <= mpc_solve.MAX_GROWTH_EXPONENT)
+    # Both formulations solve the same problem: where both converged, J* agrees (the issue's 1e-6).
+    comparison = literal_ipopt["value_comparison"]["project_snopt"]
+    assert comparison["steps_both_converged"] >= 1
+    assert comparison["max_relative_difference"] <= mpc_solve.MAX_VALUE_RELATIVE_DIFFERENCE
+    mpc_solve.print_table(report)
+    printed = capsys.readouterr().out
+    assert "targets:" in printed and "horizon project_snopt_station_keeping" in printed
