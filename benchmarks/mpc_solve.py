@@ -98,6 +98,8 @@ def stats(solve_times_s, iterations) -> dict:
         "total_s": float(t.sum() / 1e3),
         "median_iterations": float(np.median(its)),
         "mean_iterations": float(its.mean()),
+        # Per step, then the median: a step's time over its own iterations.
+        "median_ms_per_iteration": float(np.median(t / np.maximum(its, 1.0))),
     }
 
 
@@ -150,7 +152,12 @@ def relative_difference(a: float, b: float) -> float:
 
 # ---------------------------------------------------------------- measurements
 def project_closed_loops(scenario: Scenario, budget: Budget) -> dict:
-    """The Drake diagram, ``budget.closed_loop_repeats`` times; the run of median wall time is reported."""
+    """The Drake diagram, ``budget.closed_loop_repeats`` times.
+
+    Per-step statistics are those of the run of median wall time; the glue
+    fraction is the median of the runs' own fractions (the median-wall run
+    need not have the median fraction).
+    """
     runs = {}
     for solver in SOLVERS:
         repeats = [
@@ -159,13 +166,14 @@ def project_closed_loops(scenario: Scenario, budget: Budget) -> dict:
         ]
         glue = [1.0 - float(r.solve_time_s.sum()) / r.wall_time_s for r in repeats]
         run = sorted(repeats, key=lambda r: r.wall_time_s)[len(repeats) // 2]
-        solver_time = float(run.solve_time_s.sum())
         runs[solver] = {
             **stats(run.solve_time_s, run.iterations),
             "status_counts": status_counts(run.solver_status),
             "closed_loop_wall_s": run.wall_time_s,
-            "solver_fraction": solver_time / run.wall_time_s,
-            "glue_fraction": 1.0 - solver_time / run.wall_time_s,
+            # Built once before the clock starts (the literal transcription rebuilds at every step instead).
+            "build_s": run.build_time_s,
+            "solver_fraction": 1.0 - float(np.median(glue)),
+            "glue_fraction": float(np.median(glue)),
             "repeats_wall_s": [r.wall_time_s for r in repeats],
             "repeats_glue_fraction": glue,
             "_run": run,
@@ -174,7 +182,12 @@ def project_closed_loops(scenario: Scenario, budget: Budget) -> dict:
 
 
 def literal_closed_loops(scenario: Scenario, budget: Budget) -> dict:
-    """Literal program in the loop; the project's program solved on the same inputs at every step."""
+    """Literal program in the loop; the project's program solved on the same inputs at every step.
+
+    The wall time counts the literal steps only (build, solve, plant and
+    covariance step), not the project's solves that share the loop; those
+    give a paired speedup on identical inputs.
+    """
     loop = NumpyLoop(scenario)
     steps = scenario.num_steps if budget.literal_steps is None else budget.literal_steps
     out = {}
@@ -183,12 +196,12 @@ def literal_closed_loops(scenario: Scenario, budget: Budget) -> dict:
         projects = {s: make_program(scenario, s) for s in SOLVERS}
         previous = dict.fromkeys(SOLVERS)
         state, blocks = np.array(scenario.initial_state), initial_blocks(scenario, 8)
-        times, step_times, its, statuses = [], [], [], []
+        times, step_times, its, statuses, wall = [], [], [], [], 0.0
+        project_times = {s: [] for s in SOLVERS}
         differences = {s: [] for s in SOLVERS}
         optimized_part_differences = {s: [] for s in SOLVERS}
         thrust_differences = {s: [] for s in SOLVERS}
         S = scenario.mpc.covariance_weight_per_km2
-        start = time.perf_counter()
         for _ in range(steps):
             call = time.perf_counter()
             literal = solve_literal_transcription(state, blocks, scenario, params)
@@ -198,6 +211,7 @@ def literal_closed_loops(scenario: Scenario, budget: Budget) -> dict:
             statuses.append(literal.status)
             for s, program in projects.items():
                 project = previous[s] = solve_warm(program, state, blocks, previous[s])
+                project_times[s].append(project.solve_time_s)
                 if literal.status == project.status == SolverStatus.CONVERGED:
                     constant = S * float(np.trace(blocks, axis1=1, axis2=2).sum())
                     differences[s].append(relative_difference(literal.value, project.value))
@@ -206,8 +220,9 @@ def literal_closed_loops(scenario: Scenario, budget: Budget) -> dict:
                     )
                     thrust_difference = np.abs(literal.plan.thrust_N[0] - project.plan.thrust_N[0]).max()
                     thrust_differences[s].append(float(thrust_difference))
+            start = time.perf_counter()
             state, blocks = loop.step(state, blocks, literal.plan.thrust_N[0])
-        wall = time.perf_counter() - start
+            wall += step_times[-1] + time.perf_counter() - start
         out[solver] = {
             **stats(times, its),
             "per_step_with_build": stats(step_times, its),
@@ -215,6 +230,7 @@ def literal_closed_loops(scenario: Scenario, budget: Budget) -> dict:
             "closed_loop_wall_s": wall,
             "value_comparison": {
                 f"project_{s}": {
+                    "paired_median_speedup": float(np.median(times) / np.median(project_times[s])),
                     "steps_both_converged": len(differences[s]),
                     "max_relative_difference": float(max(differences[s], default=np.nan)),
                     "max_relative_difference_excluding_S_tr_Gamma0": float(
@@ -262,7 +278,8 @@ def reference_accuracy(scenario: Scenario, project_runs: dict, budget: Budget) -
         "max_relative_difference": float(max(differences, default=np.nan)),
         "median_relative_difference": float(np.median(differences)) if differences else float("nan"),
         "max_relative_difference_reevaluated": float(max(np.abs(reevaluated), default=np.nan)),
-        "largest_literal_improvement_reevaluated": float(-min(reevaluated, default=np.nan)),
+        # 0 where no literal plan beats the project's optimum.
+        "largest_literal_improvement_reevaluated": max(0.0, -min(reevaluated)) if reevaluated else float("nan"),
         "max_first_thrust_difference_N": float(max(thrust_differences, default=np.nan)),
     }
 
@@ -322,8 +339,6 @@ def horizon_series(
         row = stats([s.solve_time_s for s in solutions], [s.iterations for s in solutions])
         row["horizon_steps"] = N
         row["median_ms_per_stage"] = row["median_ms"] / N
-        per_iteration = [1e3 * s.solve_time_s / max(s.iterations, 1) for s in solutions]
-        row["median_ms_per_iteration"] = float(np.median(per_iteration))
         row["status_counts"] = status_counts([s.status for s in solutions])
         converged = [1e3 * s.solve_time_s for s in solutions if s.status == SolverStatus.CONVERGED]
         row["median_ms_converged_steps"] = float(np.median(converged)) if converged else float("nan")
@@ -367,27 +382,38 @@ def horizon_scaling(scenario: Scenario, budget: Budget, project_runs: dict) -> d
     return {name: growth_summary(series, "horizon_steps") for name, series in out.items()}
 
 
-def growth_summary(series: list[dict], size_key: str) -> dict:
-    """The rows of one scaling series and how its median solve time grows with ``size_key``."""
+def growth_summary(series: list[dict], size_key: str, time_key: str = "median_ms") -> dict:
+    """The rows of one scaling series and how their ``time_key`` grows with ``size_key``.
+
+    Also the growth of the time per iteration and, where every row has
+    converged steps, of the converged steps' median time (a horizon's stalled
+    steps take the iteration limit's time, not the problem's).
+    """
     sizes = [r[size_key] for r in series]
+    converged = [r.get("median_ms_converged_steps", float("nan")) for r in series]
     return {
         "rows": series,
-        "growth_exponent": growth_exponent(sizes, [r["median_ms"] for r in series]),
-        "growth_exponent_per_iteration": growth_exponent(
-            sizes, [r["median_ms"] / max(r["median_iterations"], 1.0) for r in series]
+        "growth_exponent": growth_exponent(sizes, [r[time_key] for r in series]),
+        "growth_exponent_solver_time": growth_exponent(sizes, [r["median_ms"] for r in series]),
+        "growth_exponent_per_iteration": growth_exponent(sizes, [r["median_ms_per_iteration"] for r in series]),
+        "growth_exponent_converged_steps": (
+            growth_exponent(sizes, converged) if np.all(np.isfinite(converged)) else float("nan")
         ),
     }
 
 
 def point_scaling(scenario: Scenario, budget: Budget) -> dict:
-    """Points spread over the cube's faces, with Gamma_f scaled by a/8 and S by 8/a.
+    """Points spread over the cube's faces, with Gamma_f and R scaled by a/8.
 
-    The scaling keeps the per-point problem Table 1's (the same optimum for
-    every count), so the times measure size, not a different trade-off.
+    Then J = (a/8) x Table 1's J of the average point, so every count has the
+    same optimum and, divided by the program's cost unit S Gamma_f, the very
+    same scaled program: the times measure size, not a different trade-off.
     With isotropic sensing the points' positions never enter the MPC, only
-    their number: the project's program is the same for every count (one
-    covariance channel of multiplicity 3a), the literal one carries 3a
-    covariance variables per stage.
+    their number: the project's program is one covariance channel of
+    multiplicity 3a, the literal one carries 3a covariance variables per
+    stage.  Growth is fitted on the time per call (the project: solve, the
+    channels and the check of all a blocks; the literal: build and solve),
+    the solver's share apart.
     """
     loop = NumpyLoop(scenario)
     out = {"project_snopt": [], "literal_ipopt": []}
@@ -395,7 +421,7 @@ def point_scaling(scenario: Scenario, budget: Budget) -> dict:
         points = cube_face_points(scenario.sensor.cube_side_length_km, count)
         per_point = {
             "terminal_covariance_trace_km2": scenario.mpc.terminal_covariance_trace_km2 * count / 8,
-            "covariance_weight_per_km2": scenario.mpc.covariance_weight_per_km2 * 8 / count,
+            "control_weight_per_kN2": scenario.mpc.control_weight_per_kN2 * count / 8,
         }
         program = make_program(scenario, "snopt", **per_point)
         state, blocks, previous = np.array(scenario.initial_state), initial_blocks(scenario, len(points)), None
@@ -432,7 +458,8 @@ def point_scaling(scenario: Scenario, budget: Budget) -> dict:
             status_counts=status_counts([s.status for s in solutions]),
         )
         out["literal_ipopt"].append(row)
-    return {name: growth_summary(series, "points") for name, series in out.items()}
+    call_time = {"project_snopt": "median_solve_call_ms", "literal_ipopt": "median_build_and_solve_ms"}
+    return {name: growth_summary(series, "points", call_time[name]) for name, series in out.items()}
 
 
 # --------------------------------------------------------------------- report
@@ -513,11 +540,14 @@ def print_table(report: dict) -> None:
         f"literal better by at most {r['largest_literal_improvement_reevaluated']:.1e}), "
         f"max |du_0| {r['max_first_thrust_difference_N']:.1e} N over {r['steps_both_converged']}/{r['steps']} steps"
     )
+    for s, c in report["closed_loop"]["literal"]["ipopt"]["value_comparison"].items():
+        print(f"speedup of {s} over literal ipopt on the literal loop's inputs: x{c['paired_median_speedup']:.1f}")
     r = report["closed_loop"]["project"]["snopt"]
     repeats = ", ".join(f"{g:.0%}" for g in r["repeats_glue_fraction"])
     print(
         f"project snopt closed loop (median of {len(r['repeats_wall_s'])} runs): solver {r['solver_fraction']:.0%} "
-        f"of wall, the rest {r['glue_fraction']:.0%} (runs: {repeats})"
+        f"of wall, the rest {r['glue_fraction']:.0%} (runs: {repeats}); diagram build {r['build_s']:.2f} s "
+        "before the clock starts"
     )
     for solver, r in report["cold_versus_warm"].items():
         cells = ", ".join(
@@ -536,11 +566,23 @@ def print_table(report: dict) -> None:
             f"{row['median_iterations']:.0f} its, {row['status_counts']['CONVERGED']}/{row['steps']} converged)"
             for row in r["rows"]
         )
-        exponents = f"{r['growth_exponent']:.2f} (per iteration {r['growth_exponent_per_iteration']:.2f})"
+        exponents = (
+            f"{r['growth_exponent']:.2f} (per iteration {r['growth_exponent_per_iteration']:.2f}, "
+            f"converged steps {r['growth_exponent_converged_steps']:.2f})"
+        )
         print(f"horizon {name}: {cells}; exponent {exponents}")
     for name, r in report["point_scaling"].items():
-        cells = ", ".join(f"a={row['points']}: {row['median_ms']:.1f} ms" for row in r["rows"])
-        print(f"points {name}: {cells}; exponent {r['growth_exponent']:.2f}")
+        call = "median_solve_call_ms" if name == "project_snopt" else "median_build_and_solve_ms"
+        cells = ", ".join(
+            f"a={row['points']}: {row[call]:.1f} ms per call ({row['median_ms']:.1f} solving)" for row in r["rows"]
+        )
+        print(
+            f"points {name}: {cells}; exponent {r['growth_exponent']:.2f} "
+            f"(solver time {r['growth_exponent_solver_time']:.2f})"
+        )
+    for name, t in report["targets"].items():
+        if name != "held":
+            print(f"  {name}: {t['value']:.3g} (target {t['target']})")
     print("targets: " + ", ".join(f"{k} {'held' if v else 'MISSED'}" for k, v in report["targets"]["held"].items()))
 
 

@@ -49,13 +49,18 @@ class ClosedLoopRun:
     end_time_s: float  # t_f, s
     dense_times_s: np.ndarray  # (K,) s, the continuous trajectory between samples
     dense_positions_km: np.ndarray  # (K, 3) km
-    wall_time_s: float
+    wall_time_s: float  # s, simulating [0, t_f] (AdvanceTo and the final publish)
+    build_time_s: float  # s, building the diagram and the Simulator, before wall_time_s
 
     def summary(self) -> dict:
         """The numbers of summary.json (units in the keys)."""
         p = self.scenario
         arc = np.diff(np.append(self.times_s, self.end_time_s))
-        delta_v = float(np.sum(np.linalg.norm(self.thrust_N, axis=1) / p.plant.agent_mass_kg * arc))
+        # |F|_2 is the delta-v of one steerable thruster; with the paper's per-axis bound the
+        # thrust comes from three axis thrusters, whose propellant follows |F|_1.
+        impulse = arc / p.plant.agent_mass_kg
+        delta_v = float(np.sum(np.linalg.norm(self.thrust_N, axis=1) * impulse))
+        delta_v_axes = float(np.sum(np.abs(self.thrust_N).sum(axis=1) * impulse))
         distances = np.linalg.norm(self.states[:, :3], axis=1)
         near = np.flatnonzero(distances <= 1.01 * p.mpc.min_distance_km)
         counts = Counter(int(s) for s in self.solver_status)
@@ -66,6 +71,7 @@ class ClosedLoopRun:
             "steps": len(self.times_s),
             "duration_s": self.end_time_s,
             "total_delta_v_m_s": delta_v,
+            "total_delta_v_per_axis_sum_m_s": delta_v_axes,
             "time_to_within_1pct_of_r_min_s": float(self.times_s[near[0]]) if near.size else None,
             "final_covariance_trace_km2": float(self.covariance_trace_km2[-1]),
             "final_measurement_variance_km2": float(self.measurement_variance_km2[-1]),
@@ -76,6 +82,7 @@ class ClosedLoopRun:
             "solve_time_median_s": float(np.median(self.solve_time_s)),
             "solve_time_max_s": float(np.max(self.solve_time_s)),
             "wall_time_s": self.wall_time_s,
+            "build_time_s": self.build_time_s,
         }
 
     def write_csv(self, path: Path) -> None:
@@ -107,6 +114,7 @@ def run_closed_loop(scenario: Scenario, monitor: Callable[[float], None] | None 
     """
     scenario.validate()
     solver = resolve_solver(scenario.mpc.solver)
+    build_start = time.perf_counter()
     diagram, loop, loggers = BuildInspectionDiagram(scenario)
     simulator = Simulator(diagram)
     dt = scenario.time_step_s
@@ -122,6 +130,7 @@ def run_closed_loop(scenario: Scenario, monitor: Callable[[float], None] | None 
     context = simulator.get_mutable_context()
     end_time = scenario.duration_s
     start = time.perf_counter()
+    build = start - build_start
     simulator.AdvanceTo(end_time)
     diagram.ForcedPublish(context)
     wall = time.perf_counter() - start
@@ -154,6 +163,7 @@ def run_closed_loop(scenario: Scenario, monitor: Callable[[float], None] | None 
         dense_times_s=dense_times,
         dense_positions_km=dense_positions,
         wall_time_s=wall,
+        build_time_s=build,
     )
 
 

@@ -54,7 +54,8 @@ class InspectionMpcController(LeafSystem):
     feasible plan, shifted, instead; ``solver_status`` still reports the
     failure, and the planned_* outputs show the plan being followed.
 
-    Outputs: ``thrust`` (3, N); ``value`` J* (eq. 22, includes S tr Gamma_0);
+    Outputs: ``thrust`` (3, N); ``value`` J* (eq. 22, includes S tr Gamma_0;
+    where the solve did not converge, eq. 22 re-evaluated at the plan followed);
     ``solver_status`` (fmincon numbering, see SolverStatus; NaN before the
     first solve); ``solve_time`` (s); ``iterations``; ``planned_states``
     ((N+1)*6, km and km/s, row k = alpha_k); ``planned_thrust`` (N*3, N);
@@ -167,13 +168,15 @@ class InspectionMpcController(LeafSystem):
             )
             guess = self._program.shifted_plan(previous, state)
         solution = self._program.solve(state, blocks, guess)
-        plan, trace = solution.plan, solution.covariance_trace_km2
+        plan, trace, value = solution.plan, solution.covariance_trace_km2, solution.value
         feasible = all(solution.holds.values())
         if not feasible and guess is not None:
             # A failed solve's plan may break constraints (enter the keep-out
             # sphere, say); the last feasible plan, shifted, keeps its first
             # N - 1 steps feasible, so follow it and say so in solver_status.
+            # value then is the cost of the plan followed, not of the rejected one.
             plan, trace = guess, self._program.check.covariance_trace(blocks, guess)
+            value = self._program.check.cost(blocks, guess)
 
         def put(index, values):
             discrete_state.get_mutable_vector(index).SetFromVector(values.reshape(-1))
@@ -182,7 +185,7 @@ class InspectionMpcController(LeafSystem):
             discrete_state.get_mutable_vector(index).SetAtIndex(0, float(value))
 
         put(self._thrust_index, np.clip(plan.thrust_N[0], -self._max_thrust, self._max_thrust))
-        put_scalar(self._value_index, solution.value)
+        put_scalar(self._value_index, value)
         put_scalar(self._status_index, int(solution.status))
         put_scalar(self._solve_time_index, solution.solve_time_s)
         put_scalar(self._iterations_index, solution.iterations)

@@ -152,8 +152,12 @@ class MpcSolution:
     """What one solve returns."""
 
     plan: MpcPlan
-    covariance_trace_km2: np.ndarray  # (N+1,) km^2: tr(Gamma_k) as the program predicts it
-    value: float  # J*, eq. 22, unscaled, including S tr(Gamma_0); u* (N) for "min_thrust_bound"
+    # (N+1,) km^2: tr(Gamma_k) as the program predicts it; where the solve did not converge,
+    # by Kalman propagation along the plan (the program's covariance rows need not hold there).
+    covariance_trace_km2: np.ndarray
+    # J*, eq. 22, unscaled, including S tr(Gamma_0); where the solve did not converge, eq. 22
+    # re-evaluated at the returned plan (ConstraintCheck.cost).  u* (N) for "min_thrust_bound".
+    value: float
     status: SolverStatus
     solver: str
     solve_time_s: float  # wall time inside the solver call, s
@@ -618,6 +622,12 @@ class InspectionMpcProgram:
             map_solution_result(solution_result),
             ("thrust",) if self.objective == "min_thrust_bound" else (),
         )
+        if status != SolverStatus.CONVERGED and self.objective == "inspection":
+            # Away from an optimum the program's objective is not the cost of any plan (its
+            # covariance rows need not hold yet: 49% off at an iteration-limit stop); report
+            # the returned plan's own cost and traces.
+            value = self.check.cost(covariance_blocks, plan)
+            trace = self.check.covariance_trace(covariance_blocks, plan)
         return MpcSolution(
             plan=plan,
             covariance_trace_km2=trace,

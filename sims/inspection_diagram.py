@@ -73,7 +73,10 @@ def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
         (f"steps (dt = {run.scenario.time_step_s:g} s)", s["steps"]),
         ("solver status counts", ", ".join(f"{k}={v}" for k, v in s["solver_status_counts"].items() if v)),
         ("solve time median / max [ms]", f"{1e3 * s['solve_time_median_s']:.1f} / {1e3 * s['solve_time_max_s']:.1f}"),
-        ("total delta-v [m/s]", f"{s['total_delta_v_m_s']:.4f}"),
+        (
+            "total delta-v |F|_2 / per axis |F|_1 [m/s]",
+            f"{s['total_delta_v_m_s']:.4f} / {s['total_delta_v_per_axis_sum_m_s']:.4f}",
+        ),
         ("within 1% of r_min at [s]", "never" if reach is None else f"{reach:.0f}"),
         (
             "min distance samples / continuous [km]",
@@ -82,7 +85,7 @@ def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
         ("max |thrust| per axis [N]", f"{s['max_thrust_N']:.6f}"),
         ("final measurement variance [km^2]", f"{s['final_measurement_variance_km2']:.4g}"),
         ("final covariance trace [km^2]", f"{s['final_covariance_trace_km2']:.4g}"),
-        ("wall time [s]", f"{s['wall_time_s']:.2f}"),
+        ("wall time [s] (building the diagram apart)", f"{s['wall_time_s']:.2f} ({s['build_time_s']:.2f})"),
     ]
     width = max(len(name) for name, _ in rows)
     for name, value in rows:

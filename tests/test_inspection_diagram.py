@@ -90,9 +90,13 @@ def test_outputs_files(tmp_path):
     for key in [
         "drake_version", "total_delta_v_m_s", "time_to_within_1pct_of_r_min_s", "final_covariance_trace_km2",
         "min_distance_at_samples_km", "min_distance_continuous_km", "max_thrust_N", "solver_status_counts",
-        "wall_time_s", "scenario", "solver",
+        "wall_time_s", "build_time_s", "scenario", "solver",
     ]:  # fmt: skip
         assert key in summary
+    assert summary["build_time_s"] > 0 and summary["wall_time_s"] > 0
+    dt = run.scenario.time_step_s / run.scenario.plant.agent_mass_kg
+    np.testing.assert_allclose(summary["total_delta_v_m_s"], dt * np.linalg.norm(run.thrust_N, axis=1).sum())
+    np.testing.assert_allclose(summary["total_delta_v_per_axis_sum_m_s"], dt * np.abs(run.thrust_N).sum())
     assert summary["solver_status_counts"]["CONVERGED"] == 10
     assert summary["min_distance_continuous_km"] <= summary["min_distance_at_samples_km"]
     for path in paths:

@@ -6,8 +6,9 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_inspect.hcw_plant import HcwPlantParams, natural_motion_circumnavigation
+from drake_inspect.kalman import vector_to_blocks
 from drake_inspect.mpc_controller import InspectionMpcController
-from drake_inspect.mpc_program import SolverStatus
+from drake_inspect.mpc_program import MpcPlan, SolverStatus
 
 IDENTITY = np.tile(np.eye(3), (8, 1, 1)).reshape(-1)
 
@@ -113,4 +114,16 @@ def test_failed_solve_falls_back_to_the_shifted_feasible_plan():
     np.testing.assert_allclose(dut.get_thrust_output_port().Eval(dut_context), first_plan[1], atol=1e-12)
     np.testing.assert_allclose(
         dut.get_planned_thrust_output_port().Eval(dut_context).reshape(-1, 3)[:-1], first_plan[1:], atol=1e-12
+    )
+    # value is the cost of the plan followed, not the rejected solve's J*.
+    followed = MpcPlan(
+        states=dut.get_planned_states_output_port().Eval(dut_context).reshape(-1, 6),
+        thrust_N=dut.get_planned_thrust_output_port().Eval(dut_context).reshape(-1, 3),
+    )
+    followed_cost = dut.program.check.cost(vector_to_blocks(IDENTITY), followed)
+    np.testing.assert_allclose(dut.get_value_output_port().Eval(dut_context)[0], followed_cost, rtol=1e-12)
+    np.testing.assert_allclose(
+        dut.get_planned_covariance_trace_output_port().Eval(dut_context),
+        dut.program.check.covariance_trace(vector_to_blocks(IDENTITY), followed),
+        rtol=1e-12,
     )

@@ -175,6 +175,19 @@ def test_missing_snopt_falls_back_to_ipopt_and_says_so_once(monkeypatch, caplog)
     assert first.solve(table1_state(), IDENTITY_BLOCKS).status == SolverStatus.CONVERGED
 
 
+def test_a_solve_stopped_short_reports_the_cost_of_its_plan():
+    # Three iterations of a cold first horizon that needs ~170: the program's covariance rows
+    # do not hold yet, so its objective is not the cost of the returned plan; value and traces
+    # must be that plan's own (eq. 22 by Kalman propagation).
+    dut = make_program(max_iterations=3)
+    solution = dut.solve(table1_state(), IDENTITY_BLOCKS)
+    assert solution.status == SolverStatus.ITERATION_LIMIT
+    np.testing.assert_allclose(solution.value, dut.check.cost(IDENTITY_BLOCKS, solution.plan), rtol=1e-12)
+    np.testing.assert_allclose(
+        solution.covariance_trace_km2, dut.check.covariance_trace(IDENTITY_BLOCKS, solution.plan), rtol=1e-12
+    )
+
+
 def test_a_converged_claim_is_checked_against_every_constraint():
     # Inside the keep-out sphere at k = 0 no plan is feasible, whatever the solver says.
     dut = make_program()
