@@ -546,7 +546,7 @@ def print_table(report: dict) -> None:
     repeats = ", ".join(f"{g:.0%}" for g in r["repeats_glue_fraction"])
     print(
         f"project snopt closed loop (median of {len(r['repeats_wall_s'])} runs): solver {r['solver_fraction']:.0%} "
-        f"of wall, the rest {r['glue_fraction']:.0%} (runs: {repeats}); diagram build {r['build_s']:.2f} s "
+        f"of wall, the rest {r['glue_fraction']:.0%} (runs: {repeats}); diagram build {1e3 * r['build_s']:.0f} ms "
         "before the clock starts"
     )
     for solver, r in report["cold_versus_warm"].items():
