@@ -622,12 +622,8 @@ class InspectionMpcProgram:
             map_solution_result(solution_result),
             ("thrust",) if self.objective == "min_thrust_bound" else (),
         )
-        if status != SolverStatus.CONVERGED and self.objective == "inspection":
-            # Away from an optimum the program's objective is not the cost of any plan (its
-            # covariance rows need not hold yet: 49% off at an iteration-limit stop); report
-            # the returned plan's own cost and traces.
-            value = self.check.cost(covariance_blocks, plan)
-            trace = self.check.covariance_trace(covariance_blocks, plan)
+        if self.objective == "inspection":
+            value, trace = self.check.reported(status, covariance_blocks, plan, value, trace)
         return MpcSolution(
             plan=plan,
             covariance_trace_km2=trace,
@@ -733,6 +729,20 @@ class ConstraintCheck:
             "terminal_covariance": p.terminal_covariance_trace_km2,
         }
         return {name: value <= tolerance * scale[name] for name, value in violations.items() if name not in ignore}
+
+    def reported(
+        self, status: SolverStatus, covariance_blocks: np.ndarray, plan: MpcPlan, value: float, trace: np.ndarray
+    ) -> tuple[float, np.ndarray]:
+        """(J*, tr Gamma_k) as the solver gave them where it converged; elsewhere the plan's own.
+
+        Away from an optimum a program's objective is not the cost of any plan
+        (its covariance rows need not hold yet: 49% off at an iteration-limit
+        stop of the paper run), so :meth:`cost` and :meth:`covariance_trace`
+        re-evaluate eq. 22 at the returned plan.
+        """
+        if status == SolverStatus.CONVERGED:
+            return value, trace
+        return self.cost(covariance_blocks, plan), self.covariance_trace(covariance_blocks, plan)
 
     def cost(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> float:
         """J of eq. 22 at ``plan``, with Gamma_k by Kalman propagation of every block: the value, re-evaluated."""

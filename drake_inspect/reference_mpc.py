@@ -175,10 +175,11 @@ def solve_literal_transcription(
     check = ConstraintCheck((A, B), sensor, w, params)
     solution_result = result.get_solution_result()
     violations, holds, status = check.assess(state, covariance_blocks, plan, map_solution_result(solution_result))
+    value, trace = check.reported(status, covariance_blocks, plan, float(result.get_optimal_cost()), gammas.sum(axis=1))
     return MpcSolution(
         plan=plan,
-        covariance_trace_km2=gammas.sum(axis=1),
-        value=float(result.get_optimal_cost()),
+        covariance_trace_km2=trace,
+        value=float(value),
         status=status,
         solver=solver_name,
         solve_time_s=solve_time,

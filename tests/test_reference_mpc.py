@@ -96,3 +96,9 @@ def test_iteration_count_is_read_from_the_print_file(paper_horizons, solver):
     )
     assert literal.status == SolverStatus.ITERATION_LIMIT
     assert literal.iterations == 3
+    # Stopped short, the raw gamma rows need not follow the plan: value and traces are the plan's own.
+    check = InspectionMpcProgram(
+        scenario.plant, scenario.sensor, scenario.estimator.process_noise_km2, scenario.mpc, scenario.time_step_s
+    ).check
+    np.testing.assert_allclose(literal.value, check.cost(blocks, literal.plan), rtol=1e-12)
+    np.testing.assert_allclose(literal.covariance_trace_km2, check.covariance_trace(blocks, literal.plan), rtol=1e-12)
