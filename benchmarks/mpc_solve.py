@@ -393,6 +393,7 @@ def growth_summary(series: list[dict], size_key: str, time_key: str = "median_ms
     converged = [r.get("median_ms_converged_steps", float("nan")) for r in series]
     return {
         "rows": series,
+        "fitted_on": time_key,
         "growth_exponent": growth_exponent(sizes, [r[time_key] for r in series]),
         "growth_exponent_solver_time": growth_exponent(sizes, [r["median_ms"] for r in series]),
         "growth_exponent_per_iteration": growth_exponent(sizes, [r["median_ms_per_iteration"] for r in series]),
@@ -572,9 +573,9 @@ def print_table(report: dict) -> None:
         )
         print(f"horizon {name}: {cells}; exponent {exponents}")
     for name, r in report["point_scaling"].items():
-        call = "median_solve_call_ms" if name == "project_snopt" else "median_build_and_solve_ms"
         cells = ", ".join(
-            f"a={row['points']}: {row[call]:.1f} ms per call ({row['median_ms']:.1f} solving)" for row in r["rows"]
+            f"a={row['points']}: {row[r['fitted_on']]:.1f} ms per call ({row['median_ms']:.1f} solving)"
+            for row in r["rows"]
         )
         print(
             f"points {name}: {cells}; exponent {r['growth_exponent']:.2f} "

@@ -175,8 +175,8 @@ class InspectionMpcController(LeafSystem):
             # sphere, say); the last feasible plan, shifted, keeps its first
             # N - 1 steps feasible, so follow it and say so in solver_status.
             # value then is the cost of the plan followed, not of the rejected one.
-            plan, trace = guess, self._program.check.covariance_trace(blocks, guess)
-            value = self._program.check.cost(blocks, guess)
+            plan = guess
+            value, trace = self._program.check.cost_and_trace(blocks, guess)
 
         def put(index, values):
             discrete_state.get_mutable_vector(index).SetFromVector(values.reshape(-1))

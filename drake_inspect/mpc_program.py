@@ -737,18 +737,23 @@ class ConstraintCheck:
 
         Away from an optimum a program's objective is not the cost of any plan
         (its covariance rows need not hold yet: 49% off at an iteration-limit
-        stop of the paper run), so :meth:`cost` and :meth:`covariance_trace`
-        re-evaluate eq. 22 at the returned plan.
+        stop of the paper run), so :meth:`cost_and_trace` re-evaluates eq. 22
+        at the returned plan.
         """
         if status == SolverStatus.CONVERGED:
             return value, trace
-        return self.cost(covariance_blocks, plan), self.covariance_trace(covariance_blocks, plan)
+        return self.cost_and_trace(covariance_blocks, plan)
 
     def cost(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> float:
         """J of eq. 22 at ``plan``, with Gamma_k by Kalman propagation of every block: the value, re-evaluated."""
+        return self.cost_and_trace(covariance_blocks, plan)[0]
+
+    def cost_and_trace(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> tuple[float, np.ndarray]:
+        """(:meth:`cost`, :meth:`covariance_trace`) from one Kalman propagation along ``plan``."""
         p = self.params
+        trace = self.covariance_trace(covariance_blocks, plan)
         thrust_cost = p.control_weight_per_kN2 * N2_PER_KN2 * float(np.sum(plan.thrust_N**2))
-        return thrust_cost + p.covariance_weight_per_km2 * float(self.covariance_trace(covariance_blocks, plan).sum())
+        return thrust_cost + p.covariance_weight_per_km2 * float(trace.sum()), trace
 
     def covariance_trace(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> np.ndarray:
         """tr(Gamma_k), k = 0..N, by Kalman propagation of every block along ``plan`` (km^2)."""

@@ -89,7 +89,7 @@ def test_cube_face_points_lie_on_every_face(count):
 
 @pytest.mark.parametrize("solver", ["snopt", "ipopt"])
 def test_iteration_count_is_read_from_the_print_file(paper_horizons, solver):
-    scenario, _, horizons = paper_horizons
+    scenario, program, horizons = paper_horizons
     state, blocks, _ = horizons[0]
     literal = solve_literal_transcription(
         state, blocks, scenario, dataclasses.replace(scenario.mpc, solver=solver, max_iterations=3)
@@ -97,8 +97,7 @@ def test_iteration_count_is_read_from_the_print_file(paper_horizons, solver):
     assert literal.status == SolverStatus.ITERATION_LIMIT
     assert literal.iterations == 3
     # Stopped short, the raw gamma rows need not follow the plan: value and traces are the plan's own.
-    check = InspectionMpcProgram(
-        scenario.plant, scenario.sensor, scenario.estimator.process_noise_km2, scenario.mpc, scenario.time_step_s
-    ).check
-    np.testing.assert_allclose(literal.value, check.cost(blocks, literal.plan), rtol=1e-12)
-    np.testing.assert_allclose(literal.covariance_trace_km2, check.covariance_trace(blocks, literal.plan), rtol=1e-12)
+    np.testing.assert_allclose(literal.value, program.check.cost(blocks, literal.plan), rtol=1e-12)
+    np.testing.assert_allclose(
+        literal.covariance_trace_km2, program.check.covariance_trace(blocks, literal.plan), rtol=1e-12
+    )
