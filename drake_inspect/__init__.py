@@ -2,6 +2,8 @@
 
 from drake_inspect.closed_loop import ClosedLoopRun, run_closed_loop
 from drake_inspect.covariance_estimator import CovarianceEstimator, EstimatorParams
+from drake_inspect.dispersion import DispersionParams
+from drake_inspect.faults import FaultParams, NavigationError
 from drake_inspect.hcw_plant import (
     HcwPlant,
     HcwPlant_,
@@ -32,7 +34,9 @@ __all__ = [
     "ClosedLoopRun",
     "ConstraintCheck",
     "CovarianceEstimator",
+    "DispersionParams",
     "EstimatorParams",
+    "FaultParams",
     "HcwPlant",
     "HcwPlantParams",
     "HcwPlant_",
@@ -42,6 +46,7 @@ __all__ = [
     "MpcParams",
     "MpcPlan",
     "MpcSolution",
+    "NavigationError",
     "Scenario",
     "SensorParams",
     "SolverStatus",

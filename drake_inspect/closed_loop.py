@@ -15,6 +15,7 @@ from pydrake.systems.framework import EventStatus
 
 from drake_inspect.hcw_plant import discretize_hcw
 from drake_inspect.inspection_loop import BuildInspectionDiagram
+from drake_inspect.kalman import normalized_estimation_error_squared
 from drake_inspect.mpc_program import SolverStatus, resolve_solver
 from drake_inspect.scenario import Scenario
 
@@ -23,6 +24,13 @@ TRAJECTORY_COLUMNS = (
     "t_s", "r_x_km", "r_y_km", "r_z_km", "v_x_km_s", "v_y_km_s", "v_z_km_s", "u_x_N", "u_y_N", "u_z_N",
     "meas_var_km2", "cov_trace_km2", "value", "solver_status", "solve_time_s",
 )  # fmt: skip
+#: Columns of points.csv, in order: one row per step and point, sorted by time then point.
+POINTS_COLUMNS = (
+    "t_s", "point", "visible", "p_xx_km2", "p_xy_km2", "p_xz_km2", "p_yy_km2", "p_yz_km2", "p_zz_km2",
+    "err_x_km", "err_y_km", "err_z_km",
+)  # fmt: skip
+#: Entries (row, column) of a 3x3 block written to points.csv: its upper triangle.
+_UPPER_TRIANGLE = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 #: Sub-steps per dt for the continuous trajectory between samples (1 s at dt = 60 s).
 _DENSE_SUBSTEPS = 60
 #: The plant is integrated to this relative accuracy (the MPC's model is exact).
@@ -51,6 +59,21 @@ class ClosedLoopRun:
     dense_positions_km: np.ndarray  # (K, 3) km
     wall_time_s: float  # s, simulating [0, t_f] (AdvanceTo and the final publish)
     build_time_s: float  # s, building the diagram and the Simulator, before wall_time_s
+    navigation_states: np.ndarray  # (M, 6) the state the controller saw at t_i (x(t_i) plus navigation error)
+    applied_thrust_N: np.ndarray  # (M, 3) thrust the plant received on [t_i, t_i + dt) (thruster faults), N
+    estimates_km: np.ndarray  # (M, 3a) the filter's point estimates at t_i (the posterior), km
+    true_points_km: np.ndarray  # (M, 3a) the true point positions theta(t_i), km
+    visible: np.ndarray  # (M, a) 1 where the posterior at t_i absorbed a measurement of the point (0 at t_0)
+
+    @property
+    def estimation_errors_km(self) -> np.ndarray:
+        """Estimate minus truth per step and point, (M, a, 3) km."""
+        return (self.estimates_km - self.true_points_km).reshape(len(self.times_s), -1, 3)
+
+    def nees(self) -> np.ndarray:
+        """e^T P^-1 e per step and point, (M, a): chi-square with 3 degrees of freedom if the filter is consistent."""
+        blocks = self.covariance_km2.reshape(len(self.times_s), -1, 3, 3)
+        return normalized_estimation_error_squared(self.estimation_errors_km, blocks)
 
     def summary(self) -> dict:
         """The numbers of summary.json (units in the keys)."""
@@ -64,6 +87,7 @@ class ClosedLoopRun:
         distances = np.linalg.norm(self.states[:, :3], axis=1)
         near = np.flatnonzero(distances <= 1.01 * p.mpc.min_distance_km)
         counts = Counter(int(s) for s in self.solver_status)
+        applied_delta_v = float(np.sum(np.linalg.norm(self.applied_thrust_N, axis=1) * impulse))
         return {
             "scenario": dataclasses.asdict(p),
             "solver": self.solver,
@@ -72,6 +96,10 @@ class ClosedLoopRun:
             "duration_s": self.end_time_s,
             "total_delta_v_m_s": delta_v,
             "total_delta_v_per_axis_sum_m_s": delta_v_axes,
+            "applied_delta_v_m_s": applied_delta_v,
+            "samples_lost": int(np.sum(self.visible[1:].max(axis=1) == 0)),
+            "max_navigation_error_km": float(np.abs(self.navigation_states[:, :3] - self.states[:, :3]).max()),
+            "non_finite_values": self.non_finite_count(),
             "time_to_within_1pct_of_r_min_s": float(self.times_s[near[0]]) if near.size else None,
             "final_covariance_trace_km2": float(self.covariance_trace_km2[-1]),
             "final_measurement_variance_km2": float(self.measurement_variance_km2[-1]),
@@ -97,6 +125,26 @@ class ClosedLoopRun:
                     + [repr(float(self.measurement_variance_km2[i])), repr(float(self.covariance_trace_km2[i]))]
                     + [repr(float(self.value[i])), int(self.solver_status[i]), repr(float(self.solve_time_s[i]))]
                 )
+
+    def non_finite_count(self) -> int:
+        """NaN or infinite entries in the per-step data (states, thrust, covariance, estimates, values)."""
+        arrays = (self.states, self.thrust_N, self.covariance_km2, self.estimates_km, self.value, self.solve_time_s)
+        return int(sum(np.count_nonzero(~np.isfinite(a)) for a in arrays))
+
+    def write_points_csv(self, path: Path) -> None:
+        """points.csv: per step and point the covariance block the controller used at t_i and estimate - truth."""
+        blocks = self.covariance_km2.reshape(len(self.times_s), -1, 3, 3)
+        errors = self.estimation_errors_km
+        with open(path, "w", newline="") as stream:
+            writer = csv.writer(stream)
+            writer.writerow(POINTS_COLUMNS)
+            for i, t in enumerate(self.times_s):
+                for j in range(blocks.shape[1]):
+                    writer.writerow(
+                        [repr(float(t)), j, int(self.visible[i, j])]
+                        + [repr(float(blocks[i, j][entry])) for entry in _UPPER_TRIANGLE]
+                        + [repr(float(v)) for v in errors[i, j]]
+                    )
 
     def write_summary(self, path: Path) -> None:
         with open(path, "w") as stream:
@@ -144,7 +192,11 @@ def run_closed_loop(scenario: Scenario, monitor: Callable[[float], None] | None 
         raise RuntimeError("logger samples do not line up with the MPC steps")
     states = data("state")[:M]
     thrust = data("thrust")[1 : M + 1]
-    dense_times, dense_positions = dense_trajectory(scenario, times[:M], states, thrust, end_time)
+    applied_thrust = data("applied_thrust")[1 : M + 1]
+    dense_times, dense_positions = dense_trajectory(scenario, times[:M], states, applied_thrust, end_time)
+    # Nothing is absorbed at t_0 (the prior); at t_i the sensor's flags of sample i are the ones absorbed.
+    visible = data("visible")[:M].copy()
+    visible[0] = 0.0
     return ClosedLoopRun(
         scenario=scenario,
         solver=solver,
@@ -164,6 +216,11 @@ def run_closed_loop(scenario: Scenario, monitor: Callable[[float], None] | None 
         dense_positions_km=dense_positions,
         wall_time_s=wall,
         build_time_s=build,
+        navigation_states=data("navigation_state")[:M],
+        applied_thrust_N=applied_thrust,
+        estimates_km=data("estimate")[:M],
+        true_points_km=data("true_points")[:M],
+        visible=visible,
     )
 
 

@@ -39,6 +39,7 @@ class CovarianceEstimator(LeafSystem):
         input_ports:
         - measurement
         - measurement_variance
+        - visible
         output_ports:
         - estimate
         - covariance
@@ -51,6 +52,11 @@ class CovarianceEstimator(LeafSystem):
         P+_i = (I - K_i) P-_i (I - K_i)^T + K_i V_i K_i^T   (Joseph form),
         theta+_i = theta+_{i-1} + K_i (y_i - theta+_{i-1}).
 
+    Points whose ``visible`` flag is 0 (a lost measurement) are not updated:
+    P+_i = P-_i, theta+_i = theta+_{i-1}; every point is propagated.  The
+    ``visible`` input (a flags, 1 measured, 0 not) may be left unconnected,
+    which means every point is measured at every sample.
+
     Timing follows the paper's loop.  The prior P(t_0) holds at t_0 (no
     measurement then); the first measurement is absorbed at t_1 = dt.  The
     outputs are direct feedthrough: at a sample instant t_i they already hold
@@ -61,7 +67,8 @@ class CovarianceEstimator(LeafSystem):
     Output layouts: ``estimate`` is the a points' positions (3a, km);
     ``covariance`` the a 3x3 blocks, each row-major (9a, km^2, see
     :mod:`drake_inspect.kalman`); ``measurement_variance`` the variance v of the
-    latest absorbed measurement (km^2, NaN before the first);
+    latest absorbed measurement (km^2, NaN before the first; a sample with no
+    visible point absorbs nothing and keeps it);
     ``covariance_trace`` the total trace over all points (km^2), the quantity
     of the terminal constraint.
 
@@ -107,6 +114,7 @@ class CovarianceEstimator(LeafSystem):
 
         self._measurement_port = self.DeclareVectorInputPort(name="measurement", size=3 * a)
         self._variance_input_port = self.DeclareVectorInputPort(name="measurement_variance", size=1)
+        self._visible_port = self.DeclareVectorInputPort(name="visible", size=a)
         self._estimate_port = self.DeclareVectorOutputPort(
             name="estimate", size=3 * a, calc=self._posterior_output("estimate")
         )
@@ -131,6 +139,9 @@ class CovarianceEstimator(LeafSystem):
 
     def get_measurement_variance_input_port(self):
         return self._variance_input_port
+
+    def get_visible_input_port(self):
+        return self._visible_port
 
     def get_estimate_output_port(self):
         return self._estimate_port
@@ -164,15 +175,31 @@ class CovarianceEstimator(LeafSystem):
         stored = context.get_discrete_state(self._state_index).get_value()
         if not self._measurement_due(context, stored):
             return stored.copy()
+        estimate = stored[self._slices["estimate"]].reshape(-1, 3)
+        prior = predict(vector_to_blocks(stored[self._slices["covariance"]]), self._params.process_noise_km2)
+        visible = self._visible(context)
+        if not visible.any():
+            kept_variance = stored[self._slices["variance"]]
+            return np.concatenate([estimate.reshape(-1), blocks_to_vector(prior), [context.get_time(), kept_variance]])
         variance = float(self._variance_input_port.Eval(context)[0])
         if not variance > 0:
             raise RuntimeError(f"CovarianceEstimator: measurement variance must be > 0 km^2, got {variance}")
         measurement = self._measurement_port.Eval(context).reshape(-1, 3)
-        estimate = stored[self._slices["estimate"]].reshape(-1, 3)
-        prior = predict(vector_to_blocks(stored[self._slices["covariance"]]), self._params.process_noise_km2)
         gain, posterior = joseph_update(prior, variance)
+        if not visible.all():
+            gain = np.where(visible[:, None, None], gain, 0.0)
+            posterior = np.where(visible[:, None, None], posterior, prior)
         estimate = estimate + np.einsum("jab,jb->ja", gain, measurement - estimate)
         return np.concatenate([estimate.reshape(-1), blocks_to_vector(posterior), [context.get_time(), variance]])
+
+    def _visible(self, context) -> np.ndarray:
+        """Which points are measured at this sample: (a,) booleans; all where the port is unconnected."""
+        if not self._visible_port.HasValue(context):
+            return np.ones(self._num_points, dtype=bool)
+        flags = self._visible_port.Eval(context)
+        if not np.all((flags == 0) | (flags == 1)):
+            raise RuntimeError(f"CovarianceEstimator: visible flags must be 0 or 1, got {flags.tolist()}")
+        return flags == 1
 
     def _update(self, context, discrete_state):
         discrete_state.get_mutable_vector(self._state_index).SetFromVector(self._posterior_cache.Eval(context))

@@ -6,9 +6,10 @@ import dataclasses
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+from pydrake.systems.primitives import LogVectorOutput, MatrixGain, VectorLogSink
 
 from drake_inspect.covariance_estimator import CovarianceEstimator
+from drake_inspect.faults import NavigationError
 from drake_inspect.hcw_plant import HcwPlant
 from drake_inspect.mpc_controller import InspectionMpcController
 from drake_inspect.mpc_program import channels_needed
@@ -24,22 +25,44 @@ class InspectionLoop:
     sensor: TargetPointSensor
     estimator: CovarianceEstimator
     controller: InspectionMpcController
+    # Applied thrust = gain * commanded thrust (faults.thruster_efficiency, dead_thruster_axes); identity nominally.
+    thruster: MatrixGain
+    # The state the controller sees (faults.navigation_*); the true state nominally.
+    navigation: NavigationError
 
 
 def AddInspectionLoop(builder: DiagramBuilder, scenario: Scenario) -> InspectionLoop:
-    """Adds and connects the four systems of the paper's loop; returns them.
+    """Adds and connects the systems of the paper's loop and its faults; returns them.
 
-    plant.state -> sensor, controller; sensor -> estimator; estimator.covariance
-    -> controller; controller.thrust -> plant.  Every port stays available for
-    further connections or logging.
+    plant.state -> sensor, navigation -> controller.state; sensor.measurement,
+    measurement_variance, visible -> estimator; estimator.covariance ->
+    controller; controller.thrust -> thruster -> plant.thrust.  The faults
+    (scenario.faults) live in the sensor's dropout, the thruster gain and the
+    navigation error; with none they pass everything through unchanged.  The
+    dispersion (scenario.dispersion) sets the plant's x(t_0) and the filter's
+    initial estimate.  Every port stays available for further connections or
+    logging.
     """
     scenario.validate()
     dt = scenario.time_step_s
-    plant = builder.AddNamedSystem("plant", HcwPlant(scenario.plant, scenario.initial_state))
-    sensor = builder.AddNamedSystem("sensor", TargetPointSensor(scenario.sensor, dt))
-    estimator = builder.AddNamedSystem(
-        "estimator", CovarianceEstimator(scenario.estimator, dt, initial_estimate_km=sensor.points_km)
+    faults = scenario.faults
+    initial_state = scenario.dispersion.initial_state(scenario.initial_state)
+    plant = builder.AddNamedSystem("plant", HcwPlant(scenario.plant, initial_state))
+    sensor = builder.AddNamedSystem(
+        "sensor",
+        TargetPointSensor(
+            scenario.sensor,
+            dt,
+            dropout_probability=faults.measurement_dropout_probability,
+            dropout_seed=faults.seed,
+        ),
     )
+    initial_estimate = scenario.dispersion.initial_estimate(sensor.points_km, scenario.estimator.initial_covariance_km2)
+    estimator = builder.AddNamedSystem(
+        "estimator", CovarianceEstimator(scenario.estimator, dt, initial_estimate_km=initial_estimate)
+    )
+    thruster = builder.AddNamedSystem("thruster", MatrixGain(faults.thruster_gain()))
+    navigation = builder.AddNamedSystem("navigation", NavigationError(faults, dt))
     controller = builder.AddNamedSystem(
         "controller",
         InspectionMpcController(
@@ -52,23 +75,29 @@ def AddInspectionLoop(builder: DiagramBuilder, scenario: Scenario) -> Inspection
             num_covariance_channels=channels_needed(np.array(scenario.estimator.initial_covariance_km2)[None]),
         ),
     )
-    builder.Connect(controller.get_thrust_output_port(), plant.get_thrust_input_port())
+    builder.Connect(controller.get_thrust_output_port(), thruster.get_input_port())
+    builder.Connect(thruster.get_output_port(), plant.get_thrust_input_port())
     builder.Connect(plant.get_state_output_port(), sensor.get_agent_state_input_port())
-    builder.Connect(plant.get_state_output_port(), controller.get_state_input_port())
+    builder.Connect(plant.get_state_output_port(), navigation.get_true_state_input_port())
+    builder.Connect(navigation.get_state_output_port(), controller.get_state_input_port())
     builder.Connect(sensor.get_measurement_output_port(), estimator.get_measurement_input_port())
     builder.Connect(sensor.get_measurement_variance_output_port(), estimator.get_measurement_variance_input_port())
+    builder.Connect(sensor.get_visible_output_port(), estimator.get_visible_input_port())
     builder.Connect(estimator.get_covariance_output_port(), controller.get_covariance_input_port())
-    return InspectionLoop(plant, sensor, estimator, controller)
+    return InspectionLoop(plant, sensor, estimator, controller, thruster, navigation)
 
 
 def BuildInspectionDiagram(scenario: Scenario) -> tuple[Diagram, InspectionLoop, dict[str, VectorLogSink]]:
     """The closed loop plus loggers sampling every dt; returns (diagram, loop, loggers).
 
-    Loggers (Drake's LogVectorOutput, publish period dt) by name: state,
-    covariance, covariance_trace, measurement_variance (the sensor's V(x(t))),
-    thrust, value, solver_status, solve_time, iterations.  A sample at t_i
-    holds the values before the updates at t_i: the plant state, and the
-    estimator's posterior at t_i, are what the controller used at t_i; the
+    Loggers (Drake's LogVectorOutput, publish period dt) by name: state (the
+    plant's, true), navigation_state (what the controller sees), covariance,
+    covariance_trace, estimate, measurement_variance (the sensor's V(x(t))),
+    visible and true_points (the sensor's), thrust (commanded), applied_thrust
+    (the thruster's output, what the plant receives), value,
+    solver_status, solve_time, iterations.  A sample at t_i holds the values
+    before the updates at t_i: the plant state, the navigation state and the
+    estimator's posterior at t_i are what the controller used at t_i; the
     controller's outputs are those of its solve at t_{i-1}.
     """
     builder = DiagramBuilder()
@@ -76,10 +105,15 @@ def BuildInspectionDiagram(scenario: Scenario) -> tuple[Diagram, InspectionLoop,
     dt = scenario.time_step_s
     ports = {
         "state": loop.plant.get_state_output_port(),
+        "navigation_state": loop.navigation.get_state_output_port(),
         "covariance": loop.estimator.get_covariance_output_port(),
         "covariance_trace": loop.estimator.get_covariance_trace_output_port(),
+        "estimate": loop.estimator.get_estimate_output_port(),
         "measurement_variance": loop.sensor.get_measurement_variance_output_port(),
+        "visible": loop.sensor.get_visible_output_port(),
+        "true_points": loop.sensor.get_true_points_output_port(),
         "thrust": loop.controller.get_thrust_output_port(),
+        "applied_thrust": loop.thruster.get_output_port(),
         "value": loop.controller.get_value_output_port(),
         "solver_status": loop.controller.get_solver_status_output_port(),
         "solve_time": loop.controller.get_solve_time_output_port(),

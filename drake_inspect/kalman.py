@@ -121,3 +121,14 @@ def covariance_traces(
         blocks = covariance_step(blocks, process_noise_km2, v)
         traces.append(np.trace(blocks, axis1=1, axis2=2).sum())
     return np.array(traces)
+
+
+def normalized_estimation_error_squared(errors_km: np.ndarray, covariance_blocks: np.ndarray) -> np.ndarray:
+    """NEES e^T P^-1 e of each point, for errors (..., 3) km and their blocks (..., 3, 3) km^2: shape (...).
+
+    With a consistent filter each value is chi-square with 3 degrees of freedom (mean 3).
+    A solve per block, no inverse: the blocks span eight orders of magnitude.
+    """
+    errors = np.asarray(errors_km, dtype=float)
+    solved = np.linalg.solve(np.asarray(covariance_blocks, dtype=float), errors[..., None])[..., 0]
+    return np.einsum("...i,...i->...", errors, solved)

@@ -8,6 +8,8 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 
 from drake_inspect.covariance_estimator import EstimatorParams
+from drake_inspect.dispersion import DispersionParams
+from drake_inspect.faults import FaultParams
 from drake_inspect.hcw_plant import HcwPlantParams, natural_motion_circumnavigation
 from drake_inspect.mpc_program import MpcParams
 from drake_inspect.target_sensor import SensorParams
@@ -33,6 +35,10 @@ class Scenario:
     sensor: SensorParams = dataclasses.field(default_factory=SensorParams)
     estimator: EstimatorParams = dataclasses.field(default_factory=EstimatorParams)
     mpc: MpcParams = dataclasses.field(default_factory=MpcParams)
+    # Faults (dropout, thrusters, navigation error); the default is none.
+    faults: FaultParams = dataclasses.field(default_factory=FaultParams)
+    # Seeded initial-state and initial-estimate dispersion; the default is none.
+    dispersion: DispersionParams = dataclasses.field(default_factory=DispersionParams)
 
     def validate(self) -> None:
         """Raises ValueError naming the first field that breaks its rule."""
@@ -42,12 +48,20 @@ class Scenario:
         self.sensor.validate("sensor")
         self.estimator.validate("estimator")
         self.mpc.validate("mpc")
+        self.faults.validate("faults")
+        self.dispersion.validate("dispersion")
         state = require_vector("initial_state", self.initial_state, 6)
         distance = float(np.linalg.norm(state[:3]))
         if distance < self.mpc.min_distance_km:
             raise ValueError(
                 f"initial_state must lie outside the keep-out sphere: |r| = {distance:.6g} km "
                 f"< mpc.min_distance_km = {self.mpc.min_distance_km:.6g} km"
+            )
+        dispersed = float(np.linalg.norm(self.dispersion.initial_state(state)[:3]))
+        if dispersed < self.mpc.min_distance_km:
+            raise ValueError(
+                f"dispersion (seed {self.dispersion.seed}) puts initial_state inside the keep-out sphere: "
+                f"|r| = {dispersed:.6g} km < mpc.min_distance_km = {self.mpc.min_distance_km:.6g} km"
             )
 
     @property

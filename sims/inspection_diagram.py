@@ -3,7 +3,7 @@
     python sims/inspection_diagram.py [--scenario FILE] [--solver snopt|ipopt]
         [--duration SECONDS | --orbits K] [--output-dir DIR] [--no-plots]
 
-Writes trajectory.csv, summary.json and the paper's figures into the output
+Writes trajectory.csv, points.csv, summary.json and the paper's figures into the output
 directory and prints a short summary.
 """
 
@@ -57,9 +57,10 @@ def simulate(
 
 def write_outputs(run: ClosedLoopRun, output_dir: Path, plots: bool = True) -> list[Path]:
     output_dir.mkdir(parents=True, exist_ok=True)
-    paths = [output_dir / "trajectory.csv", output_dir / "summary.json"]
+    paths = [output_dir / "trajectory.csv", output_dir / "summary.json", output_dir / "points.csv"]
     run.write_csv(paths[0])
     run.write_summary(paths[1])
+    run.write_points_csv(paths[2])
     if plots:
         paths += write_figures(run, output_dir)
     return paths

@@ -16,6 +16,7 @@ sensor:
   variance_distance_scale: 1.0e-05 # zeta [-]: V = (zeta |r|^2 + eps) I
   min_variance_km2: 1.0e-08        # eps [km^2]
   noise_seed: 0                    # measurement noise seed
+  point_random_walk_km2: 0.0       # q [km^2/step]: random walk of the true points (0: rigid target)
 estimator:
   initial_covariance_km2:          # P(t_0) per point [km^2] (I_24 overall)
   - [1.0, 0.0, 0.0]
@@ -35,3 +36,15 @@ mpc:
   constraint_tolerance: 1.0e-06            # on the scaled constraints
   optimality_tolerance: 1.0e-06            # SNOPT major optimality tolerance
   ipopt_tolerance: 1.0e-08                 # IPOPT tol
+faults:                                    # none in the paper
+  measurement_dropout_probability: 0.0     # p: each sample (all points) lost with this probability
+  thruster_efficiency: 1.0                 # eta [-]: applied thrust eta u, unknown to the controller
+  dead_thruster_axes: []                   # e.g. [z]: axes whose thruster gives no thrust
+  navigation_position_sigma_km: 0.0        # sigma_r [km]: navigation error per position component
+  navigation_velocity_sigma_km_s: 0.0      # sigma_v [km/s]: navigation error per velocity component
+  seed: 0                                  # seed of the dropout and navigation draws
+dispersion:                                # none in the paper
+  initial_position_sigma_km: 0.0           # [km] per component of x(t_0)
+  initial_velocity_sigma_km_s: 0.0         # [km/s] per component of x(t_0)
+  initial_estimate_from_prior: false       # true: estimate(t_0) ~ N(truth, P(t_0))
+  seed: 0                                  # seed of both draws

@@ -1,0 +1,5 @@
+# paper.yaml with measurement dropout: each sample (all 8 points at once) is lost with
+# probability 0.5; the filter then only propagates (P+ = P + W).
+faults:
+  measurement_dropout_probability: 0.5
+  seed: 0
