@@ -16,16 +16,12 @@ arrive and sorted by (b, phi) at the end.
 
 from __future__ import annotations
 
-import concurrent.futures
-import csv
 import dataclasses
 import json
 import math
-import multiprocessing
-import os
 import sys
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -34,27 +30,12 @@ from drake_inspect.hcw_plant import natural_motion_circumnavigation
 from drake_inspect.mpc_program import InspectionMpcProgram, SolverStatus, channels_needed
 from drake_inspect.progress import ProgressBar
 from drake_inspect.scenario import Scenario
+from drake_inspect.sweep import RowTable, Sweep, read_rows, run_sweep
 from drake_inspect.target_sensor import cube_corner_points
 from drake_inspect.validation import require_positive, require_positive_int
 
-#: The CSV's columns, in order.  Booleans are written 1 (holds) or 0 (violated).
-MESH_COLUMNS = (
-    "b_km",
-    "phi_deg",
-    "initial_distance_km",
-    "solver_status",
-    "value",
-    "solve_time_s",
-    "thrust_ok",
-    "min_distance_ok",
-    "terminal_distance_ok",
-    "terminal_covariance_ok",
-    "min_thrust_needed_N",
-)
 #: The constraints the paper maps one by one (its Fig. 10), as constraint_violations keys.
 CONSTRAINTS = ("thrust", "min_distance", "terminal_distance", "terminal_covariance")
-#: The settings file written next to the CSV, checked by a resumed run.
-SETTINGS_FILE = "mesh_settings.json"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,25 +97,10 @@ class MeshRow:
     def key(self) -> tuple[float, float]:
         return (self.b_km, self.phi_deg)
 
-    def to_csv(self) -> list[str]:
-        values = dataclasses.astuple(self)
-        return [str(int(v)) if isinstance(v, bool | np.bool_) else repr(v) for v in values]
 
-    @classmethod
-    def from_csv(cls, record: dict[str, str]) -> MeshRow:
-        """Parses a CSV record; raises ValueError or KeyError if it is malformed (e.g. cut short)."""
-        kwargs = {}
-        for field in dataclasses.fields(cls):
-            text = record[field.name]
-            if field.type == "bool":
-                if text not in ("0", "1"):
-                    raise ValueError(f"{field.name} must be 0 or 1, got {text!r}")
-                kwargs[field.name] = text == "1"
-            elif field.type == "int":
-                kwargs[field.name] = int(text)
-            else:
-                kwargs[field.name] = float(text)
-        return cls(**kwargs)
+#: How mesh rows are stored; the CSV's columns are MeshRow's fields, booleans written 1 (holds) or 0 (violated).
+MESH_TABLE = RowTable.of_dataclass(MeshRow, key=("b_km", "phi_deg"))
+MESH_COLUMNS = MESH_TABLE.columns
 
 
 def _max_thrust(plan) -> float:
@@ -202,109 +168,22 @@ class InitialConditionEvaluator:
         )
 
 
-# One evaluator per worker process, built on first use and reused for every point.
-_worker_cache: dict[str, InitialConditionEvaluator] = {}
-
-
 def _settings_key(scenario: Scenario, solver: str | None) -> str:
     return json.dumps({"scenario": dataclasses.asdict(scenario), "solver": solver}, sort_keys=True)
 
 
-def _worker_evaluator(scenario: Scenario, solver: str | None) -> InitialConditionEvaluator:
-    key = _settings_key(scenario, solver)
-    if key not in _worker_cache:
-        _worker_cache.clear()
-        _worker_cache[key] = InitialConditionEvaluator(scenario, solver)
-    return _worker_cache[key]
-
-
-def _init_worker(scenario: Scenario, solver: str | None) -> None:
-    _worker_evaluator(scenario, solver)
-
-
-def evaluate_point(point: tuple[float, float], scenario: Scenario, solver: str | None) -> MeshRow:
-    """Evaluates one (b, phi) with this process's cached evaluator (what pool and Dask workers run)."""
-    return _worker_evaluator(scenario, solver).evaluate(*point)
-
-
-def _evaluate_in_pool(point: tuple[float, float]) -> MeshRow:
-    # The pool initializer has built the only evaluator this process holds.
-    (evaluator,) = _worker_cache.values()
+def evaluate_point(evaluator: InitialConditionEvaluator, point: tuple[float, float]) -> MeshRow:
+    """One (b, phi) with a worker's evaluator: the sweep's evaluate function."""
     return evaluator.evaluate(*point)
 
 
 # ---------------------------------------------------------------------- CSV
 def read_mesh_csv(path: str | Path) -> list[MeshRow]:
-    """The complete rows of a mesh CSV; a row cut short by an interruption is skipped."""
-    path = Path(path)
-    with open(path, newline="") as stream:
-        reader = csv.DictReader(stream)
-        if tuple(reader.fieldnames or ()) != MESH_COLUMNS:
-            raise ValueError(f"{path} is not a mesh CSV: columns {reader.fieldnames} != {list(MESH_COLUMNS)}")
-        rows = []
-        for record in reader:
-            try:
-                rows.append(MeshRow.from_csv(record))
-            except (KeyError, TypeError, ValueError):
-                continue
-    return rows
-
-
-def write_mesh_csv(path: str | Path, rows: Iterable[MeshRow]) -> None:
-    """Writes ``rows`` sorted by (b, phi), replacing ``path`` atomically."""
-    path = Path(path)
-    temporary = path.with_name(path.name + ".tmp")
-    with open(temporary, "w", newline="") as stream:
-        writer = csv.writer(stream)
-        writer.writerow(MESH_COLUMNS)
-        for row in sorted(rows, key=lambda r: r.key):
-            writer.writerow(row.to_csv())
-    os.replace(temporary, path)
+    """The complete rows of a mesh CSV; a last row cut short by an interruption is dropped."""
+    return read_rows(path, MESH_TABLE)
 
 
 # -------------------------------------------------------------------- sweep
-def _run_local(
-    points: list[tuple[float, float]], scenario: Scenario, solver: str | None, workers: int
-) -> Iterator[MeshRow]:
-    if workers == 1:
-        evaluator = _worker_evaluator(scenario, solver)
-        for point in points:
-            yield evaluator.evaluate(*point)
-        return
-    # Drake is not fork-safe (its threads and solver state); spawned workers import it afresh.
-    with concurrent.futures.ProcessPoolExecutor(
-        max_workers=workers,
-        mp_context=multiprocessing.get_context("spawn"),
-        initializer=_init_worker,
-        initargs=(scenario, solver),
-    ) as pool:
-        futures = [pool.submit(_evaluate_in_pool, point) for point in points]
-        try:
-            for future in concurrent.futures.as_completed(futures):
-                yield future.result()
-        finally:
-            for future in futures:
-                future.cancel()
-
-
-def _run_dask(points: list[tuple[float, float]], scenario: Scenario, solver: str | None, address: str):
-    try:
-        from distributed import Client, as_completed
-    except ImportError:
-        raise ValueError("--dask-scheduler needs dask[distributed]: pip install 'drake_inspect[cluster]'") from None
-    try:
-        client = Client(address, timeout="20s")
-    except (OSError, TimeoutError) as error:
-        raise ValueError(f"cannot reach the Dask scheduler at {address!r}: {error}") from None
-    with client:
-        futures = client.map(evaluate_point, points, scenario=scenario, solver=solver, pure=False)
-        try:
-            for future in as_completed(futures):
-                yield future.result()
-        finally:
-            client.cancel(futures)
-
-
 def run_mesh(
     scenario: Scenario,
     grid: MeshGrid,
@@ -318,10 +197,11 @@ def run_mesh(
 ) -> list[MeshRow]:
     """Evaluates every grid point and returns the rows sorted by (b, phi).
 
-    Rows are appended to ``csv_path`` as they complete, so an interrupted run
-    loses only the solves in flight; with ``resume`` the rows already there
-    (for the same scenario and solver) are kept and their points skipped.  At
-    the end the CSV holds exactly the grid's rows, sorted.
+    Runs on drake_inspect.sweep.run_sweep, which states what an interrupted,
+    resumed or concurrent run keeps.  With ``resume`` the rows already in
+    ``csv_path`` (for the same scenario and solver, all on this grid's points)
+    are kept and their points skipped.  At the end the CSV holds exactly the
+    grid's rows, sorted.
 
     Args:
         scenario: the settings every point shares (Table 1 by default).
@@ -337,44 +217,36 @@ def run_mesh(
         on_row: called with every newly computed row (after it is written).
     """
     scenario.validate()
-    workers = (os.cpu_count() or 1) if workers is None else workers
-    require_positive_int("workers", workers)
-    csv_path = Path(csv_path)
-    csv_path.parent.mkdir(parents=True, exist_ok=True)
-    settings_path = csv_path.parent / SETTINGS_FILE
-    settings = _settings_key(scenario, solver)
-    wanted = set(grid.points())
-    done: dict[tuple[float, float], MeshRow] = {}
-    if resume and csv_path.exists():
-        if not settings_path.exists() or settings_path.read_text() != settings:
-            raise ValueError(f"--resume: {csv_path} holds a mesh of other settings (scenario or solver)")
-        done = {row.key: row for row in read_mesh_csv(csv_path) if row.key in wanted}
-    settings_path.write_text(settings)
-    # Rewrite what is kept (drops a row cut short by the interruption), then append.
-    write_mesh_csv(csv_path, done.values())
-    todo = [point for point in grid.points() if point not in done]
-    bar = ProgressBar(len(todo), "feasibility mesh") if progress and todo else None
-    if dask_scheduler is not None:
-        stream = _run_dask(todo, scenario, solver, dask_scheduler)
-    else:
-        stream = _run_local(todo, scenario, solver, min(workers, max(1, len(todo))))
+    sweep = Sweep(
+        name="feasibility mesh",
+        setup=InitialConditionEvaluator,
+        setup_args=(scenario, solver),
+        evaluate=evaluate_point,
+        table=MESH_TABLE,
+        settings=_settings_key(scenario, solver),
+    )
+    bar: list[ProgressBar] = []
+
+    def show(done: int, total: int) -> None:
+        if not bar and total:
+            bar.append(ProgressBar(total, sweep.name))
+        elif bar:
+            bar[0].update(done - bar[0].done)
+
     try:
-        with open(csv_path, "a", newline="") as output:
-            writer = csv.writer(output)
-            for row in stream:
-                writer.writerow(row.to_csv())
-                output.flush()
-                done[row.key] = row
-                if on_row is not None:
-                    on_row(row)
-                if bar is not None:
-                    bar.update()
+        return run_sweep(
+            sweep,
+            grid.points(),
+            csv_path,
+            workers=workers,
+            dask_scheduler=dask_scheduler,
+            resume=resume,
+            on_row=on_row,
+            on_progress=show if progress else None,
+        )
     finally:
-        stream.close()
-        if bar is not None:
-            bar.close()
-    write_mesh_csv(csv_path, done.values())
-    return sorted(done.values(), key=lambda r: r.key)
+        if bar:
+            bar[0].close()
 
 
 # ------------------------------------------------------------------ summary
