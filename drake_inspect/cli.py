@@ -1,6 +1,21 @@
-"""What the sims' command lines share."""
+"""What the sims' command lines share: input errors, the output directory, interruption.
+
+Exit codes of every sim: 0 done, 2 an input error (one line on stderr: a
+bad flag, scenario file or output directory, or an output directory in use),
+130 interrupted by Ctrl-C (SIGINT), 143 stopped by SIGTERM (handled like
+Ctrl-C: the run stops cleanly and keeps what it has written).
+"""
+
+from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
+import sys
+import tempfile
+import threading
+from collections.abc import Callable, Iterator
+from pathlib import Path
 
 
 class OneLineErrorParser(argparse.ArgumentParser):
@@ -12,3 +27,84 @@ class OneLineErrorParser(argparse.ArgumentParser):
 
     def error(self, message: str):
         raise ValueError(message)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C raises KeyboardInterrupt so that both stop a run the same way."""
+
+    def __init__(self, signum: int):
+        super().__init__(f"signal {signum}")
+        self.signum = signum
+
+
+def interrupt_exit_code(error: KeyboardInterrupt) -> int:
+    """128 + the signal number: 130 for Ctrl-C, 143 for SIGTERM."""
+    return 128 + getattr(error, "signum", signal.SIGINT)
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block, the first SIGTERM raises Terminated; a second one kills at once."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum: int, frame) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        raise Terminated(signum)
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def require_output_dir(path: str | Path) -> Path:
+    """Creates ``path`` if needed and checks that files can be written in it, before any long work.
+
+    Raises ValueError (one line) for a file in the way, a missing permission or a read-only file system.
+    """
+    path = Path(path)
+    try:
+        if path.exists() and not path.is_dir():
+            raise ValueError(f"output directory {str(path)!r} is not a directory (a file is in the way)")
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as error:
+        raise ValueError(f"output directory {str(path)!r} cannot be created or written: {error.strerror}") from None
+    return path
+
+
+def run_main(
+    parser: argparse.ArgumentParser,
+    argv: list[str] | None,
+    run: Callable[[argparse.Namespace], int],
+    interrupted: Callable[[argparse.Namespace], str] | None = None,
+) -> int:
+    """Parses ``argv`` and runs a sim, turning its failures into the exit codes above.
+
+    An ``output_dir`` argument is checked (require_output_dir) before ``run``
+    starts, so an unusable directory fails at once rather than after the run.
+
+    Args:
+        parser: the sim's parser (a OneLineErrorParser).
+        argv: the arguments; sys.argv[1:] if None.
+        run: runs with the parsed arguments and writes the outputs; returns the exit code.
+        interrupted: the line printed on stderr when the run is interrupted,
+            e.g. where the rows so far are; "interrupted" if None.
+    """
+    args = None
+    with sigterm_as_interrupt():
+        try:
+            args = parser.parse_args(argv)
+            if getattr(args, "output_dir", None) is not None:
+                require_output_dir(args.output_dir)
+            return run(args)
+        except ValueError as error:
+            print("error: " + " ".join(str(error).split()), file=sys.stderr)
+            return 2
+        except KeyboardInterrupt as error:
+            print("interrupted" if args is None or interrupted is None else interrupted(args), file=sys.stderr)
+            return interrupt_exit_code(error)

@@ -5,6 +5,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from drake_inspect.covariance_estimator import EstimatorParams
@@ -86,6 +87,14 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ValueError(f"scenario file {str(path)!r} does not exist")
     try:
         scenario = yaml_load_typed(schema=Scenario, filename=str(path))
+    except yaml.MarkedYAMLError as error:
+        mark = error.problem_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+        raise ValueError(f"{path}: not valid YAML at {where}{error.problem or error.context}") from None
+    except yaml.YAMLError as error:
+        raise ValueError(f"{path}: not valid YAML: {error}") from None
+    except OSError as error:
+        raise ValueError(f"{path}: cannot be read: {error.strerror}") from None
     except (RuntimeError, ValueError, TypeError) as error:
         raise ValueError(f"{path}: {error}") from None
     scenario.validate()

@@ -92,6 +92,8 @@ Row = TypeVar("Row")
 
 #: The lock file :func:`lock_output_dir` keeps in a locked directory; it holds the holder's pid.
 LOCK_FILE = "drake_inspect.lock"
+#: How long to try reaching a Dask scheduler, s.
+DASK_CONNECT_TIMEOUT_S = 20.0
 
 
 # ------------------------------------------------------------------ columns
@@ -392,7 +394,7 @@ def _run_dask(sweep: Sweep, tasks: list, address: str) -> Iterator[tuple[Any, An
     except ImportError:
         raise ValueError("--dask-scheduler needs dask[distributed]: pip install 'drake_inspect[cluster]'") from None
     try:
-        client = Client(address, timeout="20s")
+        client = Client(address, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
     except (OSError, TimeoutError) as error:
         raise ValueError(f"cannot reach the Dask scheduler at {address!r}: {error}") from None
     with client:

@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from drake_inspect.cli import OneLineErrorParser
+from drake_inspect.cli import OneLineErrorParser, run_main
 from drake_inspect.feasibility_mesh import (
     MeshRow,
     make_grid,
@@ -26,6 +26,7 @@ from drake_inspect.feasibility_mesh import (
     write_mesh_figures,
 )
 from drake_inspect.scenario import Scenario, load_scenario
+from drake_inspect.sweep import lock_output_dir
 
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
 
@@ -59,21 +60,22 @@ def simulate(
     output_dir = Path(output_dir)
     csv_path = output_dir / "mesh.csv"
     start = time.perf_counter()
-    rows = run_mesh(
-        scenario,
-        grid,
-        csv_path,
-        solver=solver,
-        workers=workers,
-        dask_scheduler=dask_scheduler,
-        resume=resume,
-        progress=progress,
-    )
-    summary = summarize(rows, scenario.mpc.max_thrust_N)
-    summary["wall_time_s"] = time.perf_counter() - start
-    paths = [csv_path]
-    if plots:
-        paths += write_mesh_figures(rows, output_dir, scenario.mpc.max_thrust_N)
+    with lock_output_dir(output_dir):
+        rows = run_mesh(
+            scenario,
+            grid,
+            csv_path,
+            solver=solver,
+            workers=workers,
+            dask_scheduler=dask_scheduler,
+            resume=resume,
+            progress=progress,
+        )
+        summary = summarize(rows, scenario.mpc.max_thrust_N)
+        summary["wall_time_s"] = time.perf_counter() - start
+        paths = [csv_path]
+        if plots:
+            paths += write_mesh_figures(rows, output_dir, scenario.mpc.max_thrust_N)
     return MeshResult(rows=rows, summary=summary, paths=paths)
 
 
@@ -91,34 +93,31 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--resume", action="store_true", help="keep the rows of an interrupted run in DIR")
     parser.add_argument("--output-dir", type=Path, default=Path("output/feasibility_mesh"), metavar="DIR")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
-    try:
-        args = parser.parse_args(argv)
-        scenario = load_scenario(args.scenario)
-        result = simulate(
-            scenario,
-            b_range_km=tuple(args.b_range),
-            b_points=args.b_points,
-            phi_range_deg=tuple(args.phi_range),
-            phi_points=args.phi_points,
-            solver=args.solver,
-            workers=args.workers,
-            dask_scheduler=args.dask_scheduler,
-            output_dir=args.output_dir,
-            resume=args.resume,
-            plots=not args.no_plots,
-            progress=True,
-        )
-    except ValueError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(
-            f"interrupted; completed rows are in {args.output_dir / 'mesh.csv'} (rerun with --resume)", file=sys.stderr
-        )
-        return 130
+    return run_main(parser, argv, _run, _interrupted)
+
+
+def _run(args) -> int:
+    result = simulate(
+        load_scenario(args.scenario),
+        b_range_km=tuple(args.b_range),
+        b_points=args.b_points,
+        phi_range_deg=tuple(args.phi_range),
+        phi_points=args.phi_points,
+        solver=args.solver,
+        workers=args.workers,
+        dask_scheduler=args.dask_scheduler,
+        output_dir=args.output_dir,
+        resume=args.resume,
+        plots=not args.no_plots,
+        progress=True,
+    )
     print_summary(result.summary)
     print(f"outputs in {args.output_dir}: " + ", ".join(p.name for p in result.paths))
     return 0
+
+
+def _interrupted(args) -> str:
+    return f"interrupted; completed rows are in {args.output_dir / 'mesh.csv'} (rerun with --resume)"
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from drake_inspect.cli import OneLineErrorParser
+from drake_inspect.cli import OneLineErrorParser, run_main
 from drake_inspect.closed_loop import ClosedLoopRun, run_closed_loop
 from drake_inspect.plotting import write_figures
 from drake_inspect.progress import ProgressBar
@@ -103,18 +103,17 @@ def main(argv: list[str] | None = None) -> int:
     length.add_argument("--orbits", type=float, metavar="K", help="simulated time in orbital periods")
     parser.add_argument("--output-dir", type=Path, default=Path("output/inspection_diagram"), metavar="DIR")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
-    try:
-        args = parser.parse_args(argv)
-        scenario = load_scenario(args.scenario)
-        duration = args.duration
-        if args.orbits is not None:
-            if not args.orbits > 0:
-                raise ValueError(f"--orbits must be > 0, got {args.orbits}")
-            duration = args.orbits * scenario.plant.orbital_period_s
-        run = simulate(scenario, args.solver, duration, progress=True)
-    except ValueError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+    return run_main(parser, argv, _run)
+
+
+def _run(args) -> int:
+    scenario = load_scenario(args.scenario)
+    duration = args.duration
+    if args.orbits is not None:
+        if not args.orbits > 0:
+            raise ValueError(f"--orbits must be > 0, got {args.orbits}")
+        duration = args.orbits * scenario.plant.orbital_period_s
+    run = simulate(scenario, args.solver, duration, progress=True)
     paths = write_outputs(run, args.output_dir, plots=not args.no_plots)
     print_summary(run, paths)
     return 0
