@@ -460,7 +460,12 @@ def run_sweep(
         done: dict[Any, Any] = {}
         if resume and csv_path.exists():
             settings_file = settings_path(csv_path)
-            if not settings_file.exists() or settings_file.read_text() != sweep.settings:
+            if not settings_file.exists():
+                raise ValueError(
+                    f"--resume: {csv_path} has no {settings_file.name}, so its settings are unknown; "
+                    "rerun without --resume or use another output directory"
+                )
+            if settings_file.read_text() != sweep.settings:
                 raise ValueError(
                     f"--resume: {csv_path} holds a {sweep.name} of other settings than this run's "
                     f"(compare {settings_file.name}); use the same settings or another output directory"
