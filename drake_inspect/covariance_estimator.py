@@ -8,7 +8,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_inspect.kalman import blocks_to_vector, joseph_update, predict, vector_to_blocks
 from drake_inspect.target_sensor import cube_corner_points
-from drake_inspect.validation import require_positive, require_spd
+from drake_inspect.validation import require_non_negative, require_positive, require_spd
 
 
 def _identity_block() -> list[list[float]]:
@@ -27,7 +27,8 @@ class EstimatorParams:
 
     def validate(self, prefix: str = "estimator") -> None:
         require_spd(f"{prefix}.initial_covariance_km2", self.initial_covariance_km2, 3)
-        require_positive(f"{prefix}.process_noise_km2", self.process_noise_km2)
+        # W = 0 (no tuning noise) is valid: V > 0 keeps every update regular.
+        require_non_negative(f"{prefix}.process_noise_km2", self.process_noise_km2)
 
 
 class CovarianceEstimator(LeafSystem):

@@ -393,7 +393,7 @@ class InspectionMpcProgram:
         self.objective = objective
         plant.validate()
         sensor.validate()
-        require_positive("estimator.process_noise_km2", process_noise_km2)
+        require_non_negative("estimator.process_noise_km2", process_noise_km2)
         params.validate()
         require_positive("time_step_s", time_step_s)
         require_positive_int("num_covariance_channels", num_covariance_channels)
@@ -532,7 +532,9 @@ class InspectionMpcProgram:
         free, forced = self._propagation
         reach, drift = forced[6 * N : 6 * N + 3], free[6 * N : 6 * N + 3] @ state
         zeta, eps = self._sensor.variance_distance_scale, self._sensor.min_variance_km2
-        covariance_radius = np.sqrt(max(0.0, p.terminal_covariance_trace_km2 / num_eigenvalues - eps) / zeta)
+        slack = max(0.0, p.terminal_covariance_trace_km2 / num_eigenvalues - eps)
+        # A range-independent sensor (zeta = 0) meets the bound at any radius or at none.
+        covariance_radius = np.sqrt(slack / zeta) if zeta > 0 else (np.inf if slack > 0 else 0.0)
         outer = np.clip(covariance_radius, p.min_distance_km, p.max_terminal_distance_km)
         radius = 0.5 * (p.min_distance_km + outer)
         distance = np.linalg.norm(state[:3])

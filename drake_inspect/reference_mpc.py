@@ -49,7 +49,7 @@ from drake_inspect.mpc_program import (
 )
 from drake_inspect.scenario import Scenario
 from drake_inspect.target_sensor import SensorParams
-from drake_inspect.validation import require_positive
+from drake_inspect.validation import require_non_negative
 
 #: Off-diagonal covariance entries, relative to the largest diagonal one, that the diagonal storage still accepts.
 _OFF_DIAGONAL_TOLERANCE = 1e-9
@@ -129,7 +129,7 @@ def solve_literal_transcription(
     state = np.asarray(state, dtype=float).reshape(6)
     if not np.all(np.isfinite(state)):
         raise ValueError(f"state must be finite, got {state}")
-    require_positive("process_noise_km2", process_noise_km2)
+    require_non_negative("process_noise_km2", process_noise_km2)
     params.validate()
     solver_name = resolve_solver(params.solver)
     gamma_0 = diagonal_storage_vector(covariance_blocks)

@@ -14,7 +14,7 @@ from drake_inspect.faults import FaultParams
 from drake_inspect.hcw_plant import HcwPlantParams, natural_motion_circumnavigation
 from drake_inspect.mpc_program import MpcParams
 from drake_inspect.target_sensor import SensorParams
-from drake_inspect.validation import require_positive, require_vector
+from drake_inspect.validation import check_types, require_positive, require_vector, use_builtin_numbers
 
 
 def _table1_initial_state() -> list[float]:
@@ -42,7 +42,13 @@ class Scenario:
     dispersion: DispersionParams = dataclasses.field(default_factory=DispersionParams)
 
     def validate(self) -> None:
-        """Raises ValueError naming the first field that breaks its rule."""
+        """Raises ValueError naming the first field that breaks its rule.
+
+        Numpy scalars and arrays in any field are first replaced, in place, by
+        the equal Python numbers and lists (so that the scenario serializes).
+        """
+        use_builtin_numbers(self)
+        check_types(self, Scenario)
         require_positive("time_step_s", self.time_step_s)
         require_positive("duration_orbits", self.duration_orbits)
         self.plant.validate("plant")
@@ -86,11 +92,16 @@ def load_scenario(path: str | Path) -> Scenario:
     if not path.is_file():
         raise ValueError(f"scenario file {str(path)!r} does not exist")
     try:
-        scenario = yaml_load_typed(schema=Scenario, filename=str(path))
+        text = path.read_text()
+        data = yaml.safe_load(text)
+        if data is not None:
+            # Before yaml_load_typed, whose type errors do not name the whole field.
+            check_types(data, Scenario, from_yaml=True)
+        scenario = yaml_load_typed(schema=Scenario, data=text)
     except yaml.MarkedYAMLError as error:
         mark = error.problem_mark
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
-        raise ValueError(f"{path}: not valid YAML at {where}{error.problem or error.context}") from None
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise ValueError(f"{path}: not valid YAML{where}: {error.problem or error.context}") from None
     except yaml.YAMLError as error:
         raise ValueError(f"{path}: not valid YAML: {error}") from None
     except OSError as error:

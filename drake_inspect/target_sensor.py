@@ -7,7 +7,13 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_inspect.sampling import Stream, sample_generator, sample_index
-from drake_inspect.validation import require_non_negative, require_positive, require_positive_int, require_probability
+from drake_inspect.validation import (
+    require_non_negative,
+    require_non_negative_int,
+    require_positive,
+    require_positive_int,
+    require_probability,
+)
 
 
 @dataclasses.dataclass
@@ -30,11 +36,10 @@ class SensorParams:
 
     def validate(self, prefix: str = "sensor") -> None:
         require_positive(f"{prefix}.cube_side_length_km", self.cube_side_length_km)
-        require_positive(f"{prefix}.variance_distance_scale", self.variance_distance_scale)
+        # zeta = 0 is a range-independent sensor; eps > 0 keeps V, and so every update, regular.
+        require_non_negative(f"{prefix}.variance_distance_scale", self.variance_distance_scale)
         require_positive(f"{prefix}.min_variance_km2", self.min_variance_km2)
-        if isinstance(self.noise_seed, bool) or not isinstance(self.noise_seed, int):
-            raise ValueError(f"{prefix}.noise_seed must be an integer, got {self.noise_seed!r}")
-        require_non_negative(f"{prefix}.noise_seed", self.noise_seed)
+        require_non_negative_int(f"{prefix}.noise_seed", self.noise_seed)
         require_non_negative(f"{prefix}.point_random_walk_km2", self.point_random_walk_km2)
 
     def measurement_variance_km2(self, position_km: np.ndarray) -> np.ndarray:

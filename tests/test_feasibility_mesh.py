@@ -223,3 +223,13 @@ def test_cli_input_errors_are_one_line_exit_2(args, message, tmp_path, capsys):
     assert mesh_sim.main(args + ["--output-dir", str(tmp_path)]) == 2
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and message in error and "Traceback" not in error
+
+
+def test_range_independent_sensor_still_gives_u_star():
+    # zeta = 0: the covariance bound holds at any radius, so only the distances need thrust.
+    scenario = Scenario()
+    scenario.sensor.variance_distance_scale = 0.0
+    evaluator = InitialConditionEvaluator(scenario)
+    near, far = evaluator.evaluate(0.5, 0.0), evaluator.evaluate(5.0, 0.0)
+    assert near.terminal_covariance_ok and far.terminal_covariance_ok and not far.terminal_distance_ok
+    assert near.min_thrust_needed_N < 1e-6 < scenario.mpc.max_thrust_N < far.min_thrust_needed_N < math.inf

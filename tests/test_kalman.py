@@ -1,5 +1,6 @@
 import numpy as np
 
+from drake_inspect.closed_loop import run_closed_loop
 from drake_inspect.kalman import (
     blocks_to_vector,
     covariance_step,
@@ -11,6 +12,8 @@ from drake_inspect.kalman import (
     variance_step,
     vector_to_blocks,
 )
+from drake_inspect.mpc_program import InspectionMpcProgram, SolverStatus
+from drake_inspect.scenario import Scenario
 
 
 def test_scalar_hand_computation():
@@ -76,3 +79,62 @@ def test_diagonal_blocks_take_the_entrywise_path_and_agree_with_the_matrix_form(
     for k, v in enumerate(variances):
         blocks = covariance_step(blocks, 1e-6, v)
         np.testing.assert_allclose(traces[k + 1], np.trace(blocks, axis1=1, axis2=2).sum(), rtol=1e-14)
+
+
+# ------------------------------------------- W = 0 and zeta = 0, closed loop
+def _short_run(group: str, field: str, steps: int = 20):
+    scenario = Scenario()
+    setattr(getattr(scenario, group), field, 0.0)
+    scenario.duration_orbits = steps * scenario.time_step_s / scenario.plant.orbital_period_s
+    return scenario, run_closed_loop(scenario)
+
+
+def _information_form_traces(initial_variances, measurement_variances):
+    """tr P after each update with W = 0: 1/p = 1/p_0 + sum 1/v (no Joseph form, no gain)."""
+    information = np.concatenate([[0.0], np.cumsum(1.0 / np.asarray(measurement_variances))])
+    return np.sum(1.0 / (1.0 / np.asarray(initial_variances)[None, :] + information[:, None]), axis=1)
+
+
+def test_zero_process_noise_closed_loop_follows_the_information_form():
+    scenario, run = _short_run("estimator", "process_noise_km2")
+    assert np.all(run.solver_status == SolverStatus.CONVERGED) and run.non_finite_count() == 0
+    assert np.linalg.norm(run.states[:, :3], axis=1).min() >= scenario.mpc.min_distance_km * (1 - 1e-6)
+    # P(t_i) has absorbed v(x(t_i)), i >= 1, every point seen at every sample (24 unit variances at t_0).
+    assert np.all(run.visible[1:] == 1)
+    expected = _information_form_traces(np.ones(24), run.measurement_variance_km2[1:])
+    np.testing.assert_allclose(run.covariance_trace_km2, expected, rtol=1e-9)
+
+
+def test_zero_process_noise_mpc_predicts_the_information_form_on_two_channels():
+    blocks = np.tile(np.diag([1.0, 0.25, 0.25]), (8, 1, 1))
+    scenario = Scenario()
+    dut = InspectionMpcProgram(scenario.plant, scenario.sensor, 0.0, scenario.mpc, scenario.time_step_s, 2)
+    solution = dut.solve(np.array(scenario.initial_state), blocks)
+    assert solution.status == SolverStatus.CONVERGED and all(solution.holds.values())
+    variances = dut.measurement_variance_km2(solution.plan.states[1:, :3])
+    expected = _information_form_traces(np.diagonal(blocks, axis1=1, axis2=2).ravel(), variances)
+    np.testing.assert_allclose(solution.covariance_trace_km2, expected, rtol=1e-6)
+    np.testing.assert_allclose(
+        dut.check.violations(np.array(scenario.initial_state), blocks, solution.plan)["terminal_covariance"], 0.0
+    )
+
+
+def test_range_independent_sensor_closed_loop_coasts_at_the_fixed_covariance():
+    scenario, run = _short_run("sensor", "variance_distance_scale")
+    assert np.all(run.solver_status == SolverStatus.CONVERGED) and run.non_finite_count() == 0
+    eps, w = scenario.sensor.min_variance_km2, scenario.estimator.process_noise_km2
+    np.testing.assert_allclose(run.measurement_variance_km2, eps, rtol=1e-15)
+    # V = eps I whatever the range: each of the 24 variances follows p' = (p + w) eps / (p + w + eps) from 1.
+    variances = [1.0]
+    for _ in range(len(run.times_s) - 1):
+        variances.append((variances[-1] + w) * eps / (variances[-1] + w + eps))
+    np.testing.assert_allclose(run.covariance_trace_km2, 24 * np.array(variances), rtol=1e-12)
+    # No plan changes the covariance, and Table 1's NMC meets every bound coasting: no thrust.
+    assert np.abs(run.thrust_N).max() < 1e-6 * scenario.mpc.max_thrust_N
+    # J* is then S times the traces over the horizon (eq. 22), the first being P(t_i)'s.
+    for step, start in enumerate(variances):
+        traces = [start]
+        for _ in range(scenario.mpc.horizon_steps):
+            traces.append((traces[-1] + w) * eps / (traces[-1] + w + eps))
+        expected = scenario.mpc.covariance_weight_per_km2 * 24 * sum(traces)
+        np.testing.assert_allclose(run.value[step], expected, rtol=1e-6, err_msg=f"step {step}")

@@ -1,4 +1,5 @@
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +49,21 @@ BAD = [
     ("plant:\n  agent_mass_kg: -5\n", "plant.agent_mass_kg must be > 0"),
     ("time_step_s: 0\n", "time_step_s must be > 0"),
     ("mpc:\n  horizon_steps: 0\n", "mpc.horizon_steps must be an integer >= 1"),
-    ("sensor:\n  variance_distance_scale: 0\n", "sensor.variance_distance_scale must be > 0"),
+    ("sensor:\n  variance_distance_scale: -1.0e-5\n", "sensor.variance_distance_scale must be >= 0"),
+    ("estimator:\n  process_noise_km2: -1.0e-6\n", "estimator.process_noise_km2 must be >= 0"),
+    ("sensor:\n  min_variance_km2: 0\n", "sensor.min_variance_km2 must be > 0"),
+    ("mpc:\n  max_thrust_N: abc\n", "mpc.max_thrust_N must be a number, got 'abc'"),
+    ("mpc:\n  max_thrust_N: null\n", "mpc.max_thrust_N must be a number, got None"),
+    ("mpc:\n  max_thrust_N: true\n", "mpc.max_thrust_N must be a number, got True"),
+    ("mpc:\n  horizon_steps: 8.5\n", "mpc.horizon_steps must be an integer, got 8.5"),
+    ("mpc:\n  solver: 3\n", "mpc.solver must be a string, got 3"),
+    ("time_step_s: sixty\n", "time_step_s must be a number, got 'sixty'"),
+    ("initial_state: [0, 1, null, 0, 0, 0]\n", r"initial_state\[2\] must be a number, got None"),
+    (
+        "estimator:\n  initial_covariance_km2: [[1, 0, 0], [0, x, 0], [0, 0, 1]]\n",
+        r"estimator.initial_covariance_km2\[1\]\[1\] must be a number, got 'x'",
+    ),
+    ("sensor: 5\n", "sensor must be a mapping of fields, got 5"),
     ("sensor:\n  min_variance_km2: -1.0e-8\n", "sensor.min_variance_km2 must be > 0"),
     ("mpc:\n  min_distance_km: 2.0\n", "mpc.min_distance_km must be < mpc.max_terminal_distance_km"),
     ("mpc:\n  max_thrust_N: 0\n", "mpc.max_thrust_N must be > 0"),
@@ -84,3 +99,57 @@ def test_missing_file_is_a_clear_error(tmp_path):
 def test_scenario_is_a_plain_dataclass():
     assert dataclasses.is_dataclass(Scenario)
     assert Scenario().validate() is None
+
+
+def test_yaml_forms_that_yaml_load_typed_converts_are_accepted(tmp_path):
+    # PyYAML reads 2.0e-5 as a number but 2e-5 as a string, which Drake converts.
+    scenario = load_scenario(
+        _write(tmp_path, "mpc:\n  horizon_steps: 6.0\n  max_thrust_N: '2'\nsensor:\n  variance_distance_scale: 2e-5\n")
+    )
+    assert (scenario.mpc.horizon_steps, scenario.mpc.max_thrust_N, scenario.sensor.variance_distance_scale) == (
+        6, 2.0, 2e-5)  # fmt: skip
+
+
+def test_zero_process_noise_and_range_independent_sensor_are_valid(tmp_path):
+    scenario = load_scenario(
+        _write(tmp_path, "estimator:\n  process_noise_km2: 0\nsensor:\n  variance_distance_scale: 0\n")
+    )
+    assert (scenario.estimator.process_noise_km2, scenario.sensor.variance_distance_scale) == (0.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    "group, field, value, message",
+    [
+        ("mpc", "max_thrust_N", "1.0", "mpc.max_thrust_N must be a number, got '1.0'"),
+        ("mpc", "horizon_steps", None, "mpc.horizon_steps must be an integer"),
+        ("mpc", "horizon_steps", 8.0, "mpc.horizon_steps must be an integer"),
+        ("sensor", "min_variance_km2", None, "sensor.min_variance_km2 must be a number, got None"),
+        ("estimator", "process_noise_km2", "1e-6", "estimator.process_noise_km2 must be a number"),
+        ("plant", "agent_mass_kg", None, "plant.agent_mass_kg must be a number, got None"),
+        (None, "time_step_s", "60", "time_step_s must be a number, got '60'"),
+        (None, "initial_state", [0, 1, "0", 0, 0, 0], r"initial_state\[2\] must be a number, got '0'"),
+        (None, "mpc", None, "mpc must be a MpcParams, got None"),
+    ],
+)
+def test_python_built_scenarios_name_the_field_of_a_wrong_type(group, field, value, message):
+    scenario = Scenario()
+    target = scenario if group is None else getattr(scenario, group)
+    setattr(target, field, value)
+    with pytest.raises(ValueError, match=message):
+        scenario.validate()
+    if group is not None:
+        with pytest.raises(ValueError, match=message):
+            target.validate()
+
+
+def test_numpy_numbers_are_accepted_and_the_scenario_still_serializes():
+    scenario = Scenario(time_step_s=np.float32(60.0), initial_state=np.array(Scenario().initial_state))
+    scenario.mpc = dataclasses.replace(scenario.mpc, horizon_steps=np.int64(8), max_iterations=np.int32(200))
+    scenario.sensor.noise_seed = np.uint8(3)
+    scenario.estimator.initial_covariance_km2 = np.eye(3)
+    scenario.mpc.validate()  # each group accepts them as they are
+    scenario.validate()
+    assert scenario == Scenario(sensor=dataclasses.replace(Scenario().sensor, noise_seed=3))
+    assert type(scenario.mpc.horizon_steps) is int and type(scenario.initial_state) is list
+    # summary.json and a sweep's settings file hold the scenario.
+    assert json.loads(json.dumps(dataclasses.asdict(scenario)))["mpc"]["horizon_steps"] == 8
