@@ -83,5 +83,7 @@ def test_bad_prior_is_rejected(prior, message):
 
 
 def test_bad_process_noise_is_rejected():
-    with pytest.raises(ValueError, match="estimator.process_noise_km2 must be > 0"):
-        CovarianceEstimator(EstimatorParams(process_noise_km2=0.0))
+    with pytest.raises(ValueError, match="estimator.process_noise_km2 must be >= 0"):
+        CovarianceEstimator(EstimatorParams(process_noise_km2=-1e-6))
+    with pytest.raises(ValueError, match="estimator.process_noise_km2 must be a number, got None"):
+        CovarianceEstimator(EstimatorParams(process_noise_km2=None))

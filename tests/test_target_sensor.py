@@ -57,10 +57,12 @@ def test_noise_is_reproducible_held_and_has_the_model_statistics():
 @pytest.mark.parametrize(
     "field, value, message",
     [
-        ("variance_distance_scale", 0.0, "sensor.variance_distance_scale must be > 0"),
+        ("variance_distance_scale", -1e-5, "sensor.variance_distance_scale must be >= 0"),
+        ("variance_distance_scale", "1e-5", "sensor.variance_distance_scale must be a number"),
         ("min_variance_km2", -1e-8, "sensor.min_variance_km2 must be > 0"),
         ("cube_side_length_km", 0.0, "sensor.cube_side_length_km must be > 0"),
         ("noise_seed", 1.5, "sensor.noise_seed must be an integer"),
+        ("noise_seed", -1, "sensor.noise_seed must be an integer >= 0"),
     ],
 )
 def test_bad_parameters_are_rejected(field, value, message):
