@@ -245,7 +245,8 @@ def run_mesh(
             on_progress=show if progress else None,
         )
     finally:
-        if bar:
+        # A run that stops before its first row (an input error) prints only its error.
+        if bar and bar[0].done:
             bar[0].close()
 
 

@@ -125,6 +125,7 @@ class RowTable(Generic[Task, Row]):
     """How the rows of one sweep are written to and read from CSV."""
 
     columns: tuple[str, ...]  # CSV header, in order
+    key_columns: tuple[str, ...]  # the columns that hold a row's task key
     key: Callable[[Row], Task]  # the task a row answers
     to_csv: Callable[[Row], list[str]]  # one CSV record
     from_csv: Callable[[dict[str, str]], Row]  # inverse of to_csv; raises ValueError/KeyError if malformed
@@ -142,7 +143,7 @@ class RowTable(Generic[Task, Row]):
         def from_csv(record: dict[str, str]) -> Any:
             return row_type(**{name: formats[name][1](record[name]) for name in names})
 
-        return cls(names, _key_getter(key, getattr), to_csv, from_csv)
+        return cls(names, _key_columns(key), _key_getter(key, getattr), to_csv, from_csv)
 
     @classmethod
     def of_dicts(cls, columns: dict[str, type], key: str | Sequence[str]) -> RowTable:
@@ -156,7 +157,11 @@ class RowTable(Generic[Task, Row]):
         def from_csv(record: dict[str, str]) -> dict:
             return {name: formats[name][1](record[name]) for name in names}
 
-        return cls(names, _key_getter(key, dict.__getitem__), to_csv, from_csv)
+        return cls(names, _key_columns(key), _key_getter(key, dict.__getitem__), to_csv, from_csv)
+
+
+def _key_columns(key: str | Sequence[str]) -> tuple[str, ...]:
+    return (key,) if isinstance(key, str) else tuple(key)
 
 
 def _key_getter(key: str | Sequence[str], get: Callable[[Any, str], Any]) -> Callable[[Any], Any]:
@@ -472,11 +477,13 @@ def run_sweep(
                 )
             wanted = set(tasks)
             finished = read_rows(csv_path, sweep.table)
-            outside = [sweep.table.key(row) for row in finished if sweep.table.key(row) not in wanted]
+            outside = [row for row in finished if sweep.table.key(row) not in wanted]
             if outside:
+                record = dict(zip(sweep.table.columns, sweep.table.to_csv(outside[0])))
+                first = ", ".join(f"{name} = {record[name]}" for name in sweep.table.key_columns)
                 raise ValueError(
                     f"--resume: {csv_path} holds {len(outside)} finished rows outside this run's tasks "
-                    f"(first: {outside[0]}); resume with tasks that include them, or use another output directory"
+                    f"(first: {first}); resume with tasks that include them, or use another output directory"
                 )
             done = {sweep.table.key(row): row for row in finished}
         todo = [task for task in tasks if task not in done]

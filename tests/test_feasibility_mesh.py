@@ -8,6 +8,7 @@ import feasibility_mesh as mesh_sim
 import numpy as np
 import pytest
 
+import drake_inspect.sweep as sweep_module
 from drake_inspect.feasibility_mesh import (
     CONSTRAINTS,
     MESH_COLUMNS,
@@ -197,7 +198,7 @@ def test_resume_skips_completed_rows_after_an_interruption(small_mesh, tmp_path)
         run_mesh(other, small_grid(), path, workers=1, progress=False, resume=True)
 
 
-def test_cli_writes_csv_figures_and_summary(tmp_path, capsys):
+def test_cli_writes_csv_figures_and_summary(tmp_path, capsys, monkeypatch):
     out = tmp_path / "out"
     args = ["--b-range", "0.05", "3", "--b-points", "2", "--phi-range", "0", "90", "--phi-points", "2"]
     assert mesh_sim.main(args + ["--workers", "1", "--output-dir", str(out)]) == 0
@@ -206,6 +207,20 @@ def test_cli_writes_csv_figures_and_summary(tmp_path, capsys):
     assert len(read_mesh_csv(out / "mesh.csv")) == 4
     for name in ("value_function", "solver_status", "constraint_feasibility", "min_thrust_needed"):
         assert (out / f"{name}.png").stat().st_size > 10_000
+    # Resuming on a grid without b = 3 km would drop finished rows: refused, the CSV kept.
+    before = (out / "mesh.csv").read_bytes()
+    other = ["--b-range", "0.05", "2", "--b-points", "2", "--phi-range", "0", "90", "--phi-points", "2", "--resume"]
+    assert mesh_sim.main(other + ["--workers", "1", "--output-dir", str(out)]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "2 finished rows outside this run's tasks" in error
+    assert "(first: b_km = 3.0, phi_deg = 0.0)" in error
+    assert (out / "mesh.csv").read_bytes() == before
+    # A fresh run whose scheduler cannot be reached leaves the last results as they were.
+    monkeypatch.setattr(sweep_module, "DASK_CONNECT_TIMEOUT_S", 0.5)
+    assert mesh_sim.main(other[:-1] + ["--dask-scheduler", "tcp://127.0.0.1:1", "--output-dir", str(out)]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "cannot reach the Dask scheduler" in error
+    assert (out / "mesh.csv").read_bytes() == before
 
 
 @pytest.mark.parametrize(

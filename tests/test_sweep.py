@@ -93,7 +93,7 @@ def test_resume_keeps_rows_and_refuses_to_drop_them_or_mix_settings(tmp_path):
     grown = run_sweep(toy_sweep(), range(6), path, workers=1, resume=True, on_row=lambda r: computed.append(r.task))
     assert computed == [4, 5] and grown[:4] == first and [row.task for row in grown] == list(range(6))
     before = snapshot(path)
-    with pytest.raises(ValueError, match=r"holds 3 finished rows outside this run's tasks \(first: 3\)"):
+    with pytest.raises(ValueError, match=r"holds 3 finished rows outside this run's tasks \(first: task = 3\)"):
         run_sweep(toy_sweep(), range(3), path, workers=1, resume=True)
     with pytest.raises(ValueError, match="other settings"):
         run_sweep(toy_sweep(offset=1.0), range(6), path, workers=1, resume=True)
