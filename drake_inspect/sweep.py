@@ -77,7 +77,6 @@ import os
 import pickle
 import signal
 import sys
-import tempfile
 import threading
 import time
 import typing
@@ -199,9 +198,10 @@ def read_rows(path: str | Path, table: RowTable) -> list:
 
 def _replace_file(path: Path, write: Callable[[io.TextIOBase], None]) -> None:
     """Writes ``path`` through a temporary file in its directory and renames it over ``path``."""
-    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    # Not mkstemp: its file is private (0600), and the results keep the umask's modes.
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        with os.fdopen(descriptor, "w", newline="") as stream:
+        with open(temporary, "w", newline="") as stream:
             write(stream)
             stream.flush()
             os.fsync(stream.fileno())

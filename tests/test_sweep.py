@@ -72,6 +72,9 @@ def test_rows_round_trip_exactly_and_a_cut_last_line_is_dropped(tmp_path):
     assert read_rows(path, TOY_TABLE) == rows
     assert rows[0].series == (1.0, -0.1, 1e-300) and rows[0].label == "t,3" and rows[0].even is False
     assert json.loads(settings_path(path).read_text()) == {"offset": 0.5}
+    umask = os.umask(0)
+    os.umask(umask)
+    assert {p.stat().st_mode & 0o777 for p in (path, settings_path(path))} == {0o666 & ~umask}
     complete = path.read_bytes()
     with open(path, "a") as stream:
         stream.write("4,16.5,1,t4,1.33")  # killed inside its last number
