@@ -332,6 +332,8 @@ def _cached_state(setup: Callable[..., Any], setup_args: tuple) -> Any:
 def _die_with_parent(parent_pid: int) -> None:
     """Ends this worker when ``parent_pid`` ends, however it ends (kill -9 included)."""
     if sys.platform.startswith("linux"):
+        # The signal comes when the thread that started this process ends: the caller's thread
+        # (ProcessPoolExecutor.submit starts spawned workers), which the run occupies to its end.
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
 
