@@ -314,8 +314,8 @@ class Sweep(Generic[Task, Row]):
 
 # The state this process built last, keyed by its setup and arguments (one entry per process).
 _state_cache: dict[tuple, Any] = {}
-# evaluate and its state in a pool worker, set by the initializer.
-_pool_worker: tuple[Callable, Any] | None = None
+# evaluate and its state in a pool worker, set by the initializer; or the exception setup raised.
+_pool_worker: tuple[Callable, Any] | Exception | None = None
 
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 _WATCHDOG_PERIOD_S = 1.0
@@ -352,10 +352,16 @@ def _init_pool_worker(setup: Callable, setup_args: tuple, evaluate: Callable, pa
     global _pool_worker
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent(parent_pid)
-    _pool_worker = (evaluate, _cached_state(setup, setup_args))
+    try:
+        _pool_worker = (evaluate, _cached_state(setup, setup_args))
+    except Exception as error:
+        # Raised from an initializer it would only break the pool; from a task it reaches the parent as itself.
+        _pool_worker = error
 
 
 def _evaluate_in_pool(task: Any) -> Any:
+    if isinstance(_pool_worker, Exception):
+        raise _pool_worker
     evaluate, state = _pool_worker
     return evaluate(state, task)
 

@@ -50,6 +50,10 @@ def toy_evaluate(state: ToyState, task: int) -> ToyRow:
     return ToyRow(task, task**2 + state.offset, task % 2 == 0, f"t,{task}", (task / 3, -0.1, 1e-300))
 
 
+def failing_setup(message: str) -> None:
+    raise ValueError(message)
+
+
 def wrong_key_evaluate(state: ToyState, task: int) -> ToyRow:
     return toy_evaluate(state, task + 1)
 
@@ -126,10 +130,16 @@ def test_results_are_untouched_until_the_first_new_row(tmp_path, monkeypatch):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["runs.csv", "runs_settings.json"]
 
 
-def test_pool_workers_give_the_same_rows(tmp_path):
+def test_pool_workers_give_the_same_rows_and_report_errors_as_raised(tmp_path):
     local = run_sweep(toy_sweep(), range(6), tmp_path / "a.csv", workers=1)
     pooled = run_sweep(toy_sweep(), range(6), tmp_path / "b.csv", workers=2)
     assert pooled == local
+    with pytest.raises(ArithmeticError, match="task 3 failed"):
+        run_sweep(toy_sweep(fail_on=3), range(6), tmp_path / "c.csv", workers=2)
+    broken = dataclasses.replace(toy_sweep(), setup=failing_setup, setup_args=("no solver here",))
+    with pytest.raises(ValueError, match="no solver here"):
+        run_sweep(broken, range(6), tmp_path / "d.csv", workers=2)
+    assert not (tmp_path / "d.csv").exists()
 
 
 def test_lock_is_reentrant_exclusive_and_taken_over_when_stale(tmp_path, capsys):
