@@ -10,9 +10,11 @@ from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
+from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import EventStatus
 
+from drake_inspect.animation import AnimationParams
 from drake_inspect.hcw_plant import discretize_hcw
 from drake_inspect.inspection_loop import BuildInspectionDiagram
 from drake_inspect.kalman import normalized_estimation_error_squared
@@ -53,6 +55,7 @@ class ClosedLoopRun:
     solver_status: np.ndarray  # (M,) SolverStatus of step i
     solve_time_s: np.ndarray  # (M,) s
     iterations: np.ndarray  # (M,)
+    planned_states: np.ndarray  # (M, N+1, 6) plan of step i, row k = alpha_k (row 0 = x(t_i)), km and km/s
     points_km: np.ndarray  # (a, 3) true points of interest, km
     end_time_s: float  # t_f, s
     dense_times_s: np.ndarray  # (K,) s, the continuous trajectory between samples
@@ -151,10 +154,16 @@ class ClosedLoopRun:
             json.dump(self.summary(), stream, indent=2)
 
 
-def run_closed_loop(scenario: Scenario, monitor: Callable[[float], None] | None = None) -> ClosedLoopRun:
+def run_closed_loop(
+    scenario: Scenario,
+    monitor: Callable[[float], None] | None = None,
+    meshcat: Meshcat | None = None,
+    animation_params: AnimationParams | None = None,
+) -> ClosedLoopRun:
     """Builds the diagram, simulates t in [0, t_f] and returns the per-step data.
 
     ``monitor(t)`` is called after every simulator step (e.g. a progress bar).
+    With a ``meshcat`` the run is drawn in it live (LiveInspectionScene).
     Drake's loggers sample every dt before that instant's updates, so the
     sample at t_i holds the state and covariance the controller used at t_i,
     and the sample at t_{i+1} (or the final forced publish at t_f) holds the
@@ -163,7 +172,7 @@ def run_closed_loop(scenario: Scenario, monitor: Callable[[float], None] | None 
     scenario.validate()
     solver = resolve_solver(scenario.mpc.solver)
     build_start = time.perf_counter()
-    diagram, loop, loggers = BuildInspectionDiagram(scenario)
+    diagram, loop, loggers = BuildInspectionDiagram(scenario, meshcat, animation_params)
     simulator = Simulator(diagram)
     dt = scenario.time_step_s
     ResetIntegratorFromFlags(simulator, "runge_kutta5", dt)
@@ -210,6 +219,7 @@ def run_closed_loop(scenario: Scenario, monitor: Callable[[float], None] | None 
         solver_status=data("solver_status")[1 : M + 1, 0].astype(int),
         solve_time_s=data("solve_time")[1 : M + 1, 0],
         iterations=data("iterations")[1 : M + 1, 0].astype(int),
+        planned_states=data("planned_states")[1 : M + 1].reshape(M, -1, 6),
         points_km=loop.sensor.points_km,
         end_time_s=end_time,
         dense_times_s=dense_times,

@@ -5,9 +5,11 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from pydrake.geometry import Meshcat
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, VectorLogSink
 
+from drake_inspect.animation import AnimationParams
 from drake_inspect.covariance_estimator import CovarianceEstimator
 from drake_inspect.faults import NavigationError
 from drake_inspect.hcw_plant import HcwPlant
@@ -87,15 +89,19 @@ def AddInspectionLoop(builder: DiagramBuilder, scenario: Scenario) -> Inspection
     return InspectionLoop(plant, sensor, estimator, controller, thruster, navigation)
 
 
-def BuildInspectionDiagram(scenario: Scenario) -> tuple[Diagram, InspectionLoop, dict[str, VectorLogSink]]:
+def BuildInspectionDiagram(
+    scenario: Scenario, meshcat: Meshcat | None = None, animation_params: AnimationParams | None = None
+) -> tuple[Diagram, InspectionLoop, dict[str, VectorLogSink]]:
     """The closed loop plus loggers sampling every dt; returns (diagram, loop, loggers).
+
+    With a ``meshcat``, a LiveInspectionScene (named "live_scene") draws the run in it as it goes.
 
     Loggers (Drake's LogVectorOutput, publish period dt) by name: state (the
     plant's, true), navigation_state (what the controller sees), covariance,
     covariance_trace, estimate, measurement_variance (the sensor's V(x(t))),
     visible and true_points (the sensor's), thrust (commanded), applied_thrust
     (the thruster's output, what the plant receives), value,
-    solver_status, solve_time, iterations.  A sample at t_i holds the values
+    solver_status, solve_time, iterations, planned_states.  A sample at t_i holds the values
     before the updates at t_i: the plant state, the navigation state and the
     estimator's posterior at t_i are what the controller used at t_i; the
     controller's outputs are those of its solve at t_{i-1}.
@@ -118,11 +124,23 @@ def BuildInspectionDiagram(scenario: Scenario) -> tuple[Diagram, InspectionLoop,
         "solver_status": loop.controller.get_solver_status_output_port(),
         "solve_time": loop.controller.get_solve_time_output_port(),
         "iterations": loop.controller.get_iterations_output_port(),
+        "planned_states": loop.controller.get_planned_states_output_port(),
     }
     loggers = {}
     for name, port in ports.items():
         loggers[name] = LogVectorOutput(port, builder, dt)
         loggers[name].set_name(f"{name}_logger")
+    if meshcat is not None:
+        # Imported here: the live scene propagates its arcs with closed_loop's dense_trajectory.
+        from drake_inspect.meshcat_live import LiveInspectionScene
+
+        live = builder.AddNamedSystem(
+            "live_scene", LiveInspectionScene(meshcat, scenario, loop.sensor.points_km, animation_params)
+        )
+        builder.Connect(loop.plant.get_state_output_port(), live.get_agent_state_input_port())
+        builder.Connect(loop.estimator.get_covariance_output_port(), live.get_covariance_input_port())
+        builder.Connect(loop.controller.get_planned_states_output_port(), live.get_planned_states_input_port())
+        builder.Connect(loop.controller.get_thrust_output_port(), live.get_thrust_input_port())
     diagram = builder.Build()
     diagram.set_name("inspection_loop")
     return diagram, loop, loggers

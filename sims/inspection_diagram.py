@@ -2,17 +2,31 @@
 
     python sims/inspection_diagram.py [--scenario FILE] [--solver snopt|ipopt]
         [--duration SECONDS | --orbits K] [--output-dir DIR] [--no-plots]
+        [--meshcat] [--meshcat-live] [--time-scale S] [--ellipsoid-scale K] [--target-scale K]
 
 Writes trajectory.csv, points.csv, summary.json and the paper's figures into the output
-directory and prints a short summary.
+directory and prints a short summary.  --meshcat also writes animation.html, a
+3-D Meshcat animation of the run that opens from disk with no server and no
+network; --meshcat-live draws the run in a Meshcat server while it goes, prints
+its URL and, on a terminal, waits for Enter before exiting.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import sys
+import time
 from pathlib import Path
 
+from pydrake.geometry import Meshcat
+
+from drake_inspect.animation import (
+    AnimationParams,
+    InspectionScene,
+    record_animation,
+    scene_legend_lines,
+    write_animation_html,
+)
 from drake_inspect.cli import OneLineErrorParser, run_main
 from drake_inspect.closed_loop import ClosedLoopRun, run_closed_loop
 from drake_inspect.plotting import write_figures
@@ -27,8 +41,13 @@ def simulate(
     solver: str | None = None,
     duration_s: float | None = None,
     progress: bool = False,
+    meshcat: Meshcat | None = None,
+    animation_params: AnimationParams | None = None,
 ) -> ClosedLoopRun:
-    """Runs the closed loop; ``solver`` and ``duration_s`` override the scenario's."""
+    """Runs the closed loop; ``solver`` and ``duration_s`` override the scenario's.
+
+    With a ``meshcat`` the run is drawn in it live (the data returned is the same).
+    """
     scenario = dataclasses.replace(scenario) if scenario is not None else Scenario()
     if solver is not None:
         scenario.mpc = dataclasses.replace(scenario.mpc, solver=solver)
@@ -38,7 +57,7 @@ def simulate(
         scenario.duration_orbits = duration_s / scenario.plant.orbital_period_s
     scenario.validate()
     if not progress:
-        return run_closed_loop(scenario)
+        return run_closed_loop(scenario, meshcat=meshcat, animation_params=animation_params)
     bar = ProgressBar(scenario.num_steps, "closed loop")
     last = [0]
 
@@ -48,14 +67,17 @@ def simulate(
         last[0] = done
 
     try:
-        run = run_closed_loop(scenario, monitor)
+        run = run_closed_loop(scenario, monitor, meshcat, animation_params)
         bar.update(bar.total - bar.done)
         return run
     finally:
         bar.close()
 
 
-def write_outputs(run: ClosedLoopRun, output_dir: Path, plots: bool = True) -> list[Path]:
+def write_outputs(
+    run: ClosedLoopRun, output_dir: Path, plots: bool = True, animation_params: AnimationParams | None = None
+) -> list[Path]:
+    """Writes the CSV, the summary, the figures and, given ``animation_params``, animation.html."""
     output_dir.mkdir(parents=True, exist_ok=True)
     paths = [output_dir / "trajectory.csv", output_dir / "summary.json", output_dir / "points.csv"]
     run.write_csv(paths[0])
@@ -63,6 +85,11 @@ def write_outputs(run: ClosedLoopRun, output_dir: Path, plots: bool = True) -> l
     run.write_points_csv(paths[2])
     if plots:
         paths += write_figures(run, output_dir)
+    if animation_params is not None:
+        start = time.perf_counter()
+        paths.append(write_animation_html(run, output_dir / "animation.html", animation_params))
+        size_mb = paths[-1].stat().st_size / 1e6
+        print(f"animation.html: {size_mb:.1f} MB, recorded in {time.perf_counter() - start:.2f} s", file=sys.stderr)
     return paths
 
 
@@ -103,20 +130,56 @@ def main(argv: list[str] | None = None) -> int:
     length.add_argument("--orbits", type=float, metavar="K", help="simulated time in orbital periods")
     parser.add_argument("--output-dir", type=Path, default=Path("output/inspection_diagram"), metavar="DIR")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    parser.add_argument("--meshcat", action="store_true", help="write animation.html (3-D, opens offline)")
+    parser.add_argument("--meshcat-live", action="store_true", help="draw the run in a Meshcat server as it goes")
+    defaults = AnimationParams()
+    parser.add_argument(
+        "--time-scale", type=float, default=defaults.time_scale, metavar="S",
+        help=f"simulation seconds per animation second (default {defaults.time_scale:g})",
+    )  # fmt: skip
+    parser.add_argument(
+        "--ellipsoid-scale", type=float, default=defaults.ellipsoid_scale, metavar="K",
+        help=f"1-sigma ellipsoids drawn K times their size (default {defaults.ellipsoid_scale:g})",
+    )  # fmt: skip
+    parser.add_argument(
+        "--target-scale", type=float, default=defaults.target_scale, metavar="K",
+        help=f"target cube and points drawn K times true size (default {defaults.target_scale:g})",
+    )  # fmt: skip
     return run_main(parser, argv, _run)
 
 
 def _run(args) -> int:
+    animation_params = AnimationParams(
+        time_scale=args.time_scale, ellipsoid_scale=args.ellipsoid_scale, target_scale=args.target_scale
+    )
+    animation_params.validate("animation")
     scenario = load_scenario(args.scenario)
     duration = args.duration
     if args.orbits is not None:
         if not args.orbits > 0:
             raise ValueError(f"--orbits must be > 0, got {args.orbits}")
         duration = args.orbits * scenario.plant.orbital_period_s
-    run = simulate(scenario, args.solver, duration, progress=True)
-    paths = write_outputs(run, args.output_dir, plots=not args.no_plots)
+    live = _live_meshcat() if args.meshcat_live else None
+    run = simulate(scenario, args.solver, duration, progress=True, meshcat=live, animation_params=animation_params)
+    paths = write_outputs(run, args.output_dir, not args.no_plots, animation_params if args.meshcat else None)
     print_summary(run, paths)
+    if live is not None:
+        scene = InspectionScene.from_run(run)
+        record_animation(live, scene, animation_params)
+        print(f"Meshcat: the recorded run replays at {live.web_url()}")
+        print("\n".join(scene_legend_lines(scene, animation_params)))
+        if sys.stdin.isatty():
+            input("Press Enter to exit (the Meshcat server stops). ")
     return 0
+
+
+def _live_meshcat() -> Meshcat:
+    try:
+        meshcat = Meshcat()
+    except RuntimeError as error:
+        raise ValueError(f"--meshcat-live: cannot start a Meshcat server: {error}") from None
+    print(f"Meshcat: the run is drawn live at {meshcat.web_url()}", flush=True)
+    return meshcat
 
 
 if __name__ == "__main__":
