@@ -319,8 +319,8 @@ def draw_static_scene(meshcat: Meshcat, geometry: SceneGeometry, params: Animati
     meshcat.Delete()
     meshcat.SetProperty("/Grid", "visible", False)
     meshcat.SetProperty("/Axes", "visible", False)
-    meshcat.SetProperty("/Background", "top_color", [0.02, 0.03, 0.08])
-    meshcat.SetProperty("/Background", "bottom_color", [0.0, 0.0, 0.0])
+    meshcat.SetProperty("/Background/<object>", "top_color", [0.02, 0.03, 0.08])
+    meshcat.SetProperty("/Background/<object>", "bottom_color", [0.0, 0.0, 0.0])
     r_min_m = M_PER_KM * geometry.min_distance_km
     r_max_m = M_PER_KM * geometry.max_terminal_distance_km
     side_m = M_PER_KM * geometry.cube_side_length_km * params.target_scale
@@ -366,8 +366,8 @@ def legend_lines(
         "planned horizon of the current step magenta (its N+1 samples joined by straight lines).",
         f"Keep-out sphere r_min = {M_PER_KM * geometry.min_distance_km:g} m (red); terminal-distance sphere "
         f"r_max = {M_PER_KM * geometry.max_terminal_distance_km:g} m (blue).",
-        "Sun direction (yellow arrow): " + ("shown" if has_sun else "none in this scenario")
-        + "; lines of sight to the points seen (pale yellow): " + ("shown" if has_sight else "none in this scenario") + ".",
+        f"Sun direction (yellow arrow): {'shown' if has_sun else 'none in this scenario'}; lines of sight "
+        f"to the points seen (pale yellow): {'shown' if has_sight else 'none in this scenario'}.",
     ]
 
 

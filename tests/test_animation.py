@@ -1,0 +1,218 @@
+"""The Meshcat animation of a run: its data, its offline page, and the page in a real browser."""
+
+import base64
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import inspection_diagram
+import matplotlib
+import numpy as np
+import pytest
+from PIL import Image
+from pydrake.geometry import Meshcat, MeshcatParams
+
+from drake_inspect.animation import (
+    AnimationParams,
+    InspectionScene,
+    SceneGeometry,
+    animation_html,
+    step_updates,
+    write_animation_html,
+)
+from drake_inspect.scenario import Scenario
+
+#: .ci/run sets this: there, a missing browser fails the browser test instead of skipping it.
+REQUIRE_BROWSER = "DRAKE_INSPECT_REQUIRE_BROWSER"
+_BROWSERS = ("chromium-headless-shell", "chromium", "chromium-browser", "google-chrome", "headless_shell")
+_BROWSER_PATHS = ("/usr/bin/chromium", "/usr/lib/chromium/chromium", "/usr/bin/chromium-headless-shell")
+
+
+@pytest.fixture(scope="module")
+def run():
+    return inspection_diagram.simulate(Scenario(), duration_s=300.0)
+
+
+@pytest.fixture(scope="module")
+def page(run, tmp_path_factory):
+    return write_animation_html(run, tmp_path_factory.mktemp("animation") / "animation.html")
+
+
+def _embedded_commands(text: str) -> bytes:
+    """The page's Meshcat commands: base64 msgpack in data: URLs, decoded and joined."""
+    payloads = re.findall(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)', text)
+    assert payloads, "the page embeds no Meshcat commands"
+    return b"".join(base64.b64decode(payload) for payload in payloads)
+
+
+def test_planned_states_are_the_plan_made_at_each_step(run):
+    N = run.scenario.mpc.horizon_steps
+    assert run.planned_states.shape == (len(run.times_s), N + 1, 6)
+    # alpha_0 of step i's plan is x(t_i) (not x(t_{i-1})), and the plan's next sample is where the
+    # agent is at t_{i+1}: the exact ZOH model, integrated to 1e-10.
+    np.testing.assert_allclose(run.planned_states[:, 0], run.states, atol=1e-12)
+    np.testing.assert_allclose(run.planned_states[:-1, 1, :3], run.states[1:, :3], atol=1e-8)
+
+
+def test_scene_from_run_and_agent_between_samples(run):
+    scene = InspectionScene.from_run(run)
+    scene.validate()
+    np.testing.assert_allclose(scene.agent_position_km(run.times_s), run.states[:, :3], atol=1e-12)
+    arc = scene.arc_km(2)
+    np.testing.assert_allclose(arc[0], run.states[2, :3], atol=1e-12)
+    np.testing.assert_allclose(arc[-1], run.states[3, :3], atol=1e-8)
+    geometry = scene.geometry
+    a = len(run.points_km)
+    mpc = run.scenario.mpc
+    assert geometry.trace_range_km2 == pytest.approx((mpc.terminal_covariance_trace_km2 / (10 * a), 3.0))
+
+
+def test_ellipsoids_colours_and_attitude_of_one_step():
+    geometry = SceneGeometry(
+        points_km=np.array([[0.0005, 0.0, 0.0]]),
+        cube_side_length_km=0.001,
+        min_distance_km=0.05,
+        max_terminal_distance_km=1.5,
+        trace_range_km2=(1e-6, 1e-2),
+    )
+    params = AnimationParams(ellipsoid_scale=10.0, target_scale=2.0)
+    # Principal variances 1e-6, 4e-6, 9e-6 km^2 along z, x, y: sigma = 1, 2, 3 m.
+    block = np.diag([4e-6, 9e-6, 1e-6])
+    quarter_turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # +x -> +y
+    updates = {(u.path, u.property): u.value for u in step_updates(geometry, params, block.ravel(), quarter_turn, None)}
+    np.testing.assert_allclose(updates[("/drake/points/0/sigma/axes", "scale")], [10.0, 20.0, 30.0])
+    axes = updates[("/drake/points/0/sigma", "transform")].rotation().matrix()
+    np.testing.assert_allclose(np.abs(axes), np.abs(np.eye(3)[:, [2, 0, 1]]), atol=1e-12)
+    assert np.linalg.det(axes) == pytest.approx(1.0)
+    # The point rotates with the target and is drawn target_scale times farther out, in metres.
+    np.testing.assert_allclose(
+        updates[("/drake/points/0", "transform")].translation(), [0.0, 2.0 * 0.5, 0.0], atol=1e-12
+    )
+    np.testing.assert_allclose(updates[("/drake/target", "transform")].rotation().matrix(), quarter_turn)
+    # tr = 1.4e-5 km^2 is log-way (log10 1.4e-5 + 6) / 4 up the scale.
+    where = (np.log10(1.4e-5) + 6.0) / 4.0
+    np.testing.assert_allclose(
+        updates[("/drake/points/0/marker/<object>", "color")], matplotlib.colormaps["viridis"](where), atol=1e-12
+    )
+    low, high = geometry.trace_rgba(np.array([1e-9, 1.0]))
+    np.testing.assert_allclose(low, matplotlib.colormaps["viridis"](0.0))
+    np.testing.assert_allclose(high, matplotlib.colormaps["viridis"](1.0))
+
+
+def test_page_is_self_contained_and_carries_the_animation(run, page):
+    text = page.read_text(encoding="utf-8")
+    size = page.stat().st_size
+    assert 1e6 < size < 8e6, f"page size {size} bytes"
+    # Nothing is loaded from a server: no external script, stylesheet, image or fetch.
+    for pattern in (r"""src\s*=\s*["']?(?!data:)[a-z]+://""", r"""<link[^>]+href\s*=\s*["']?https?://""",
+                    r"""fetch\(\s*["'](?!data:)""", r"""url\(\s*["']?https?://""", r"""@import\s"""):  # fmt: skip
+        assert not re.search(pattern, text), pattern
+    assert "MeshCat.Viewer" in text and "<script src" not in text.replace(" ", "")
+    commands = _embedded_commands(text)
+    assert b"set_animation" in commands
+    M = len(run.times_s)
+    for i in range(M):
+        assert f"/drake/horizon/{i}".encode() in commands and f"/drake/path/{i}".encode() in commands
+    assert f"/drake/horizon/{M}".encode() not in commands
+    assert b"material.color" in commands and b"scale" in commands
+    # No sun and no visibility model in this scenario: nothing of theirs is drawn.
+    assert b"/drake/sun" not in commands and b"/drake/sight" not in commands
+    assert "true size" in text and "magnified x10" in text and "simulation time / 180" in text
+
+
+def test_sun_and_lines_of_sight_are_drawn_where_the_data_has_them(run):
+    scene = InspectionScene.from_run(run)
+    M, a = len(run.times_s), len(run.points_km)
+    angles = 2 * np.pi * run.times_s / run.scenario.plant.orbital_period_s
+    scene.sun_directions = np.column_stack([np.cos(angles), -np.sin(angles), np.zeros(M)])
+    scene.points_seen = np.zeros((M, a), dtype=bool)
+    scene.points_seen[1, [0, 3]] = True
+    commands = _embedded_commands(animation_html(scene))
+    assert b"/drake/sun" in commands
+    assert b"/drake/sight/1" in commands and b"/drake/sight/0" not in commands and b"/drake/sight/2" not in commands
+
+
+def test_bad_scene_and_parameters_are_named():
+    scene = InspectionScene.from_run(inspection_diagram.simulate(Scenario(), duration_s=120.0))
+    scene.sun_directions = np.zeros((5, 3))
+    with pytest.raises(ValueError, match=r"sun_directions must have shape \(2, 3\)"):
+        scene.validate()
+    with pytest.raises(ValueError, match="animation.time_scale must be > 0"):
+        AnimationParams(time_scale=0.0).validate()
+    assert inspection_diagram.main(["--duration", "60", "--no-plots", "--meshcat", "--ellipsoid-scale", "-1"]) == 2
+
+
+def test_live_scene_draws_the_run_and_changes_no_data(run):
+    params = MeshcatParams()
+    params.port = 0
+    meshcat = Meshcat(params)
+    live = inspection_diagram.simulate(Scenario(), duration_s=300.0, meshcat=meshcat)
+    np.testing.assert_array_equal(live.states, run.states)
+    np.testing.assert_array_equal(live.planned_states, run.planned_states)
+    for path in ("/drake/target/cube", "/drake/keep_out", "/drake/agent", "/drake/horizon/live", "/drake/points/7"):
+        assert meshcat.HasPath(path), path
+    # One arc per step flown, the last one ending at t_f by the final forced publish.
+    assert all(meshcat.HasPath(f"/drake/path/{i}") for i in range(len(run.times_s)))
+    assert not meshcat.HasPath(f"/drake/path/{len(run.times_s)}")
+
+
+def _find_browser() -> str | None:
+    for name in _BROWSERS:
+        if found := shutil.which(name):
+            return found
+    return next((path for path in _BROWSER_PATHS if os.access(path, os.X_OK)), None)
+
+
+def _screenshot(browser: str, page: Path, png: Path, virtual_time_ms: int, profile: Path) -> np.ndarray:
+    command = [
+        browser,
+        "--headless",
+        "--disable-gpu-sandbox",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",
+        # No network: every host name fails to resolve and no proxy is asked.
+        "--host-resolver-rules=MAP * ~NOTFOUND",
+        "--no-proxy-server",
+        "--disable-background-networking",
+        "--enable-logging=stderr",  # the page's console messages, to catch its script errors
+        f"--user-data-dir={profile}",
+        "--window-size=800,600",
+        f"--virtual-time-budget={virtual_time_ms}",
+        f"--screenshot={png}",
+        page.resolve().as_uri(),
+    ]
+    if hasattr(os, "geteuid") and os.geteuid() == 0:
+        command.insert(1, "--no-sandbox")  # Chromium refuses to run as root inside its sandbox
+    result = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0 and png.is_file(), result.stderr[-2000:]
+    console = [line for line in result.stderr.splitlines() if ":CONSOLE" in line]
+    assert not [line for line in console if "Uncaught" in line or "Error" in line], console
+    return np.asarray(Image.open(png).convert("RGB")).astype(int)
+
+
+def test_page_plays_offline_in_a_real_browser(run, tmp_path):
+    browser = _find_browser()
+    if browser is None:
+        reason = f"no Chromium found (looked for {', '.join(_BROWSERS)} and {', '.join(_BROWSER_PATHS)})"
+        if os.environ.get(REQUIRE_BROWSER):
+            pytest.fail(f"{reason}, and {REQUIRE_BROWSER} is set")
+        pytest.skip(reason)
+    # A target drawn x20 and true-size ellipsoids, so that the cube fills enough pixels to be found;
+    # 300 s at 60 s per second play in 5 s.  (Budgets under a second can take Chromium longer.)
+    params = AnimationParams(time_scale=60.0, target_scale=20.0, ellipsoid_scale=1.0)
+    page = write_animation_html(run, tmp_path / "animation.html", params)
+    first = _screenshot(browser, page, tmp_path / "middle.png", 2000, tmp_path / "profile")
+    last = _screenshot(browser, page, tmp_path / "end.png", 7000, tmp_path / "profile")
+    for image in (first, last):
+        assert image.shape == (600, 800, 3)
+        assert image.std() > 10 and len(np.unique(image.reshape(-1, 3), axis=0)) > 200, "blank canvas"
+        scene = image[60:400, 150:650]  # around the target, above the legend
+        r, g, b = scene[..., 0], scene[..., 1], scene[..., 2]
+        keep_out = (r > 35) & (r > 2.5 * g) & (r > 2.5 * b)
+        target = (r > 120) & (g > 0.35 * r) & (g < 0.8 * r) & (b < 0.45 * r)
+        assert keep_out.mean() > 0.03, f"keep-out sphere's red on {keep_out.mean():.1%} of the pixels"
+        assert target.sum() > 300, f"target's orange on {target.sum()} pixels"
+    # The animation played: the agent, its path and the horizon moved between 2 s and the end.
+    assert (np.abs(first - last).sum(axis=-1) > 30).sum() > 200
