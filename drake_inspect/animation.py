@@ -44,7 +44,7 @@ PATH_RGBA = Rgba(0.3, 0.85, 1.0, 1.0)
 HORIZON_RGBA = Rgba(1.0, 0.3, 0.9, 1.0)
 SIGHT_RGBA = Rgba(1.0, 1.0, 0.6, 0.6)
 SUN_RGBA = Rgba(1.0, 0.85, 0.0, 1.0)
-_ELLIPSOID_OPACITY = 0.3
+_ELLIPSOID_OPACITY = 0.4
 _COLORMAP = "viridis"
 
 
@@ -63,7 +63,7 @@ class AnimationParams:
     target_scale: float = 1.0
     # km: radius of the sphere marking the agent (a marker, not the agent's size).
     agent_radius_km: float = 0.0015
-    # km: the camera's distance from the target; 0 picks 4 r_min.
+    # km: the camera's distance from the target; 0 picks 3 r_min.
     camera_distance_km: float = 0.0
 
     def validate(self, prefix: str = "animation") -> None:
@@ -342,10 +342,10 @@ def draw_static_scene(meshcat: Meshcat, geometry: SceneGeometry, params: Animati
         meshcat.SetObject("/drake/sun/head", MeshcatCone(0.2 * length, 0.05 * length, 0.05 * length), SUN_RGBA)
         # MeshcatCone's apex is at its origin and it opens along +z: flip it so the tip points out.
         meshcat.SetTransform("/drake/sun/head", RigidTransform(RotationMatrix.MakeXRotation(np.pi), [0, 0, length]))
-    distance_m = M_PER_KM * (params.camera_distance_km or 4.0 * geometry.min_distance_km)
+    distance_m = M_PER_KM * (params.camera_distance_km or 3.0 * geometry.min_distance_km)
     camera = Meshcat.PerspectiveCamera(fov=45.0, near=0.01 * distance_m, far=max(40.0 * distance_m, 4.0 * r_max_m))
     meshcat.SetCamera(camera)
-    direction = np.array([1.0, -1.6, 0.9])
+    direction = np.array([1.0, -1.3, 1.4])
     meshcat.SetCameraPose(distance_m * direction / np.linalg.norm(direction), np.zeros(3))
 
 
@@ -467,8 +467,8 @@ def offline_meshcat() -> Meshcat:
 
 
 _LEGEND_STYLE = (
-    "position:fixed;left:8px;bottom:8px;max-width:46em;padding:6px 9px;background:rgba(0,0,0,0.6);"
-    "color:#ddd;font:12px/1.35 sans-serif;border-radius:4px;pointer-events:none"
+    "position:fixed;left:8px;top:8px;max-width:52em;padding:6px 9px;background:rgba(0,0,0,0.6);"
+    "color:#ddd;font:11px/1.3 sans-serif;border-radius:4px;pointer-events:none"
 )
 
 

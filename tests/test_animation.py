@@ -22,12 +22,13 @@ from drake_inspect.animation import (
     step_updates,
     write_animation_html,
 )
-from drake_inspect.scenario import Scenario
+from drake_inspect.scenario import Scenario, load_scenario
 
 #: .ci/run sets this: there, a missing browser fails the browser test instead of skipping it.
 REQUIRE_BROWSER = "DRAKE_INSPECT_REQUIRE_BROWSER"
 _BROWSERS = ("chromium-headless-shell", "chromium", "chromium-browser", "google-chrome", "headless_shell")
 _BROWSER_PATHS = ("/usr/bin/chromium", "/usr/lib/chromium/chromium", "/usr/bin/chromium-headless-shell")
+SCENARIOS = sorted((Path(inspection_diagram.__file__).parent / "scenarios").glob("*.yaml"))
 
 
 @pytest.fixture(scope="module")
@@ -132,6 +133,14 @@ def test_sun_and_lines_of_sight_are_drawn_where_the_data_has_them(run):
     commands = _embedded_commands(animation_html(scene))
     assert b"/drake/sun" in commands
     assert b"/drake/sight/1" in commands and b"/drake/sight/0" not in commands and b"/drake/sight/2" not in commands
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[path.stem for path in SCENARIOS])
+def test_every_scenario_animates(path):
+    scenario = load_scenario(path)
+    run = inspection_diagram.simulate(scenario, duration_s=3 * scenario.time_step_s)
+    commands = _embedded_commands(animation_html(InspectionScene.from_run(run)))
+    assert b"set_animation" in commands and b"/drake/horizon/2" in commands
 
 
 def test_bad_scene_and_parameters_are_named():
