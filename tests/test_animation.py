@@ -210,17 +210,19 @@ def test_page_plays_offline_in_a_real_browser(run, tmp_path):
         pytest.skip(reason)
     # A target drawn x20 and true-size ellipsoids, so that the cube fills enough pixels to be found;
     # 300 s at 60 s per second play in 5 s.  (Budgets under a second can take Chromium longer.)
-    params = AnimationParams(time_scale=60.0, target_scale=20.0, ellipsoid_scale=1.0)
+    params = AnimationParams(time_scale=60.0, target_scale=20.0, ellipsoid_scale=1.0, camera_distance_km=0.15)
     page = write_animation_html(run, tmp_path / "animation.html", params)
     first = _screenshot(browser, page, tmp_path / "middle.png", 2000, tmp_path / "profile")
     last = _screenshot(browser, page, tmp_path / "end.png", 7000, tmp_path / "profile")
     for image in (first, last):
         assert image.shape == (600, 800, 3)
         assert image.std() > 10 and len(np.unique(image.reshape(-1, 3), axis=0)) > 200, "blank canvas"
-        scene = image[60:400, 150:650]  # around the target, above the legend
+        scene = image[200:, :]  # below the legend
         r, g, b = scene[..., 0], scene[..., 1], scene[..., 2]
-        keep_out = (r > 35) & (r > 2.5 * g) & (r > 2.5 * b)
-        target = (r > 120) & (g > 0.35 * r) & (g < 0.8 * r) & (b < 0.45 * r)
+        # Lit faces keep their hue: the keep-out sphere is dark red (no green), the cube orange
+        # (green a quarter to three quarters of red; the red LVLH axis has as much blue as green).
+        keep_out = (r > 20) & (g < 0.12 * r) & (b < 0.2 * r)
+        target = (r > 60) & (g > 0.25 * r) & (g < 0.75 * r) & (b < 0.15 * r)
         assert keep_out.mean() > 0.03, f"keep-out sphere's red on {keep_out.mean():.1%} of the pixels"
         assert target.sum() > 300, f"target's orange on {target.sum()} pixels"
     # The animation played: the agent, its path and the horizon moved between 2 s and the end.
