@@ -139,14 +139,26 @@ class InspectionScene:
     path_times_s: np.ndarray | None = None  # (K,) s, the continuous trajectory (default: the samples)
     path_positions_km: np.ndarray | None = None  # (K, 3) km
     planned_positions_km: np.ndarray | None = None  # (M, N+1, 3) km: the plan made at t_i
-    target_rotations: np.ndarray | None = None  # (M, 3, 3) R_LVLH_body(t_i) (default: identity)
+    target_rotations: np.ndarray | None = None  # (M, 3, 3) R_LVLH_body(t_i) of the cube (default: identity)
+    # (M, a, 3) km: the true points theta(t_i), LVLH (default: geometry.points_km turned by target_rotations).
+    point_positions_km: np.ndarray | None = None
+    # (M, a, 3) km: the filter's estimates at t_i, the ellipsoids' centres (default: the true points).
+    estimates_km: np.ndarray | None = None
     sun_directions: np.ndarray | None = None  # (M, 3) unit vector from the target to the sun, LVLH
-    points_seen: np.ndarray | None = None  # (M, a) bool: point j is in sight of the agent at t_i
+    # (M, a) bool: the posterior at t_i absorbed a measurement of point j, taken from r(t_i).
+    points_seen: np.ndarray | None = None
 
     @classmethod
     def from_run(cls, run) -> InspectionScene:
         """From a :class:`~drake_inspect.closed_loop.ClosedLoopRun` (or anything with its fields)."""
         planned = getattr(run, "planned_states", None)
+        M, a = len(run.times_s), len(run.points_km)
+
+        def per_point(name):
+            value = getattr(run, name, None)
+            return None if value is None else np.asarray(value, dtype=float).reshape(M, a, 3)
+
+        seen = getattr(run, "visible", None)
         return cls(
             geometry=SceneGeometry.from_scenario(run.scenario, run.points_km),
             times_s=np.asarray(run.times_s, dtype=float),
@@ -157,8 +169,10 @@ class InspectionScene:
             path_positions_km=getattr(run, "dense_positions_km", None),
             planned_positions_km=None if planned is None else np.asarray(planned)[:, :, :3],
             target_rotations=getattr(run, "target_rotations", None),
+            point_positions_km=per_point("true_points_km"),
+            estimates_km=per_point("estimates_km"),
             sun_directions=getattr(run, "sun_directions", None),
-            points_seen=getattr(run, "points_seen", None),
+            points_seen=None if seen is None else np.asarray(seen) > 0.5,
         )
 
     @property
@@ -176,6 +190,8 @@ class InspectionScene:
             "agent_positions_km": (M, 3),
             "covariance_km2": (M, 9 * a),
             "target_rotations": (M, 3, 3),
+            "point_positions_km": (M, a, 3),
+            "estimates_km": (M, a, 3),
             "sun_directions": (M, 3),
             "points_seen": (M, a),
         }
@@ -193,6 +209,16 @@ class InspectionScene:
 
     def rotation(self, i: int) -> np.ndarray:
         return np.eye(3) if self.target_rotations is None else np.asarray(self.target_rotations[i])
+
+    def points_km(self, i: int) -> np.ndarray:
+        """(a, 3) the true points at t_i, km, LVLH."""
+        if self.point_positions_km is not None:
+            return np.asarray(self.point_positions_km[i])
+        return np.asarray(self.geometry.points_km) @ self.rotation(i).T
+
+    def estimate_km(self, i: int) -> np.ndarray:
+        """(a, 3) the ellipsoids' centres at t_i, km, LVLH."""
+        return self.points_km(i) if self.estimates_km is None else np.asarray(self.estimates_km[i])
 
     def arc_km(self, i: int) -> np.ndarray:
         """(k, 3) the agent's positions from t_i to t_{i+1} (or t_f), km."""
@@ -245,30 +271,43 @@ def point_path(j: int) -> str:
     return f"/drake/points/{j}"
 
 
+def ellipsoid_path(j: int) -> str:
+    return f"/drake/ellipsoids/{j}"
+
+
+def drawn_km(params: AnimationParams, positions_km: np.ndarray) -> np.ndarray:
+    """Where target-fixed positions are drawn: target_scale times farther from the target's centre, km."""
+    return params.target_scale * np.asarray(positions_km, dtype=float)
+
+
 def step_updates(
     geometry: SceneGeometry,
     params: AnimationParams,
     covariance_km2: np.ndarray,
     rotation: np.ndarray,
+    points_km: np.ndarray,
+    estimates_km: np.ndarray,
     sun_direction: np.ndarray | None,
 ) -> list[Update]:
-    """The scene's state at one step: target attitude, point positions, ellipsoids and colours, sun.
+    """The scene's state at one step: the cube's attitude, the true points (markers), the 1-sigma
+    ellipsoids about the estimates, both coloured by tr P_j, and the sun.
 
     Shared by the recording (keyframes at t_i, held to t_{i+1}) and the live view.
     """
     blocks = vector_to_blocks(covariance_km2)
     traces = np.trace(blocks, axis1=1, axis2=2)
     colors = geometry.trace_rgba(traces)
-    points_m = _km_to_m(drawn_points_km(geometry, params, rotation))
+    points_m = _km_to_m(drawn_km(params, points_km))
+    centres_m = _km_to_m(drawn_km(params, estimates_km))
     updates = [Update("/drake/target", "transform", RigidTransform(RotationMatrix(np.asarray(rotation)), [0, 0, 0]))]
     for j, block in enumerate(blocks):
         axes, semi_axes = _ellipsoid(block, params.ellipsoid_scale)
         updates += [
             Update(point_path(j), "transform", RigidTransform(points_m[j])),
-            Update(f"{point_path(j)}/marker/<object>", "color", colors[j].tolist()),
-            Update(f"{point_path(j)}/sigma", "transform", RigidTransform(axes, [0, 0, 0])),
-            Update(f"{point_path(j)}/sigma/axes", "scale", semi_axes),
-            Update(f"{point_path(j)}/sigma/axes/<object>", "color", [*colors[j, :3], _ELLIPSOID_OPACITY]),
+            Update(f"{point_path(j)}/<object>", "color", colors[j].tolist()),
+            Update(ellipsoid_path(j), "transform", RigidTransform(axes, centres_m[j])),
+            Update(f"{ellipsoid_path(j)}/axes", "scale", semi_axes),
+            Update(f"{ellipsoid_path(j)}/axes/<object>", "color", [*colors[j, :3], _ELLIPSOID_OPACITY]),
         ]
     if sun_direction is not None:
         updates.append(Update("/drake/sun", "transform", RigidTransform(_rotation_from_z(sun_direction), [0, 0, 0])))
@@ -307,11 +346,6 @@ def set_sight_lines(meshcat: Meshcat, path: str, agent_km: np.ndarray, points_km
     meshcat.SetLineSegments(path, np.asfortranarray(start), np.asfortranarray(_km_to_m(points_km).T), 1.0, SIGHT_RGBA)
 
 
-def drawn_points_km(geometry: SceneGeometry, params: AnimationParams, rotation: np.ndarray) -> np.ndarray:
-    """(a, 3) where the points are drawn at one attitude (true position times target_scale), km."""
-    return params.target_scale * np.asarray(geometry.points_km) @ np.asarray(rotation).T
-
-
 def draw_static_scene(meshcat: Meshcat, geometry: SceneGeometry, params: AnimationParams, has_sun: bool) -> None:
     """The objects that every step moves or recolours, the camera and the background."""
     geometry.validate()
@@ -332,8 +366,8 @@ def draw_static_scene(meshcat: Meshcat, geometry: SceneGeometry, params: Animati
         tip[axis, 1] = 0.5 * r_min_m
         meshcat.SetLine(f"/drake/lvlh/{'xyz'[axis]}", np.asfortranarray(tip), 2.0, rgba)
     for j in range(len(geometry.points_km)):
-        meshcat.SetObject(f"{point_path(j)}/marker", Sphere(0.08 * side_m), Rgba(1, 1, 1, 1))
-        meshcat.SetObject(f"{point_path(j)}/sigma/axes", Sphere(1.0), Rgba(1, 1, 1, _ELLIPSOID_OPACITY))
+        meshcat.SetObject(point_path(j), Sphere(0.08 * side_m), Rgba(1, 1, 1, 1))
+        meshcat.SetObject(f"{ellipsoid_path(j)}/axes", Sphere(1.0), Rgba(1, 1, 1, _ELLIPSOID_OPACITY))
     meshcat.SetObject("/drake/agent", Sphere(M_PER_KM * params.agent_radius_km), AGENT_RGBA)
     if has_sun:
         length = 0.8 * r_min_m
@@ -360,14 +394,16 @@ def legend_lines(
         f"Time: simulation time / {params.time_scale:g} ({duration_s:.0f} s of simulation in "
         f"{duration_s / params.time_scale:.1f} s).",
         f"Target: {M_PER_KM * geometry.cube_side_length_km:g} m cube, orange, {target}.",
-        f"Points of interest: colour = tr P_j on a log scale (viridis), {low:.2g} km^2 (purple) to "
-        f"{high:.2g} km^2 (yellow), clamped outside; 1-sigma ellipsoids magnified x{params.ellipsoid_scale:g}.",
+        f"Points of interest (markers at the true points): colour = tr P_j on a log scale (viridis), {low:.2g} km^2 "
+        f"(purple) to {high:.2g} km^2 (yellow), clamped outside; 1-sigma ellipsoids about the estimates, "
+        f"magnified x{params.ellipsoid_scale:g}.",
         f"Agent: white sphere (marker, radius {M_PER_KM * params.agent_radius_km:g} m); past path cyan; "
         "planned horizon of the current step magenta (its N+1 samples joined by straight lines).",
         f"Keep-out sphere r_min = {M_PER_KM * geometry.min_distance_km:g} m (red); terminal-distance sphere "
         f"r_max = {M_PER_KM * geometry.max_terminal_distance_km:g} m (blue).",
         f"Sun direction (yellow arrow): {'shown' if has_sun else 'none in this scenario'}; lines of sight "
-        f"to the points seen (pale yellow): {'shown' if has_sight else 'none in this scenario'}.",
+        "from r(t_i) to the points whose measurement the filter absorbed at t_i (pale yellow): "
+        f"{'shown' if has_sight else 'none in this data'}.",
     ]
 
 
@@ -413,13 +449,16 @@ def record_animation(
     animation.set_autoplay(True)
     animation.set_clamp_when_finished(True)
 
-    def sun(i):
-        return None if scene.sun_directions is None else scene.sun_directions[i]
+    def updates_at(i):
+        sun = None if scene.sun_directions is None else scene.sun_directions[i]
+        return step_updates(
+            geometry, params, scene.covariance_km2[i], scene.rotation(i), scene.points_km(i), scene.estimate_km(i), sun
+        )
 
-    apply_updates(meshcat, step_updates(geometry, params, scene.covariance_km2[0], scene.rotation(0), sun(0)))
+    apply_updates(meshcat, updates_at(0))
     last = scene.num_steps - 1
     for i, start, stop in _step_windows(scene, params):
-        updates = step_updates(geometry, params, scene.covariance_km2[i], scene.rotation(i), sun(i))
+        updates = updates_at(i)
         record_updates(animation, start, updates)
         if stop - 1 > start:
             record_updates(animation, stop - 1, updates)
@@ -435,7 +474,7 @@ def record_animation(
             shown.append(horizon)
         if scene.points_seen is not None and np.any(scene.points_seen[i]):
             sight = f"/drake/sight/{i}"
-            seen = drawn_points_km(geometry, params, scene.rotation(i))[np.asarray(scene.points_seen[i], dtype=bool)]
+            seen = drawn_km(params, scene.points_km(i))[np.asarray(scene.points_seen[i], dtype=bool)]
             set_sight_lines(meshcat, sight, scene.agent_positions_km[i], seen)
             shown.append(sight)
         for path in shown:

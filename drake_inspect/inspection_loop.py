@@ -139,8 +139,11 @@ def BuildInspectionDiagram(
         )
         builder.Connect(loop.plant.get_state_output_port(), live.get_agent_state_input_port())
         builder.Connect(loop.estimator.get_covariance_output_port(), live.get_covariance_input_port())
+        builder.Connect(loop.estimator.get_estimate_output_port(), live.get_estimate_input_port())
+        builder.Connect(loop.sensor.get_true_points_output_port(), live.get_true_points_input_port())
+        builder.Connect(loop.sensor.get_visible_output_port(), live.get_visible_input_port())
         builder.Connect(loop.controller.get_planned_states_output_port(), live.get_planned_states_input_port())
-        builder.Connect(loop.controller.get_thrust_output_port(), live.get_thrust_input_port())
+        builder.Connect(loop.thruster.get_output_port(), live.get_thrust_input_port())
     diagram = builder.Build()
     diagram.set_name("inspection_loop")
     return diagram, loop, loggers

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform
-from pydrake.systems.framework import EventStatus, LeafSystem
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_inspect.animation import (
     HORIZON_RGBA,
@@ -15,7 +15,9 @@ from drake_inspect.animation import (
     SceneGeometry,
     apply_updates,
     draw_static_scene,
+    drawn_km,
     set_line,
+    set_sight_lines,
     step_updates,
 )
 from drake_inspect.closed_loop import dense_trajectory
@@ -31,22 +33,29 @@ class LiveInspectionScene(LeafSystem):
         input_ports:
         - agent_state
         - covariance
+        - estimate
+        - true_points
+        - visible
         - planned_states
         - thrust
 
     Publishes every dt from t_0 (and on a forced publish).  Drake publishes
-    before that instant's updates, so at t_i the inputs hold x(t_i), P(t_i) and
-    the controller's outputs of its solve at t_{i-1}: the scene shows the agent
-    at x(t_i), the ellipsoids and colours of P(t_i), the arc just flown,
-    [t_{i-1}, t_i] (propagated from that plan's alpha_0 = x(t_{i-1}) under the
-    thrust held on it), and that plan, the one being followed.  The scene is
-    the one :func:`~drake_inspect.animation.record_animation` draws, with the
-    same drawing functions; a recording replaces it after the run.
+    before that instant's updates, so at t_i the inputs hold x(t_i), P(t_i),
+    the estimates, the true points and the flags of the measurement absorbed
+    at t_i, and the controller's outputs of its solve at t_{i-1}: the scene
+    shows the agent at x(t_i), the ellipsoids and colours of P(t_i), the lines
+    of sight of that measurement (none at t_0: the prior absorbed nothing), the
+    arc just flown, [t_{i-1}, t_i] (propagated from x(t_{i-1}), which the
+    system's one state holds from its update at t_{i-1}, under the thrust the
+    plant received on it), and the plan made at t_{i-1}, the one being
+    followed.  The scene is the one
+    :func:`~drake_inspect.animation.record_animation` draws, with the same
+    drawing functions; a recording replaces it after the run.
 
     Args:
         meshcat: where to draw.
         scenario: the run's scenario (dt in s, limits in km, the plant for the arcs).
-        points_km: (a, 3) the points of interest, km.
+        points_km: (a, 3) the points of interest at t_0, km.
         params: how to draw (scales, units as in AnimationParams).
     """
 
@@ -60,11 +69,18 @@ class LiveInspectionScene(LeafSystem):
         self._geometry = SceneGeometry.from_scenario(scenario, points_km)
         a = len(self._geometry.points_km)
         N = scenario.mpc.horizon_steps
+        dt = scenario.time_step_s
         self._agent_state_port = self.DeclareVectorInputPort(name="agent_state", size=6)
         self._covariance_port = self.DeclareVectorInputPort(name="covariance", size=9 * a)
+        self._estimate_port = self.DeclareVectorInputPort(name="estimate", size=3 * a)
+        self._true_points_port = self.DeclareVectorInputPort(name="true_points", size=3 * a)
+        self._visible_port = self.DeclareVectorInputPort(name="visible", size=a)
         self._planned_states_port = self.DeclareVectorInputPort(name="planned_states", size=(N + 1) * 6)
         self._thrust_port = self.DeclareVectorInputPort(name="thrust", size=3)
-        self.DeclarePeriodicPublishEvent(scenario.time_step_s, 0.0, self._publish)
+        # x(t_{i-1}) for the arc drawn at t_i; NaN until the first update.
+        self._previous_state_index = self.DeclareDiscreteState(BasicVector(np.full(6, np.nan)))
+        self.DeclarePeriodicDiscreteUpdateEvent(dt, 0.0, self._remember_state)
+        self.DeclarePeriodicPublishEvent(dt, 0.0, self._publish)
         self.DeclareForcedPublishEvent(self._publish)
         draw_static_scene(meshcat, self._geometry, self._params, has_sun=False)
 
@@ -78,27 +94,55 @@ class LiveInspectionScene(LeafSystem):
     def get_covariance_input_port(self):
         return self._covariance_port
 
+    def get_estimate_input_port(self):
+        return self._estimate_port
+
+    def get_true_points_input_port(self):
+        return self._true_points_port
+
+    def get_visible_input_port(self):
+        return self._visible_port
+
     def get_planned_states_input_port(self):
         return self._planned_states_port
 
     def get_thrust_input_port(self):
         return self._thrust_port
 
+    def _remember_state(self, context, discrete_state) -> EventStatus:
+        discrete_state.set_value(self._previous_state_index, self._agent_state_port.Eval(context))
+        return EventStatus.Succeeded()
+
     def _publish(self, context) -> EventStatus:
         time_s = context.get_time()
         state = self._agent_state_port.Eval(context)
-        covariance = self._covariance_port.Eval(context)
-        apply_updates(self._meshcat, step_updates(self._geometry, self._params, covariance, np.eye(3), None))
+        points_km = self._true_points_port.Eval(context).reshape(-1, 3)
+        updates = step_updates(
+            self._geometry,
+            self._params,
+            self._covariance_port.Eval(context),
+            np.eye(3),
+            points_km,
+            self._estimate_port.Eval(context).reshape(-1, 3),
+            None,
+        )
+        apply_updates(self._meshcat, updates)
         self._meshcat.SetTransform("/drake/agent", RigidTransform(M_PER_KM * np.asarray(state[:3])))
-        plan = self._planned_states_port.Eval(context).reshape(-1, 6)
-        if np.all(np.isfinite(plan)):  # NaN until the first solve
+        previous = context.get_discrete_state(self._previous_state_index).get_value()
+        if np.all(np.isfinite(previous)):
             dt = self._scenario.time_step_s
-            step = int(np.ceil(time_s / dt - 1e-9)) - 1  # the step whose plan and thrust these are
-            start_s = step * dt
+            step = int(np.ceil(time_s / dt - 1e-9)) - 1  # the step just flown
             _, arc = dense_trajectory(
-                self._scenario, np.array([start_s]), plan[:1], self._thrust_port.Eval(context)[None], time_s
+                self._scenario, np.array([step * dt]), previous[None], self._thrust_port.Eval(context)[None], time_s
             )
             set_line(self._meshcat, f"/drake/path/{step}", arc, PATH_RGBA)
+            seen = self._visible_port.Eval(context) > 0.5
+            if np.any(seen):
+                set_sight_lines(self._meshcat, "/drake/sight/live", state[:3], drawn_km(self._params, points_km)[seen])
+            else:
+                self._meshcat.Delete("/drake/sight/live")
+        plan = self._planned_states_port.Eval(context).reshape(-1, 6)
+        if np.all(np.isfinite(plan)):  # NaN until the first solve
             set_line(self._meshcat, "/drake/horizon/live", plan[:, :3], HORIZON_RGBA, width=3.0)
         self._meshcat.SetSimulationTime(time_s)
         return EventStatus.Succeeded()

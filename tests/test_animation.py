@@ -57,6 +57,13 @@ def test_planned_states_are_the_plan_made_at_each_step(run):
     np.testing.assert_allclose(run.planned_states[:-1, 1, :3], run.states[1:, :3], atol=1e-8)
 
 
+def test_plans_start_where_the_controller_believes_the_agent_is():
+    scenario = load_scenario(Path(inspection_diagram.__file__).parent / "scenarios" / "faults_navigation.yaml")
+    run = inspection_diagram.simulate(scenario, duration_s=3 * scenario.time_step_s)
+    np.testing.assert_allclose(run.planned_states[:, 0], run.navigation_states, atol=1e-12)
+    assert np.abs(run.navigation_states - run.states).max() > 1e-4  # 1 m errors: the two differ
+
+
 def test_scene_from_run_and_agent_between_samples(run):
     scene = InspectionScene.from_run(run)
     scene.validate()
@@ -82,20 +89,25 @@ def test_ellipsoids_colours_and_attitude_of_one_step():
     # Principal variances 1e-6, 4e-6, 9e-6 km^2 along z, x, y: sigma = 1, 2, 3 m.
     block = np.diag([4e-6, 9e-6, 1e-6])
     quarter_turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # +x -> +y
-    updates = {(u.path, u.property): u.value for u in step_updates(geometry, params, block.ravel(), quarter_turn, None)}
-    np.testing.assert_allclose(updates[("/drake/points/0/sigma/axes", "scale")], [10.0, 20.0, 30.0])
-    axes = updates[("/drake/points/0/sigma", "transform")].rotation().matrix()
+    true_km = np.array([[0.0, 0.0005, 0.0]])
+    estimate_km = np.array([[0.0001, 0.0005, -0.0002]])
+    updates = {
+        (u.path, u.property): u.value
+        for u in step_updates(geometry, params, block.ravel(), quarter_turn, true_km, estimate_km, None)
+    }
+    np.testing.assert_allclose(updates[("/drake/ellipsoids/0/axes", "scale")], [10.0, 20.0, 30.0])
+    ellipsoid = updates[("/drake/ellipsoids/0", "transform")]
+    axes = ellipsoid.rotation().matrix()
     np.testing.assert_allclose(np.abs(axes), np.abs(np.eye(3)[:, [2, 0, 1]]), atol=1e-12)
     assert np.linalg.det(axes) == pytest.approx(1.0)
-    # The point rotates with the target and is drawn target_scale times farther out, in metres.
-    np.testing.assert_allclose(
-        updates[("/drake/points/0", "transform")].translation(), [0.0, 2.0 * 0.5, 0.0], atol=1e-12
-    )
+    # Marker at the truth, ellipsoid about the estimate, both target_scale times farther out, in metres.
+    np.testing.assert_allclose(updates[("/drake/points/0", "transform")].translation(), [0.0, 1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(ellipsoid.translation(), [0.2, 1.0, -0.4], atol=1e-12)
     np.testing.assert_allclose(updates[("/drake/target", "transform")].rotation().matrix(), quarter_turn)
     # tr = 1.4e-5 km^2 is log-way (log10 1.4e-5 + 6) / 4 up the scale.
     where = (np.log10(1.4e-5) + 6.0) / 4.0
     np.testing.assert_allclose(
-        updates[("/drake/points/0/marker/<object>", "color")], matplotlib.colormaps["viridis"](where), atol=1e-12
+        updates[("/drake/points/0/<object>", "color")], matplotlib.colormaps["viridis"](where), atol=1e-12
     )
     low, high = geometry.trace_rgba(np.array([1e-9, 1.0]))
     np.testing.assert_allclose(low, matplotlib.colormaps["viridis"](0.0))
@@ -118,9 +130,21 @@ def test_page_is_self_contained_and_carries_the_animation(run, page):
         assert f"/drake/horizon/{i}".encode() in commands and f"/drake/path/{i}".encode() in commands
     assert f"/drake/horizon/{M}".encode() not in commands
     assert b"material.color" in commands and b"scale" in commands
-    # No sun and no visibility model in this scenario: nothing of theirs is drawn.
-    assert b"/drake/sun" not in commands and b"/drake/sight" not in commands
+    # Every point is seen at every step but t_0 (the prior absorbed nothing); there is no sun.
+    assert b"/drake/sight/0" not in commands
+    assert all(f"/drake/sight/{i}".encode() in commands for i in range(1, M))
+    assert b"/drake/sun" not in commands
     assert "true size" in text and "magnified x10" in text and "simulation time / 180" in text
+
+
+def test_lines_of_sight_only_at_the_samples_absorbed():
+    scenario = load_scenario(Path(inspection_diagram.__file__).parent / "scenarios" / "faults_dropout.yaml")
+    run = inspection_diagram.simulate(scenario, duration_s=12 * scenario.time_step_s)
+    seen = run.visible.max(axis=1) > 0
+    assert 2 <= seen.sum() <= 9  # dropout at 0.5 over 11 samples: some lost, some absorbed
+    commands = _embedded_commands(animation_html(InspectionScene.from_run(run)))
+    drawn = [f"/drake/sight/{i}".encode() in commands for i in range(len(run.times_s))]
+    np.testing.assert_array_equal(drawn, seen)
 
 
 def test_sun_and_lines_of_sight_are_drawn_where_the_data_has_them(run):
@@ -160,7 +184,8 @@ def test_live_scene_draws_the_run_and_changes_no_data(run):
     live = inspection_diagram.simulate(Scenario(), duration_s=300.0, meshcat=meshcat)
     np.testing.assert_array_equal(live.states, run.states)
     np.testing.assert_array_equal(live.planned_states, run.planned_states)
-    for path in ("/drake/target/cube", "/drake/keep_out", "/drake/agent", "/drake/horizon/live", "/drake/points/7"):
+    for path in ("/drake/target/cube", "/drake/keep_out", "/drake/agent", "/drake/horizon/live", "/drake/points/7",
+                 "/drake/ellipsoids/7", "/drake/sight/live"):  # fmt: skip
         assert meshcat.HasPath(path), path
     # One arc per step flown, the last one ending at t_f by the final forced publish.
     assert all(meshcat.HasPath(f"/drake/path/{i}") for i in range(len(run.times_s)))
