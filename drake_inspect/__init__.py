@@ -14,15 +14,17 @@ from drake_inspect.hcw_plant import (
     natural_motion_circumnavigation,
 )
 from drake_inspect.inspection_loop import AddInspectionLoop, BuildInspectionDiagram, InspectionLoop
-from drake_inspect.mpc_controller import InspectionMpcController
+from drake_inspect.mpc_controller import InspectionMpcController, PlanSource
 from drake_inspect.mpc_program import (
     ConstraintCheck,
     InspectionMpcProgram,
     MpcParams,
     MpcPlan,
     MpcSolution,
+    SafetyRows,
     SolverStatus,
     covariance_channels,
+    safety_rows,
 )
 from drake_inspect.reference_mpc import solve_literal_transcription
 from drake_inspect.scenario import Scenario, load_scenario
@@ -47,6 +49,8 @@ __all__ = [
     "MpcPlan",
     "MpcSolution",
     "NavigationError",
+    "PlanSource",
+    "SafetyRows",
     "Scenario",
     "SensorParams",
     "SolverStatus",
@@ -60,5 +64,6 @@ __all__ = [
     "load_scenario",
     "natural_motion_circumnavigation",
     "run_closed_loop",
+    "safety_rows",
     "solve_literal_transcription",
 ]

@@ -18,13 +18,14 @@ from drake_inspect.animation import AnimationParams
 from drake_inspect.hcw_plant import discretize_hcw
 from drake_inspect.inspection_loop import BuildInspectionDiagram
 from drake_inspect.kalman import normalized_estimation_error_squared
-from drake_inspect.mpc_program import SolverStatus, resolve_solver
+from drake_inspect.mpc_controller import PlanSource
+from drake_inspect.mpc_program import CHECK_TOLERANCES, SolverStatus, resolve_solver
 from drake_inspect.scenario import Scenario
 
 #: Columns of trajectory.csv, in order.
 TRAJECTORY_COLUMNS = (
     "t_s", "r_x_km", "r_y_km", "r_z_km", "v_x_km_s", "v_y_km_s", "v_z_km_s", "u_x_N", "u_y_N", "u_z_N",
-    "meas_var_km2", "cov_trace_km2", "value", "solver_status", "solve_time_s",
+    "meas_var_km2", "cov_trace_km2", "value", "solver_status", "solve_time_s", "plan_source",
 )  # fmt: skip
 #: Columns of points.csv, in order: one row per step and point, sorted by time then point.
 POINTS_COLUMNS = (
@@ -33,6 +34,11 @@ POINTS_COLUMNS = (
 )  # fmt: skip
 #: Entries (row, column) of a 3x3 block written to points.csv: its upper triangle.
 _UPPER_TRIANGLE = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+#: A run that follows recovery (or last-resort) plans at more than this share of its steps is not
+#: doing the paper's problem but fighting its way back to it: from a start the horizon cannot reach
+#: (20 km out) or with a horizon too short for the constraints, the whole run.  The nominal paper
+#: run has none; a short disturbance, a few steps, stays below 10% of a 93-step orbit.
+MAX_RECOVERY_SHARE = 0.10
 #: Sub-steps per dt for the continuous trajectory between samples (1 s at dt = 60 s).
 _DENSE_SUBSTEPS = 60
 #: The plant is integrated to this relative accuracy (the MPC's model is exact).
@@ -56,6 +62,7 @@ class ClosedLoopRun:
     solve_time_s: np.ndarray  # (M,) s
     iterations: np.ndarray  # (M,)
     planned_states: np.ndarray  # (M, N+1, 6) plan of step i, row k = alpha_k (row 0 = x(t_i)), km and km/s
+    plan_source: np.ndarray  # (M,) str: the plan followed at step i, a PlanSource word (solved, fallback, ...)
     points_km: np.ndarray  # (a, 3) true points of interest, km
     end_time_s: float  # t_f, s
     dense_times_s: np.ndarray  # (K,) s, the continuous trajectory between samples
@@ -91,6 +98,7 @@ class ClosedLoopRun:
         near = np.flatnonzero(distances <= 1.01 * p.mpc.min_distance_km)
         counts = Counter(int(s) for s in self.solver_status)
         applied_delta_v = float(np.sum(np.linalg.norm(self.applied_thrust_N, axis=1) * impulse))
+        sources = Counter(self.plan_source.tolist())
         return {
             "scenario": dataclasses.asdict(p),
             "solver": self.solver,
@@ -110,11 +118,45 @@ class ClosedLoopRun:
             "min_distance_continuous_km": float(np.linalg.norm(self.dense_positions_km, axis=1).min()),
             "max_thrust_N": float(np.abs(self.thrust_N).max()),
             "solver_status_counts": {SolverStatus(s).name: counts.get(int(s), 0) for s in SolverStatus},
+            "plan_source_counts": {s.word: sources.get(s.word, 0) for s in PlanSource},
+            "recovery_share": self.recovery_share,
+            "samples_inside_r_min": self.samples_inside_r_min,
+            "final_distance_km": float(distances[-1]),
+            "safety_failures": self.safety_failures(),
             "solve_time_median_s": float(np.median(self.solve_time_s)),
             "solve_time_max_s": float(np.max(self.solve_time_s)),
             "wall_time_s": self.wall_time_s,
             "build_time_s": self.build_time_s,
         }
+
+    @property
+    def samples_inside_r_min(self) -> int:
+        """Samples t_i with |r| < r_min by more than the check's tolerance (CHECK_TOLERANCES constraint tolerances)."""
+        mpc = self.scenario.mpc
+        margin = CHECK_TOLERANCES * mpc.constraint_tolerance * mpc.min_distance_km
+        return int(np.count_nonzero(np.linalg.norm(self.states[:, :3], axis=1) < mpc.min_distance_km - margin))
+
+    @property
+    def recovery_share(self) -> float:
+        """Share of the steps that followed a recovery or last-resort plan."""
+        words = (PlanSource.RECOVERY.word, PlanSource.LAST_RESORT.word)
+        return float(np.isin(self.plan_source, words).mean())
+
+    def safety_failures(self) -> list[str]:
+        """What makes this run unsafe (empty if nothing): inside r_min at a sample, too much recovery."""
+        failures = []
+        if self.samples_inside_r_min:
+            closest = float(np.linalg.norm(self.states[:, :3], axis=1).min())
+            failures.append(
+                f"{self.samples_inside_r_min} sample(s) inside r_min = {1e3 * self.scenario.mpc.min_distance_km:g} m "
+                f"(closest {1e3 * closest:.1f} m)"
+            )
+        if self.recovery_share > MAX_RECOVERY_SHARE:
+            failures.append(
+                f"recovery or last-resort plans at {self.recovery_share:.0%} of the steps "
+                f"(more than {MAX_RECOVERY_SHARE:.0%})"
+            )
+        return failures
 
     def write_csv(self, path: Path) -> None:
         with open(path, "w", newline="") as stream:
@@ -127,6 +169,7 @@ class ClosedLoopRun:
                     + [repr(float(v)) for v in self.thrust_N[i]]
                     + [repr(float(self.measurement_variance_km2[i])), repr(float(self.covariance_trace_km2[i]))]
                     + [repr(float(self.value[i])), int(self.solver_status[i]), repr(float(self.solve_time_s[i]))]
+                    + [self.plan_source[i]]
                 )
 
     def non_finite_count(self) -> int:
@@ -220,6 +263,7 @@ def run_closed_loop(
         solve_time_s=data("solve_time")[1 : M + 1, 0],
         iterations=data("iterations")[1 : M + 1, 0].astype(int),
         planned_states=data("planned_states")[1 : M + 1].reshape(M, -1, 6),
+        plan_source=np.array([PlanSource(int(s)).word for s in data("plan_source")[1 : M + 1, 0]]),
         points_km=loop.sensor.points_km,
         end_time_s=end_time,
         dense_times_s=dense_times,

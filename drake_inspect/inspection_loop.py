@@ -101,7 +101,7 @@ def BuildInspectionDiagram(
     covariance_trace, estimate, measurement_variance (the sensor's V(x(t))),
     visible and true_points (the sensor's), thrust (commanded), applied_thrust
     (the thruster's output, what the plant receives), value,
-    solver_status, solve_time, iterations, planned_states.  A sample at t_i holds the values
+    solver_status, solve_time, iterations, planned_states, plan_source.  A sample at t_i holds the values
     before the updates at t_i: the plant state, the navigation state and the
     estimator's posterior at t_i are what the controller used at t_i; the
     controller's outputs are those of its solve at t_{i-1}.
@@ -125,6 +125,7 @@ def BuildInspectionDiagram(
         "solve_time": loop.controller.get_solve_time_output_port(),
         "iterations": loop.controller.get_iterations_output_port(),
         "planned_states": loop.controller.get_planned_states_output_port(),
+        "plan_source": loop.controller.get_plan_source_output_port(),
     }
     loggers = {}
     for name, port in ports.items():

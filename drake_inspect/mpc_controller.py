@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import enum
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
@@ -10,6 +12,20 @@ from drake_inspect.hcw_plant import HcwPlantParams
 from drake_inspect.kalman import vector_to_blocks
 from drake_inspect.mpc_program import InspectionMpcProgram, MpcParams, MpcPlan
 from drake_inspect.target_sensor import SensorParams
+
+
+class PlanSource(enum.IntEnum):
+    """Which plan the controller followed at a step (the ``plan_source`` port holds the number)."""
+
+    SOLVED = 0  # the new solve's plan: it passed the check and was not dearer than the fallback
+    FALLBACK = 1  # the previous followed plan, shifted: it passed the check and was cheaper (or the only one)
+    RECOVERY = 2  # neither passed; the recovery program's plan, which passed its hard rows
+    LAST_RESORT = 3  # recovery's plan broke its hard rows too; the candidate with the least keep-out violation
+
+    @property
+    def word(self) -> str:
+        """The name trajectory.csv and summary.json use: solved, fallback, recovery, last_resort."""
+        return self.name.lower()
 
 
 class InspectionMpcController(LeafSystem):
@@ -30,6 +46,7 @@ class InspectionMpcController(LeafSystem):
         - planned_states
         - planned_thrust
         - planned_covariance_trace
+        - plan_source
 
     At each t_i = i dt it solves
 
@@ -49,17 +66,51 @@ class InspectionMpcController(LeafSystem):
     propagation, later ones from the previous plan shifted by one step with
     zero thrust appended.  One diagram can therefore be simulated many times.
 
-    Where a solve returns a plan that breaks a constraint (checked
-    independently of the solver), the controller follows the previous
-    feasible plan, shifted, instead; ``solver_status`` still reports the
-    failure, and the planned_* outputs show the plan being followed.
+    Safety policy (every step; a failed or infeasible solve is a normal event):
 
-    Outputs: ``thrust`` (3, N); ``value`` J* (eq. 22, includes S tr Gamma_0;
-    where the solve did not converge, eq. 22 re-evaluated at the plan followed);
-    ``solver_status`` (fmincon numbering, see SolverStatus; NaN before the
-    first solve); ``solve_time`` (s); ``iterations``; ``planned_states``
-    ((N+1)*6, km and km/s, row k = alpha_k); ``planned_thrust`` (N*3, N);
-    ``planned_covariance_trace`` (N+1, km^2).
+    1. Candidates: the new solve's plan, and the fallback, the plan followed at
+       t_{i-1} shifted by one step (zero thrust appended) and re-propagated
+       from x(t_i).  Each counts only if it passes the independent
+       :class:`~drake_inspect.mpc_program.ConstraintCheck` from the CURRENT
+       state and P(t_i): every constraint group within tolerance, including
+       the between-sample and passive-safety rows when they are on.  A fallback
+       that passed yesterday but no longer does is not followed.
+    2. Of the candidates that pass, the cheaper by eq. 22 is followed (the
+       solve's J*, or eq. 22 re-evaluated by ConstraintCheck.cost where it did
+       not converge, against ConstraintCheck.cost of the fallback); a tie goes
+       to the new solve.  ``plan_source`` says "solved" or "fallback".
+    3. If neither passes: the recovery program (``objective="recovery"`` of
+       InspectionMpcProgram, built once beside the main one), which always has
+       a solution where the next N samples can stay outside r_min: the
+       dynamics, the thrust bound and the keep-out rows at the samples stay
+       hard; terminal distance, terminal covariance and the between-sample and
+       passive-safety rows are soft with exact L1 penalties, so from outside
+       the feasible region it steers back toward it (from 20 km it closes in)
+       and inside it gives the inspection optimum.  Warm-started from the
+       fallback.  If its plan passes its hard rows: "recovery".
+    4. Last resort, if even recovery's plan breaks its hard rows (a solver
+       failure, or a state from which r_min cannot be kept at the next
+       samples, e.g. closing fast from inside a few metres): every candidate's
+       thrust (the new solve's, the fallback's, recovery's, and an escape plan
+       that thrusts radially away from the target at u_max on the largest
+       axis) is clipped to +-u_max, re-propagated from x(t_i), and the one whose
+       samples k = 1..N come least inside r_min is followed (ties in that
+       order): "last_resort".  Nothing is left unfollowed and nothing is
+       applied unchecked; sims/inspection_diagram.py exits with code 3 when a
+       run spends too many steps in recovery or the agent is inside r_min at a
+       sample.
+
+    ``solver_status`` always reports the main solve (fmincon numbering,
+    checked independently), whatever plan is followed.
+
+    Outputs: ``thrust`` (3, N); ``value`` eq. 22 of the plan followed (includes
+    S tr Gamma_0: J* where the solve converged and was followed, else
+    ConstraintCheck.cost of the plan followed); ``solver_status`` (NaN before
+    the first solve); ``solve_time`` (s) and ``iterations``, of the main solve
+    plus the recovery solve when one ran; ``planned_states`` ((N+1)*6, km and
+    km/s, row k = alpha_k), ``planned_thrust`` (N*3, N) and
+    ``planned_covariance_trace`` (N+1, km^2) of the plan followed;
+    ``plan_source`` (:class:`PlanSource` number; NaN before the first solve).
 
     Args:
         plant: orbit and agent mass (km^3/s^2, km, kg).
@@ -93,6 +144,16 @@ class InspectionMpcController(LeafSystem):
             time_step_s,
             num_covariance_channels,
         )
+        # Built once too: it is solved only at steps where no candidate passes.
+        self._recovery = InspectionMpcProgram(
+            plant if plant is not None else HcwPlantParams(),
+            sensor if sensor is not None else SensorParams(),
+            estimator.process_noise_km2,
+            params if params is not None else MpcParams(),
+            time_step_s,
+            num_covariance_channels,
+            objective="recovery",
+        )
         self._period = float(time_step_s)
         N = self._program.horizon_steps
         self._max_thrust = self._program.params.max_thrust_N
@@ -111,6 +172,7 @@ class InspectionMpcController(LeafSystem):
         self._plan_states_index = state((N + 1) * 6)
         self._plan_thrust_index = state(N * 3)
         self._plan_trace_index = state(N + 1)
+        self._plan_source_index = state(1)
         self._warm_start_valid_index = state(1, 0.0)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
 
@@ -122,10 +184,16 @@ class InspectionMpcController(LeafSystem):
         self._plan_states_port = self.DeclareStateOutputPort("planned_states", self._plan_states_index)
         self._plan_thrust_port = self.DeclareStateOutputPort("planned_thrust", self._plan_thrust_index)
         self._plan_trace_port = self.DeclareStateOutputPort("planned_covariance_trace", self._plan_trace_index)
+        self._plan_source_port = self.DeclareStateOutputPort("plan_source", self._plan_source_index)
 
     @property
     def program(self) -> InspectionMpcProgram:
         return self._program
+
+    @property
+    def recovery_program(self) -> InspectionMpcProgram:
+        """The always-solvable program of the safety policy's step 3."""
+        return self._recovery
 
     def get_state_input_port(self):
         return self._state_port
@@ -157,26 +225,40 @@ class InspectionMpcController(LeafSystem):
     def get_planned_covariance_trace_output_port(self):
         return self._plan_trace_port
 
+    def get_plan_source_output_port(self):
+        return self._plan_source_port
+
     def _update(self, context, discrete_state):
         state = self._state_port.Eval(context)
         blocks = vector_to_blocks(self._covariance_port.Eval(context))
-        guess = None
+        program, check = self._program, self._program.check
+        fallback = None
         if context.get_discrete_state(self._warm_start_valid_index).GetAtIndex(0) > 0:
             previous = MpcPlan(
                 states=context.get_discrete_state(self._plan_states_index).get_value().reshape(-1, 6),
                 thrust_N=context.get_discrete_state(self._plan_thrust_index).get_value().reshape(-1, 3),
             )
-            guess = self._program.shifted_plan(previous, state)
-        solution = self._program.solve(state, blocks, guess)
-        plan, trace, value = solution.plan, solution.covariance_trace_km2, solution.value
-        feasible = all(solution.holds.values())
-        if not feasible and guess is not None:
-            # A failed solve's plan may break constraints (enter the keep-out
-            # sphere, say); the last feasible plan, shifted, keeps its first
-            # N - 1 steps feasible, so follow it and say so in solver_status.
-            # value then is the cost of the plan followed, not of the rejected one.
-            plan = guess
-            value, trace = self._program.check.cost_and_trace(blocks, guess)
+            fallback = program.shifted_plan(previous, state)
+        solution = program.solve(state, blocks, fallback)
+        solve_time, iterations = solution.solve_time_s, solution.iterations
+        source, plan, value, trace = None, None, None, None
+        if all(solution.holds.values()):
+            source, plan, value, trace = PlanSource.SOLVED, solution.plan, solution.value, solution.covariance_trace_km2
+        if fallback is not None:
+            holds, cost, fallback_trace = check.evaluate(state, blocks, fallback)
+            if all(holds.values()) and (source is None or cost < value):
+                source, plan, value, trace = PlanSource.FALLBACK, fallback, cost, fallback_trace
+        if source is None:
+            recovery = self._recovery.solve(state, blocks, fallback)
+            solve_time += recovery.solve_time_s
+            iterations += max(recovery.iterations, 0)
+            if all(recovery.holds.values()):
+                source, plan = PlanSource.RECOVERY, recovery.plan
+            else:
+                source = PlanSource.LAST_RESORT
+                candidates = [recovery.plan, solution.plan] + ([fallback] if fallback is not None else [])
+                plan = self._least_keep_out_violation(state, candidates + [self._escape_plan(state)])
+            value, trace = check.cost_and_trace(blocks, plan)
 
         def put(index, values):
             discrete_state.get_mutable_vector(index).SetFromVector(values.reshape(-1))
@@ -187,10 +269,30 @@ class InspectionMpcController(LeafSystem):
         put(self._thrust_index, np.clip(plan.thrust_N[0], -self._max_thrust, self._max_thrust))
         put_scalar(self._value_index, value)
         put_scalar(self._status_index, int(solution.status))
-        put_scalar(self._solve_time_index, solution.solve_time_s)
-        put_scalar(self._iterations_index, solution.iterations)
+        put_scalar(self._solve_time_index, solve_time)
+        put_scalar(self._iterations_index, iterations)
         put(self._plan_states_index, plan.states)
         put(self._plan_thrust_index, plan.thrust_N)
         put(self._plan_trace_index, trace)
-        # A feasible plan in the state warm-starts the next solve and is the fallback.
-        put_scalar(self._warm_start_valid_index, 1.0 if feasible or guess is not None else 0.0)
+        put_scalar(self._plan_source_index, int(source))
+        # The plan followed, whatever its source, is the next step's warm start and fallback candidate.
+        put_scalar(self._warm_start_valid_index, 1.0)
+
+    def _escape_plan(self, state: np.ndarray) -> MpcPlan:
+        """Thrust radially away from the target, u_max on the largest axis, over the whole horizon."""
+        distance = np.linalg.norm(state[:3])
+        direction = state[:3] / distance if distance > 0 else np.array([1.0, 0.0, 0.0])
+        thrust = np.tile(self._max_thrust * direction / np.abs(direction).max(), (self._program.horizon_steps, 1))
+        return self._program.plan_from_thrust(state, thrust)
+
+    def _least_keep_out_violation(self, state: np.ndarray, candidates: list[MpcPlan]) -> MpcPlan:
+        """The candidate whose thrust, clipped and re-propagated from ``state``, comes least inside r_min at k >= 1."""
+        r_min = self._program.params.min_distance_km
+        best, best_violation = None, np.inf
+        for candidate in candidates:
+            thrust = np.clip(np.nan_to_num(candidate.thrust_N), -self._max_thrust, self._max_thrust)
+            plan = self._program.plan_from_thrust(state, thrust)
+            violation = max(0.0, r_min - float(np.linalg.norm(plan.states[1:, :3], axis=1).min()))
+            if violation < best_violation:
+                best, best_violation = plan, violation
+        return best

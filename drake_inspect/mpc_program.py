@@ -36,6 +36,7 @@ from pydrake.solvers import (
     CommonSolverOption,
     IpoptSolver,
     MathematicalProgram,
+    QuadraticConstraint,
     SnoptSolver,
     SolutionResult,
     SolverOptions,
@@ -48,12 +49,33 @@ from drake_inspect.validation import (
     require_choice,
     require_less,
     require_non_negative,
+    require_non_negative_int,
     require_positive,
     require_positive_int,
 )
 
 SOLVERS = ("snopt", "ipopt")
-OBJECTIVES = ("inspection", "min_thrust_bound")
+OBJECTIVES = ("inspection", "min_thrust_bound", "recovery")
+#: Constraint groups the "recovery" objective makes soft (exact penalties); the rest stay hard.
+SOFT_GROUPS = ("terminal_distance", "terminal_covariance", "between_samples_distance", "passive_safety_distance")
+#: Weight of each soft group's slack in the "recovery" objective, per unit of the scaled constraint
+#: (1 = the bound itself), against eq. 22 divided by S Gamma_f.  An L1 penalty is exact (the recovery
+#: optimum is the inspection optimum wherever that one is feasible) once it exceeds the constraints'
+#: multipliers, which on the paper run stay below ~10 in these units.
+RECOVERY_PENALTY = 1e3
+#: The "recovery" objective also soft-bounds the zero-thrust coast from alpha_N over one orbit T,
+#: at T / this: inside r_max (in the terminal_distance group) and outside r_min (its own slack).
+#: Under HCW a horizon of N dt cannot see the secular along-track drift (from 20 km at rest the
+#: agent drifts ~100 km per orbit) nor a closing speed it cannot brake from: bounding the coast
+#: makes recovery kill the drift and approach on a passively safe path.  87 s at the paper's orbit.
+COAST_SAMPLES_PER_ORBIT = 64
+#: Recovery-only slack of the coast's keep-out rows.
+_COAST_KEEP_OUT = "coast_keep_out"
+#: Constraint groups each objective's status and holds leave out: "min_thrust_bound" makes the
+#: thrust bound its variable, "recovery" makes SOFT_GROUPS soft.
+IGNORED_GROUPS = {"inspection": (), "min_thrust_bound": ("thrust",), "recovery": SOFT_GROUPS}
+#: Drift samples per stage allowed for mpc.passive_safety_horizon_s (each one is a quadratic row).
+MAX_PASSIVE_SAMPLES = 500
 #: Thrust cost weights are given per kN^2; the program's thrust is in N.
 N2_PER_KN2 = 1e-6
 #: Decision variables hold velocity in m/s; the plant's is in km/s.
@@ -117,6 +139,12 @@ class MpcParams:
     # IPOPT "tol", its overall scaled NLP error; 1e-6 lets IPOPT stop at the
     # iteration limit on steps that ride the keep-out sphere, 1e-8 does not.
     ipopt_tolerance: float = 1e-8
+    # K: r_min also enforced at K sub-samples t_k + j dt/(K+1), j = 1..K, inside each interval
+    # (exact ZOH positions, linear in alpha_k and beta_k); 0 = the paper's samples only (eq. 25).
+    keep_out_between_samples: int = 0
+    # T_p, s: the zero-thrust drift from each planned state alpha_k, k = 1..N, stays outside r_min
+    # over [0, T_p], sampled every dt/(K+1); 0 = off (the paper).
+    passive_safety_horizon_s: float = 0.0
 
     def validate(self, prefix: str = "mpc") -> None:
         require_positive_int(f"{prefix}.horizon_steps", self.horizon_steps)
@@ -137,6 +165,8 @@ class MpcParams:
         require_positive(f"{prefix}.constraint_tolerance", self.constraint_tolerance)
         require_positive(f"{prefix}.optimality_tolerance", self.optimality_tolerance)
         require_positive(f"{prefix}.ipopt_tolerance", self.ipopt_tolerance)
+        require_non_negative_int(f"{prefix}.keep_out_between_samples", self.keep_out_between_samples)
+        require_non_negative(f"{prefix}.passive_safety_horizon_s", self.passive_safety_horizon_s)
 
 
 @dataclasses.dataclass
@@ -166,8 +196,8 @@ class MpcSolution:
     # Largest violation per constraint group at the returned plan, checked
     # independently of the solver (see ConstraintCheck.violations).
     violations: dict[str, float]
-    # Per group of ``violations``: met within tolerance (ConstraintCheck.holds); the
-    # "min_thrust_bound" objective leaves out "thrust", its bound being the variable.
+    # Per group of ``violations``: met within tolerance (ConstraintCheck.holds), without the
+    # objective's IGNORED_GROUPS ("thrust" for "min_thrust_bound", SOFT_GROUPS for "recovery").
     holds: dict[str, bool]
 
 
@@ -361,6 +391,60 @@ def _stacked_propagation(A: np.ndarray, B: np.ndarray, N: int) -> tuple[np.ndarr
     return np.vstack(powers), forced
 
 
+@dataclasses.dataclass(frozen=True)
+class SafetyRows:
+    """Position maps of the between-sample keep-out rows and the passive-safety rows, by exact ZOH.
+
+    Both sample on the grid h = dt/(K+1), K = mpc.keep_out_between_samples.
+    Shared by the program's rows and :class:`ConstraintCheck`, so both see the
+    same positions.
+    """
+
+    # (K, 3, 9), km from (km, km/s, N): r(t_k + j h) = between_samples[j - 1] @ [alpha_k; beta_k], j = 1..K.
+    between_samples: np.ndarray
+    # (L, 3, 6), km from (km, km/s): zero-thrust drift r(t_k + j h) = passive[j - 1] @ alpha_k, j = 1..L,
+    # L = ceil(T_p / h): the last sample is at or just past T_p.
+    passive: np.ndarray
+    sub_step_s: float  # h = dt/(K+1), s
+
+
+def safety_rows(plant: HcwPlantParams, params: MpcParams, time_step_s: float) -> SafetyRows | None:
+    """The rows of ``mpc.keep_out_between_samples`` and ``mpc.passive_safety_horizon_s``; None if both are off.
+
+    Raises ValueError if the passive horizon needs more than MAX_PASSIVE_SAMPLES drift samples per stage.
+    """
+    K, horizon = params.keep_out_between_samples, params.passive_safety_horizon_s
+    if K == 0 and horizon == 0:
+        return None
+    h = time_step_s / (K + 1)
+    samples = int(np.ceil(horizon / h - 1e-9))
+    if samples > MAX_PASSIVE_SAMPLES:
+        raise ValueError(
+            f"mpc.passive_safety_horizon_s = {horizon:g} s needs {samples} drift samples per stage at "
+            f"dt/(K+1) = {h:g} s; at most {MAX_PASSIVE_SAMPLES} (shorten it or raise time_step_s)"
+        )
+    return SafetyRows(
+        between_samples=sub_step_position_maps(plant, h, K),
+        passive=sub_step_position_maps(plant, h, samples)[:, :, :6],
+        sub_step_s=h,
+    )
+
+
+def sub_step_position_maps(plant: HcwPlantParams, step_s: float, count: int) -> np.ndarray:
+    """(count, 3, 9): r(t + j h) = maps[j - 1] @ [x(t); beta], j = 1..count, h = ``step_s``, thrust beta held (ZOH).
+
+    Exact: powers of the ZOH step of :func:`discretize_hcw`, x(t + j h) = A_h^j x(t) +
+    (sum_{i<j} A_h^i) B_h beta.  Columns 0-5 alone are the zero-thrust drift.
+    """
+    A_h, B_h = discretize_hcw(plant, step_s)
+    transition, forced, maps = np.eye(6), np.zeros((6, 3)), []
+    for _ in range(count):
+        forced = A_h @ forced + B_h
+        transition = A_h @ transition
+        maps.append(np.hstack([transition[:3], forced[:3]]))
+    return np.array(maps).reshape(count, 3, 9)
+
+
 class InspectionMpcProgram:
     """Builds the paper's MPC problem once and solves it for new data.
 
@@ -377,6 +461,28 @@ class InspectionMpcProgram:
             minimizes it, so the optimum u* is the smallest u_max for which
             the horizon is feasible (the value is then u*, in N).  Its
             default guess is :meth:`approach_plan`, not zero thrust.
+            "recovery" is the controller's always-solvable program: the
+            dynamics, the thrust bound and eq. 25 at the samples stay hard;
+            the terminal distance, the terminal covariance and the
+            between-sample and passive-safety rows (:data:`SOFT_GROUPS`) get
+            one slack each, penalized exactly (L1 over the groups, each slack
+            the group's largest scaled violation) with RECOVERY_PENALTY on
+            top of eq. 22.  It also bounds the zero-thrust coast from alpha_N
+            over one orbit (COAST_SAMPLES_PER_ORBIT samples), softly: inside
+            r_max (with the terminal distance) and outside r_min (a slack of
+            its own).  So from outside the feasible region it steers back
+            toward it without the myopia of an N dt horizon: it kills HCW's
+            secular drift and closes in on a path it can brake from.  Its
+            value is eq. 22 re-evaluated at the plan (ConstraintCheck.cost),
+            its status is checked on the hard rows only.
+
+    With ``params.keep_out_between_samples`` K > 0 every objective also keeps
+    |r| >= r_min at t_k + j dt/(K+1), j = 1..K, k = 0..N-1 (positions by exact
+    ZOH sub-steps, linear in alpha_k and beta_k, rows quadratic like eq. 25);
+    with ``params.passive_safety_horizon_s`` T_p > 0 the zero-thrust drift from
+    alpha_k, k = 1..N, at t_k + j dt/(K+1), j = 1..ceil(T_p (K+1)/dt), too
+    (alpha_0 is the measured state, which no plan can change).  See
+    :class:`SafetyRows`.
     """
 
     def __init__(
@@ -404,8 +510,12 @@ class InspectionMpcProgram:
         self._A, self._B = discretize_hcw(plant, time_step_s)
         self._propagation = _stacked_propagation(self._A, self._B, params.horizon_steps)
         self._num_channels = num_covariance_channels
+        self._safety = safety_rows(plant, self.params, time_step_s)
+        coast_step = plant.orbital_period_s / COAST_SAMPLES_PER_ORBIT
+        drift = sub_step_position_maps(plant, coast_step, COAST_SAMPLES_PER_ORBIT)[:, :, :6]
+        self._coast = drift if objective == "recovery" else None
+        self.check = ConstraintCheck((self._A, self._B), self._sensor, self._w, self.params, self._safety)
         self._build()
-        self.check = ConstraintCheck((self._A, self._B), self._sensor, self._w, self.params)
         # Positions of the variables in the program's vector, so that solve()
         # writes guesses and reads solutions by index rather than by Variable lookup.
         self._index = {
@@ -448,7 +558,7 @@ class InspectionMpcProgram:
         dynamics = np.hstack([A_scaled, B_scaled, -np.eye(6)])
         for k in range(N):
             prog.AddLinearEqualityConstraint(dynamics, np.zeros(6), np.concatenate([xi[k], u[k], xi[k + 1]]))
-        if self.objective == "inspection":
+        if self.objective != "min_thrust_bound":
             prog.AddBoundingBoxConstraint(-p.max_thrust_N, p.max_thrust_N, u.reshape(-1))
         else:
             bound = prog.NewContinuousVariables(1, "thrust_bound")
@@ -462,15 +572,70 @@ class InspectionMpcProgram:
             prog.AddLinearConstraint(np.hstack([-np.eye(flat.size), ones]), lower, upper, both)
             prog.AddBoundingBoxConstraint(0.0, 1e6, bound)
             prog.AddQuadraticCost(2.0 * np.eye(1), np.zeros(1), bound, is_convex=True)
+        soft = self.objective == "recovery"
+        # One slack per soft group, >= 0, penalized linearly: an exact (L1) penalty.
+        self._slacks = {}
+        if soft:
+            for name in SOFT_GROUPS + (_COAST_KEEP_OUT,):
+                self._slacks[name] = prog.NewContinuousVariables(1, name)[0]
+            slacks = np.array(list(self._slacks.values()))
+            prog.AddBoundingBoxConstraint(0.0, np.inf, slacks)
+            prog.AddLinearCost(np.full(len(slacks), RECOVERY_PENALTY), 0.0, slacks)
+
+        # Every distance row's Q is a Gram matrix (padded with zeros for a slack): positive semidefinite.
+        psd = QuadraticConstraint.HessianType.kPositiveSemidefinite
+
+        def outside(Q: np.ndarray, variables: np.ndarray, group: str) -> None:
+            # 0.5 z'Qz >= 1 (hard), or 0.5 z'Qz + slack >= 1 (soft).
+            if soft and group in self._slacks:
+                Q = np.pad(Q, ((0, 1), (0, 1)))
+                b = np.zeros(len(Q))
+                b[-1] = 1.0
+                prog.AddQuadraticConstraint(Q, b, 1.0, np.inf, np.append(variables, self._slacks[group]), psd)
+            else:
+                prog.AddQuadraticConstraint(Q, np.zeros(len(Q)), 1.0, np.inf, variables, psd)
+
         # Eq. 25 at k = 0 bounds alpha_0 = x(t_i), a fixed variable: a constant
         # row that stalls interior-point solvers when x(t_i) sits on the sphere.
         # It is enforced by ConstraintCheck, which sees all k = 0..N.
         for k in range(1, N + 1):
-            r = xi[k, :3]
-            prog.AddQuadraticConstraint(2.0 * np.eye(3) / p.min_distance_km**2, np.zeros(3), 1.0, np.inf, r)
-        prog.AddQuadraticConstraint(
-            2.0 * np.eye(3) / p.max_terminal_distance_km**2, np.zeros(3), -np.inf, 1.0, xi[N, :3]
-        )
+            outside(2.0 * np.eye(3) / p.min_distance_km**2, xi[k, :3], "min_distance")
+        if self._safety is not None:
+            # The same rows on the program's variables: [xi_k; u_k] = blockdiag(D^-1, I) [alpha_k; beta_k].
+            unscale = np.diag(np.concatenate([self._state_unit, np.ones(3)]))
+            for M in self._safety.between_samples:
+                Q = 2.0 * (M @ unscale).T @ (M @ unscale) / p.min_distance_km**2
+                for k in range(N):
+                    outside(Q, np.concatenate([xi[k], u[k]]), "between_samples_distance")
+            for M in self._safety.passive:
+                Q = 2.0 * (M @ D).T @ (M @ D) / p.min_distance_km**2
+                for k in range(1, N + 1):
+                    outside(Q, xi[k], "passive_safety_distance")
+        terminal = 2.0 * np.eye(3) / p.max_terminal_distance_km**2
+        if soft:
+            # |r_N|^2 / r_max^2 - slack <= 1.
+            slack = self._slacks["terminal_distance"]
+            prog.AddQuadraticConstraint(
+                np.pad(terminal, ((0, 1), (0, 1))),
+                np.array([0, 0, 0, -1.0]),
+                -np.inf,
+                1.0,
+                np.append(xi[N, :3], slack),
+                psd,
+            )
+            for M in self._coast:
+                gram = 2.0 * (M @ D).T @ (M @ D)
+                prog.AddQuadraticConstraint(
+                    np.pad(gram / p.max_terminal_distance_km**2, ((0, 1), (0, 1))),
+                    np.append(np.zeros(6), -1.0),
+                    -np.inf,
+                    1.0,
+                    np.append(xi[N], slack),
+                    psd,
+                )
+                outside(gram / p.min_distance_km**2, xi[N], _COAST_KEEP_OUT)
+        else:
+            prog.AddQuadraticConstraint(terminal, np.zeros(3), -np.inf, 1.0, xi[N, :3], psd)
         for k in range(N):
             r = xi[k + 1, :3]
             # Elementwise: numpy matmul on symbolic object arrays warns spuriously.
@@ -481,13 +646,17 @@ class InspectionMpcProgram:
                 residual = s[k + 1, c] - (log_v + sym.log(prior) - sym.log(prior + sym.exp(log_v)))
                 prog.AddConstraint(residual, 0.0, 0.0)
         terminal_trace = sum(m[c] * sym.exp(s[N, c]) for c in range(C))
-        prog.AddConstraint(terminal_trace / p.terminal_covariance_trace_km2, -np.inf, 1.0)
+        terminal_excess = terminal_trace / p.terminal_covariance_trace_km2
+        if soft:
+            terminal_excess = terminal_excess - self._slacks["terminal_covariance"]
+        prog.AddConstraint(terminal_excess, -np.inf, 1.0)
 
         R = p.control_weight_per_kN2 * N2_PER_KN2
-        if self.objective == "inspection" and R > 0:
+        eq22 = self.objective in ("inspection", "recovery")
+        if eq22 and R > 0:
             for k in range(N):
                 prog.AddQuadraticCost(2.0 * self._cost_scale * R * np.eye(3), np.zeros(3), u[k], is_convex=True)
-        if self.objective == "inspection" and S > 0:
+        if eq22 and S > 0:
             # Eq. 22 weights every tr(Gamma_k), k = 0..N, once; k = 0 is the constant added to J*.
             for k in range(1, N + 1):
                 prog.AddCost(self._cost_scale * S * sum(m[c] * sym.exp(s[k, c]) for c in range(C)))
@@ -540,12 +709,12 @@ class InspectionMpcProgram:
         distance = np.linalg.norm(state[:3])
         direction = state[:3] / distance if distance > 0 else np.array([1.0, 0.0, 0.0])
         thrust = np.linalg.lstsq(reach, radius * direction - drift, rcond=None)[0].reshape(N, 3)
-        return self._propagate(state, thrust)
+        return self.plan_from_thrust(state, thrust)
 
     def zero_thrust_plan(self, state: np.ndarray) -> MpcPlan:
         """The paper's first guess: the current state propagated with zero thrust."""
         N = self.params.horizon_steps
-        return self._propagate(np.asarray(state, float), np.zeros((N, 3)))
+        return self.plan_from_thrust(np.asarray(state, float), np.zeros((N, 3)))
 
     def shifted_plan(self, previous: MpcPlan, state: np.ndarray) -> MpcPlan:
         """Warm start after one step: drop beta_0, append zero thrust, re-propagate from ``state``.
@@ -554,9 +723,10 @@ class InspectionMpcProgram:
         consistent; in the nominal loop it equals the shifted previous states.
         """
         thrust = np.vstack([previous.thrust_N[1:], np.zeros((1, 3))])
-        return self._propagate(np.asarray(state, float), thrust)
+        return self.plan_from_thrust(np.asarray(state, float), thrust)
 
-    def _propagate(self, state: np.ndarray, thrust: np.ndarray) -> MpcPlan:
+    def plan_from_thrust(self, state: np.ndarray, thrust: np.ndarray) -> MpcPlan:
+        """The plan that holds ``thrust`` ((N, 3), N) from ``state`` (km, km/s), by the prediction model."""
         free, forced = self._propagation
         states = (free @ state + forced @ thrust.reshape(-1)).reshape(-1, 6)
         return MpcPlan(states=states, thrust_N=thrust.copy())
@@ -577,9 +747,9 @@ class InspectionMpcProgram:
         variances, multiplicities = covariance_channels(covariance_blocks, self._num_channels)
         if guess is None:
             guess = (
-                self.zero_thrust_plan(state)
-                if self.objective == "inspection"
-                else self.approach_plan(state, float(multiplicities.sum()))
+                self.approach_plan(state, float(multiplicities.sum()))
+                if self.objective == "min_thrust_bound"
+                else self.zero_thrust_plan(state)
             )
         scaled_state = state / self._state_unit
         self._initial_state.evaluator().set_bounds(scaled_state, scaled_state)
@@ -600,6 +770,20 @@ class InspectionMpcProgram:
         if self.objective == "min_thrust_bound":
             bound_guess = max(float(np.abs(guess.thrust_N).max()), self.params.max_thrust_N)
             prog.SetDecisionVariableValueInVector(self._thrust_bound, [bound_guess], initial_guess)
+        if self._slacks:
+            # Each slack starts at its group's scaled violation along the guess, so the guess is feasible.
+            excess = self.check.scaled_excess(
+                MpcPlan(guess_states, guess.thrust_N), guess_channels[-1] @ multiplicities
+            )
+            coast = np.einsum("jab,b->ja", self._coast, guess_states[-1])
+            squared = np.einsum("ja,ja->j", coast, coast)
+            p = self.params
+            excess["terminal_distance"] = max(
+                excess["terminal_distance"], squared.max() / p.max_terminal_distance_km**2 - 1
+            )
+            excess[_COAST_KEEP_OUT] = 1 - squared.min() / p.min_distance_km**2
+            for name, slack in self._slacks.items():
+                prog.SetDecisionVariableValueInVector(slack, max(0.0, excess.get(name, 0.0)), initial_guess)
 
         start = time.perf_counter()
         result = self._solver.Solve(prog, initial_guess, self._options)
@@ -622,10 +806,13 @@ class InspectionMpcProgram:
             covariance_blocks,
             plan,
             map_solution_result(solution_result),
-            ("thrust",) if self.objective == "min_thrust_bound" else (),
+            IGNORED_GROUPS[self.objective],
         )
         if self.objective == "inspection":
             value, trace = self.check.reported(status, covariance_blocks, plan, value, trace)
+        elif self.objective == "recovery":
+            # The penalty objective is no plan's eq. 22; the value is.
+            value, trace = self.check.cost_and_trace(covariance_blocks, plan)
         return MpcSolution(
             plan=plan,
             covariance_trace_km2=trace,
@@ -651,15 +838,26 @@ class ConstraintCheck:
         sensor: measurement noise model (zeta, eps in km^2).
         process_noise_km2: w, km^2.
         params: the bounds (km, N, km^2) and the constraint tolerance.
+        safety: the between-sample and passive-safety rows (:func:`safety_rows`),
+            checked as the groups "between_samples_distance" and
+            "passive_safety_distance" (km); None checks eqs. 23-33 only, as the
+            paper poses them (the literal transcription's check), and leaves
+            both groups out of :meth:`violations`.
     """
 
     def __init__(
-        self, dynamics: tuple[np.ndarray, np.ndarray], sensor: SensorParams, process_noise_km2: float, params: MpcParams
+        self,
+        dynamics: tuple[np.ndarray, np.ndarray],
+        sensor: SensorParams,
+        process_noise_km2: float,
+        params: MpcParams,
+        safety: SafetyRows | None = None,
     ):
         self._A, self._B = dynamics
         self._sensor = sensor
         self._w = float(process_noise_km2)
         self.params = params
+        self.safety = safety
 
     def assess(
         self,
@@ -686,23 +884,28 @@ class ConstraintCheck:
             return SolverStatus.INFEASIBLE
         return reported
 
-    def violations(self, state: np.ndarray, covariance_blocks: np.ndarray, plan: MpcPlan) -> dict[str, float]:
+    def violations(
+        self, state: np.ndarray, covariance_blocks: np.ndarray, plan: MpcPlan, trace: np.ndarray | None = None
+    ) -> dict[str, float]:
         """Largest violation of each constraint group at ``plan``, in the constraint's unit.
 
         Checked independently of the solver: the covariance is propagated
         through the Kalman map (eq. 32) of every block along the plan's
         positions (:func:`drake_inspect.kalman.covariance_traces`), not through
-        the program's channels.  Keys: initial_state (km, km/s), dynamics_position (km),
-        dynamics_velocity (km/s), thrust (N), min_distance (km),
-        terminal_distance (km), terminal_covariance (km^2).  Zero means
-        satisfied.
+        the program's channels; ``trace``, if given, is that propagation's
+        :meth:`covariance_trace` (it saves doing it twice).  Keys: initial_state (km, km/s),
+        dynamics_position (km), dynamics_velocity (km/s), thrust (N), min_distance (km),
+        terminal_distance (km), terminal_covariance (km^2) and, with safety rows,
+        between_samples_distance and passive_safety_distance (km, below r_min at
+        the sub-samples of :meth:`between_sample_positions` and :meth:`passive_positions`).
+        Zero means satisfied.
         """
         p = self.params
         states, thrust = plan.states, plan.thrust_N
         distances = np.sqrt(np.einsum("ij,ij->i", states[:, :3], states[:, :3]))
         dynamics = np.abs(states[:-1] @ self._A.T + thrust @ self._B.T - states[1:]).max(axis=0).tolist()
-        terminal_trace = self.covariance_trace(covariance_blocks, plan)[-1]
-        return {
+        terminal_trace = (self.covariance_trace(covariance_blocks, plan) if trace is None else trace)[-1]
+        violations = {
             "initial_state": float(np.abs(states[0] - state).max()),
             "dynamics_position": max(dynamics[:3]),
             "dynamics_velocity": max(dynamics[3:]),
@@ -711,6 +914,46 @@ class ConstraintCheck:
             "terminal_distance": max(0.0, float(distances[-1]) - p.max_terminal_distance_km),
             "terminal_covariance": max(0.0, float(terminal_trace) - p.terminal_covariance_trace_km2),
         }
+        if self.safety is not None:
+            for name, positions in (
+                ("between_samples_distance", self.between_sample_positions(plan)),
+                ("passive_safety_distance", self.passive_positions(plan)),
+            ):
+                closest = float(np.linalg.norm(positions, axis=-1).min()) if positions.size else np.inf
+                violations[name] = max(0.0, p.min_distance_km - closest)
+        return violations
+
+    def between_sample_positions(self, plan: MpcPlan) -> np.ndarray:
+        """(N, K, 3) km: r(t_k + j dt/(K+1)), j = 1..K, along ``plan`` (its states and held thrust)."""
+        stages = np.hstack([plan.states[:-1], plan.thrust_N])
+        return np.einsum("jab,kb->kja", self.safety.between_samples, stages)
+
+    def passive_positions(self, plan: MpcPlan) -> np.ndarray:
+        """(N, L, 3) km: the zero-thrust drift from alpha_k, k = 1..N, at j dt/(K+1), j = 1..L."""
+        return np.einsum("jab,kb->kja", self.safety.passive, plan.states[1:])
+
+    def scaled_excess(self, plan: MpcPlan, terminal_trace_km2: float) -> dict[str, float]:
+        """Per soft group, how far ``plan`` is past its bound in the program's scaled units (> 0: violated).
+
+        Terminal distance |r_N|^2/r_max^2 - 1, terminal covariance tr Gamma_N/Gamma_f - 1 (with the
+        given trace), keep-out rows 1 - |r|^2/r_min^2 at their closest sub-sample: the recovery
+        program's slacks, as they must start for ``plan`` to be feasible.
+        """
+        p = self.params
+        excess = {
+            "terminal_distance": float(plan.states[-1, :3] @ plan.states[-1, :3]) / p.max_terminal_distance_km**2 - 1,
+            "terminal_covariance": terminal_trace_km2 / p.terminal_covariance_trace_km2 - 1,
+        }
+        if self.safety is not None:
+            for name, positions in (
+                ("between_samples_distance", self.between_sample_positions(plan)),
+                ("passive_safety_distance", self.passive_positions(plan)),
+            ):
+                if positions.size:
+                    excess[name] = (
+                        1 - float(np.einsum("...i,...i->...", positions, positions).min()) / p.min_distance_km**2
+                    )
+        return excess
 
     def holds(self, violations: dict[str, float], ignore: tuple[str, ...] = ()) -> dict[str, bool]:
         """Per constraint group of :meth:`violations`: is it met within tolerance?
@@ -729,8 +972,17 @@ class ConstraintCheck:
             "min_distance": p.min_distance_km,
             "terminal_distance": p.max_terminal_distance_km,
             "terminal_covariance": p.terminal_covariance_trace_km2,
+            "between_samples_distance": p.min_distance_km,
+            "passive_safety_distance": p.min_distance_km,
         }
         return {name: value <= tolerance * scale[name] for name, value in violations.items() if name not in ignore}
+
+    def evaluate(
+        self, state: np.ndarray, covariance_blocks: np.ndarray, plan: MpcPlan, ignore: tuple[str, ...] = ()
+    ) -> tuple[dict[str, bool], float, np.ndarray]:
+        """(:meth:`holds`, :meth:`cost`, :meth:`covariance_trace`) of ``plan`` from one Kalman propagation."""
+        cost, trace = self.cost_and_trace(covariance_blocks, plan)
+        return self.holds(self.violations(state, covariance_blocks, plan, trace), ignore), cost, trace
 
     def reported(
         self, status: SolverStatus, covariance_blocks: np.ndarray, plan: MpcPlan, value: float, trace: np.ndarray

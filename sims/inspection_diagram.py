@@ -9,6 +9,11 @@ directory and prints a short summary.  --meshcat also writes animation.html, a
 3-D Meshcat animation of the run that opens from disk with no server and no
 network; --meshcat-live draws the run in a Meshcat server while it goes, prints
 its URL and, on a terminal, waits for Enter before exiting.
+Exit codes: 0 done; 2 bad input (one line on stderr); 3 the run was unsafe
+(ClosedLoopRun.safety_failures: the agent inside r_min at a sample; recovery
+plans at more than 10% of the steps; with mpc.keep_out_between_samples > 0,
+the continuous trajectory more than 1 m inside r_min): every output is written,
+then one line on stderr says why.
 """
 
 from __future__ import annotations
@@ -100,6 +105,7 @@ def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
         ("solver", s["solver"]),
         (f"steps (dt = {run.scenario.time_step_s:g} s)", s["steps"]),
         ("solver status counts", ", ".join(f"{k}={v}" for k, v in s["solver_status_counts"].items() if v)),
+        ("plan followed", ", ".join(f"{k}={v}" for k, v in s["plan_source_counts"].items() if v)),
         ("solve time median / max [ms]", f"{1e3 * s['solve_time_median_s']:.1f} / {1e3 * s['solve_time_max_s']:.1f}"),
         (
             "total delta-v |F|_2 / per axis |F|_1 [m/s]",
@@ -110,6 +116,7 @@ def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
             "min distance samples / continuous [km]",
             f"{s['min_distance_at_samples_km']:.6f} / {s['min_distance_continuous_km']:.6f}",
         ),
+        ("final distance [km]", f"{s['final_distance_km']:.6f}"),
         ("max |thrust| per axis [N]", f"{s['max_thrust_N']:.6f}"),
         ("final measurement variance [km^2]", f"{s['final_measurement_variance_km2']:.4g}"),
         ("final covariance trace [km^2]", f"{s['final_covariance_trace_km2']:.4g}"),
@@ -170,6 +177,10 @@ def _run(args) -> int:
         print("\n".join(scene_legend_lines(scene, animation_params)))
         if sys.stdin.isatty():
             input("Press Enter to exit (the Meshcat server stops). ")
+    failures = run.safety_failures()
+    if failures:
+        print("unsafe: " + "; ".join(failures), file=sys.stderr)
+        return 3
     return 0
 
 
