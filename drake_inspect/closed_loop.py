@@ -39,6 +39,10 @@ _UPPER_TRIANGLE = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 #: (20 km out) or with a horizon too short for the constraints, the whole run.  The nominal paper
 #: run has none; a short disturbance, a few steps, stays below 10% of a 93-step orbit.
 MAX_RECOVERY_SHARE = 0.10
+#: With mpc.keep_out_between_samples > 0 the scenario asks for continuous keep-out: a continuous
+#: trajectory more than this inside r_min (km) means K is too small for dt (the sub-samples are
+#: too far apart at the speeds flown), and the run counts as unsafe.
+CONTINUOUS_KEEP_OUT_MARGIN_KM = 1e-3
 #: Sub-steps per dt for the continuous trajectory between samples (1 s at dt = 60 s).
 _DENSE_SUBSTEPS = 60
 #: The plant is integrated to this relative accuracy (the MPC's model is exact).
@@ -143,13 +147,26 @@ class ClosedLoopRun:
         return float(np.isin(self.plan_source, words).mean())
 
     def safety_failures(self) -> list[str]:
-        """What makes this run unsafe (empty if nothing): inside r_min at a sample, too much recovery."""
+        """What makes this run unsafe, one phrase each (empty if nothing).
+
+        Inside r_min at a sample (beyond the check's tolerance); with
+        keep_out_between_samples > 0, the continuous trajectory more than
+        CONTINUOUS_KEEP_OUT_MARGIN_KM inside r_min; recovery or last-resort
+        plans at more than MAX_RECOVERY_SHARE of the steps.
+        """
         failures = []
         if self.samples_inside_r_min:
             closest = float(np.linalg.norm(self.states[:, :3], axis=1).min())
             failures.append(
                 f"{self.samples_inside_r_min} sample(s) inside r_min = {1e3 * self.scenario.mpc.min_distance_km:g} m "
                 f"(closest {1e3 * closest:.1f} m)"
+            )
+        mpc = self.scenario.mpc
+        continuous = float(np.linalg.norm(self.dense_positions_km, axis=1).min())
+        if mpc.keep_out_between_samples > 0 and continuous < mpc.min_distance_km - CONTINUOUS_KEEP_OUT_MARGIN_KM:
+            failures.append(
+                f"the continuous trajectory reaches {1e3 * continuous:.1f} m, inside r_min between the "
+                f"{mpc.keep_out_between_samples} sub-samples per dt (raise mpc.keep_out_between_samples)"
             )
         if self.recovery_share > MAX_RECOVERY_SHARE:
             failures.append(

@@ -1,19 +1,24 @@
 """The paper's closed loop, end to end (sims/inspection_diagram.py)."""
 
 import csv
+import dataclasses
 import json
 import re
+from pathlib import Path
 
 import inspection_diagram
 import numpy as np
 import pytest
 import test_scenario
 
-from drake_inspect.closed_loop import TRAJECTORY_COLUMNS
+from drake_inspect.closed_loop import MAX_RECOVERY_SHARE, TRAJECTORY_COLUMNS
 from drake_inspect.inspection_loop import BuildInspectionDiagram
 from drake_inspect.kalman import covariance_step, vector_to_blocks
+from drake_inspect.mpc_controller import PlanSource
 from drake_inspect.mpc_program import SolverStatus
-from drake_inspect.scenario import Scenario
+from drake_inspect.scenario import Scenario, load_scenario
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "sims" / "scenarios"
 
 PAPER_MEASUREMENT_VARIANCE_KM2 = 3.5e-8  # zeta r_min^2 + eps, the paper's plateau
 
@@ -86,6 +91,7 @@ def test_outputs_files(tmp_path):
     assert len(rows) == 1 + 10
     assert float(rows[1][0]) == 0.0 and float(rows[2][0]) == 60.0
     np.testing.assert_allclose([float(v) for v in rows[1][7:10]], run.thrust_N[0])
+    assert [row[TRAJECTORY_COLUMNS.index("plan_source")] for row in rows[1:]] == run.plan_source.tolist()
     summary = json.loads((tmp_path / "summary.json").read_text())
     for key in [
         "drake_version", "total_delta_v_m_s", "time_to_within_1pct_of_r_min_s", "final_covariance_trace_km2",
@@ -98,6 +104,8 @@ def test_outputs_files(tmp_path):
     np.testing.assert_allclose(summary["total_delta_v_m_s"], dt * np.linalg.norm(run.thrust_N, axis=1).sum())
     np.testing.assert_allclose(summary["total_delta_v_per_axis_sum_m_s"], dt * np.abs(run.thrust_N).sum())
     assert summary["solver_status_counts"]["CONVERGED"] == 10
+    assert summary["plan_source_counts"] == {"solved": 10, "fallback": 0, "recovery": 0, "last_resort": 0}
+    assert summary["safety_failures"] == [] and summary["samples_inside_r_min"] == 0
     assert summary["min_distance_continuous_km"] <= summary["min_distance_at_samples_km"]
     for path in paths:
         assert path.exists() and path.stat().st_size > 0
@@ -142,3 +150,85 @@ def test_cli_rejects_every_bad_scenario_with_one_line(tmp_path, capsys, text, me
     assert inspection_diagram.main(["--scenario", str(bad), "--output-dir", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.search(message, err[0]) and err[0].startswith("error: ")
+
+
+def test_paper_run_with_keep_out_between_samples_stays_outside_between_samples():
+    """The issue's target: with K = 4 the continuous trajectory stays within 1 m of r_min (paper: 43.6 m)."""
+    run = inspection_diagram.simulate(load_scenario(SCENARIOS / "safe.yaml"))
+    summary = run.summary()
+    r_min = run.scenario.mpc.min_distance_km
+    assert run.scenario.mpc.keep_out_between_samples == 4
+    assert summary["min_distance_continuous_km"] >= r_min - 1e-3
+    assert summary["min_distance_at_samples_km"] >= r_min * (1 - 1e-5)
+    assert summary["safety_failures"] == []
+    # The approach still reaches the sphere and the covariance bound (the paper's behaviour).
+    assert summary["time_to_within_1pct_of_r_min_s"] <= 600.0
+    assert summary["final_covariance_trace_km2"] <= run.scenario.mpc.terminal_covariance_trace_km2
+
+
+def test_every_new_scenario_keeps_out_between_samples():
+    for path in SCENARIOS.glob("*.yaml"):
+        expected = 0 if path.name == "paper.yaml" else 4
+        assert load_scenario(path).mpc.keep_out_between_samples == expected, path.name
+
+
+def _stderr_after_progress(capsys):
+    """stderr without the progress bar's final line (the script's terminal UI, drawn before the outputs)."""
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines[0].startswith("closed loop: [")
+    return lines[1:]
+
+
+def test_cli_exits_3_after_writing_everything_when_recovery_dominates(tmp_path, capsys):
+    # N = 1 cannot meet the terminal covariance bound from 1 km: recovery plans at every early step.
+    scenario = tmp_path / "short_horizon.yaml"
+    scenario.write_text("mpc:\n  horizon_steps: 1\n")
+    out = tmp_path / "out"
+    code = inspection_diagram.main(
+        ["--scenario", str(scenario), "--duration", "600", "--no-plots", "--output-dir", str(out)]
+    )
+    assert code == 3
+    err = _stderr_after_progress(capsys)
+    assert len(err) == 1 and err[0].startswith("unsafe: recovery or last-resort plans at")
+    summary = json.loads((out / "summary.json").read_text())
+    counts = summary["plan_source_counts"]
+    assert sum(counts.values()) == summary["steps"] == 10
+    assert (counts["recovery"] + counts["last_resort"]) / 10 > MAX_RECOVERY_SHARE
+    assert summary["recovery_share"] == pytest.approx((counts["recovery"] + counts["last_resort"]) / 10)
+    with open(out / "trajectory.csv") as stream:
+        sources = [row["plan_source"] for row in csv.DictReader(stream)]
+    assert sources.count("recovery") + sources.count("last_resort") == counts["recovery"] + counts["last_resort"]
+    # Recovery keeps the agent outside r_min at every sample meanwhile.
+    assert summary["samples_inside_r_min"] == 0
+
+
+def test_cli_exits_3_when_the_agent_is_inside_r_min_at_a_sample(tmp_path, capsys, monkeypatch):
+    simulate = inspection_diagram.simulate
+
+    def inside_at_one_sample(*args, **kwargs):
+        run = simulate(*args, **kwargs)
+        states = run.states.copy()
+        states[2, :3] *= 0.9 * run.scenario.mpc.min_distance_km / np.linalg.norm(states[2, :3])
+        return dataclasses.replace(run, states=states)
+
+    monkeypatch.setattr(inspection_diagram, "simulate", inside_at_one_sample)
+    code = inspection_diagram.main(["--duration", "180", "--no-plots", "--output-dir", str(tmp_path)])
+    assert code == 3
+    err = _stderr_after_progress(capsys)
+    assert len(err) == 1 and err[0] == "unsafe: 1 sample(s) inside r_min = 50 m (closest 45.0 m)"
+    assert json.loads((tmp_path / "summary.json").read_text())["samples_inside_r_min"] == 1
+
+
+def test_a_continuous_dip_counts_as_unsafe_only_where_between_samples_was_asked_for():
+    run = inspection_diagram.simulate(Scenario(), duration_s=180.0)
+    dense = run.dense_positions_km.copy()
+    dense[5] = [0.0, 0.045, 0.0]
+    paper = dataclasses.replace(run, dense_positions_km=dense)
+    assert paper.safety_failures() == []
+    scenario = dataclasses.replace(run.scenario, mpc=dataclasses.replace(run.scenario.mpc, keep_out_between_samples=4))
+    asked = dataclasses.replace(paper, scenario=scenario)
+    assert (
+        len(asked.safety_failures()) == 1
+        and "45.0 m, inside r_min between the 4 sub-samples" in asked.safety_failures()[0]
+    )
+    assert {s.word for s in PlanSource} == {"solved", "fallback", "recovery", "last_resort"}

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 from pydrake.solvers import SolutionResult
 
-from drake_inspect.hcw_plant import HcwPlantParams, natural_motion_circumnavigation
+from drake_inspect.closed_loop import dense_trajectory
+from drake_inspect.hcw_plant import HcwPlantParams, clohessy_wiltshire_stm, natural_motion_circumnavigation
 from drake_inspect.mpc_program import (
     SNOPT_FULL_MEMORY_MAX_VARIABLES,
     InspectionMpcProgram,
@@ -14,6 +15,7 @@ from drake_inspect.mpc_program import (
     map_solution_result,
     solver_options,
 )
+from drake_inspect.scenario import Scenario
 from drake_inspect.target_sensor import SensorParams
 
 IDENTITY_BLOCKS = np.tile(np.eye(3), (8, 1, 1))
@@ -224,3 +226,72 @@ def test_long_horizons_on_the_keep_out_sphere_converge_with_the_dense_hessian():
     assert long_horizon.status == SolverStatus.CONVERGED and long_horizon.iterations < 200
     options = solver_options(MpcParams(), "snopt", "unused.out", SNOPT_FULL_MEMORY_MAX_VARIABLES + 1)
     assert "Hessian full memory" not in options.options["SNOPT"]
+
+
+def test_between_sample_rows_match_the_dense_zoh_positions():
+    dut = make_program(keep_out_between_samples=4)
+    solution = dut.solve(table1_state(), IDENTITY_BLOCKS)
+    assert solution.status == SolverStatus.CONVERGED and solution.holds["between_samples_distance"]
+    plan, N = solution.plan, dut.horizon_steps
+    rows = dut.check.between_sample_positions(plan)
+    assert rows.shape == (N, 4, 3)
+    # The closed loop's dense trajectory (1 s ZOH sub-steps at dt = 60 s) under the plan's thrust:
+    # sub-sample j of interval k, at t_k + 12 j s, is its sample 60 k + 12 j.
+    scenario = Scenario()
+    times = 60.0 * np.arange(N)
+    _, dense = dense_trajectory(scenario, times, plan.states[:-1], plan.thrust_N, 60.0 * N)
+    for j in range(1, 5):
+        np.testing.assert_allclose(rows[:, j - 1], dense[60 * np.arange(N) + 12 * j], atol=1e-9)
+    # The check's group is the distance of the closest of those positions below r_min.
+    closest = np.linalg.norm(rows, axis=-1).min()
+    assert solution.violations["between_samples_distance"] == max(0.0, 0.05 - closest)
+    assert closest >= 0.05 * (1 - 1e-5)
+
+
+def test_passive_safety_rows_match_a_zero_thrust_propagation():
+    dut = make_program(keep_out_between_samples=1, passive_safety_horizon_s=300.0)
+    plan = dut.plan_from_thrust(table1_state(), np.full((dut.horizon_steps, 3), 0.3))
+    drift = dut.check.passive_positions(plan)
+    # Every dt/(K+1) = 30 s up to 300 s: 10 samples per planned state alpha_1..alpha_N.
+    assert drift.shape == (dut.horizon_steps, 10, 3)
+    n = HcwPlantParams().mean_motion_rad_s
+    for j in range(1, 11):
+        expected = plan.states[1:] @ clohessy_wiltshire_stm(n, 30.0 * j).T
+        np.testing.assert_allclose(drift[:, j - 1], expected[:, :3], atol=1e-9)
+    violations = dut.check.violations(table1_state(), IDENTITY_BLOCKS, plan)
+    closest = np.linalg.norm(drift, axis=-1).min()
+    assert violations["passive_safety_distance"] == max(0.0, 0.05 - closest)
+
+
+def test_passive_safety_solution_keeps_its_drift_outside_r_min():
+    # Table 1's first horizon: the plan without passive safety ends on drifts that cross the sphere.
+    state = table1_state()
+    plain = make_program(keep_out_between_samples=1)
+    passive = make_program(keep_out_between_samples=1, passive_safety_horizon_s=300.0)
+    plain_plan = plain.solve(state, IDENTITY_BLOCKS).plan
+    assert passive.check.violations(state, IDENTITY_BLOCKS, plain_plan)["passive_safety_distance"] > 1e-3
+    safe = passive.solve(state, IDENTITY_BLOCKS)
+    assert all(safe.holds.values()), safe.violations
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("keep_out_between_samples", -1, "mpc.keep_out_between_samples must be an integer >= 0"),
+        ("keep_out_between_samples", 1.5, "mpc.keep_out_between_samples must be an integer >= 0"),
+        ("passive_safety_horizon_s", -1.0, "mpc.passive_safety_horizon_s must be >= 0"),
+        ("passive_safety_horizon_s", float("nan"), "mpc.passive_safety_horizon_s must be finite"),
+    ],
+)
+def test_safety_fields_are_validated(field, value, message):
+    with pytest.raises(ValueError, match=message):
+        MpcParams(**{field: value}).validate()
+
+
+def test_a_passive_horizon_with_too_many_samples_is_refused():
+    with pytest.raises(ValueError, match=r"mpc.passive_safety_horizon_s = 86400 s needs 1440 drift samples"):
+        make_program(passive_safety_horizon_s=86400.0)
+    # Off, the check has no safety groups at all (it does not report rows it does not check).
+    assert "between_samples_distance" not in make_program().check.violations(
+        table1_state(), IDENTITY_BLOCKS, make_program().zero_thrust_plan(table1_state())
+    )

@@ -36,6 +36,8 @@ mpc:
   constraint_tolerance: 1.0e-06            # on the scaled constraints
   optimality_tolerance: 1.0e-06            # SNOPT major optimality tolerance
   ipopt_tolerance: 1.0e-08                 # IPOPT tol
+  keep_out_between_samples: 0              # K: r_min also at K sub-samples per dt (0: the paper, samples only)
+  passive_safety_horizon_s: 0.0            # T_p [s]: zero-thrust drift from each planned state outside r_min (0: off)
 faults:                                    # none in the paper
   measurement_dropout_probability: 0.0     # p: each sample (all points) lost with this probability
   thruster_efficiency: 1.0                 # eta [-]: applied thrust eta u, unknown to the controller

@@ -1,0 +1,7 @@
+# The paper's Table 1 scenario, made safe between samples: the keep-out sphere is enforced at
+# four sub-samples of every 60 s interval as well (every 12 s), so the continuous trajectory
+# stays outside r_min (the paper's samples-only constraint dips to 43.6 m inside the 50 m sphere).
+# Every other field keeps paper.yaml's value.  Units: km, km/s, s, N.
+mpc:
+  keep_out_between_samples: 4              # K: r_min at t_k + j dt/5, j = 1..4
+  passive_safety_horizon_s: 0.0            # T_p [s]: off (optional; costs solve time, see the README)
