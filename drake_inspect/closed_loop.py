@@ -40,8 +40,8 @@ _UPPER_TRIANGLE = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 #: run has none; a short disturbance, a few steps, stays below 10% of a 93-step orbit.
 MAX_RECOVERY_SHARE = 0.10
 #: With mpc.keep_out_between_samples > 0 the scenario asks for continuous keep-out: a continuous
-#: trajectory more than this inside r_min (km) means K is too small for dt (the sub-samples are
-#: too far apart at the speeds flown), and the run counts as unsafe.
+#: trajectory more than this inside r_min (km) counts as unsafe (K too small for dt, the sub-samples
+#: too far apart at the speeds flown; or a plant that does not fly the plan: faults, navigation error).
 CONTINUOUS_KEEP_OUT_MARGIN_KM = 1e-3
 #: Sub-steps per dt for the continuous trajectory between samples (1 s at dt = 60 s).
 _DENSE_SUBSTEPS = 60
@@ -165,8 +165,9 @@ class ClosedLoopRun:
         continuous = float(np.linalg.norm(self.dense_positions_km, axis=1).min())
         if mpc.keep_out_between_samples > 0 and continuous < mpc.min_distance_km - CONTINUOUS_KEEP_OUT_MARGIN_KM:
             failures.append(
-                f"the continuous trajectory reaches {1e3 * continuous:.1f} m, inside r_min between the "
-                f"{mpc.keep_out_between_samples} sub-samples per dt (raise mpc.keep_out_between_samples)"
+                f"the continuous trajectory reaches {1e3 * continuous:.1f} m, inside r_min between samples "
+                f"despite {mpc.keep_out_between_samples} sub-samples per dt (too sparse for dt, or the plant "
+                "differs from the prediction: faults, navigation error)"
             )
         if self.recovery_share > MAX_RECOVERY_SHARE:
             failures.append(

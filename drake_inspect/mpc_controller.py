@@ -10,7 +10,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from drake_inspect.covariance_estimator import EstimatorParams
 from drake_inspect.hcw_plant import HcwPlantParams
 from drake_inspect.kalman import vector_to_blocks
-from drake_inspect.mpc_program import InspectionMpcProgram, MpcParams, MpcPlan
+from drake_inspect.mpc_program import STATE_GROUPS, InspectionMpcProgram, MpcParams, MpcPlan
 from drake_inspect.target_sensor import SensorParams
 
 
@@ -73,8 +73,10 @@ class InspectionMpcController(LeafSystem):
        from x(t_i).  Each counts only if it passes the independent
        :class:`~drake_inspect.mpc_program.ConstraintCheck` from the CURRENT
        state and P(t_i): every constraint group within tolerance, including
-       the between-sample and passive-safety rows when they are on.  A fallback
-       that passed yesterday but no longer does is not followed.
+       the between-sample and passive-safety rows when they are on, but not the
+       measured state's own keep-out (k = 0, which no plan changes; it still
+       counts in solver_status).  A fallback that passed at t_{i-1} but no
+       longer does is not followed.
     2. Of the candidates that pass, the cheaper by eq. 22 is followed (the
        solve's J*, or eq. 22 re-evaluated by ConstraintCheck.cost where it did
        not converge, against ConstraintCheck.cost of the fallback); a tie goes
@@ -106,8 +108,8 @@ class InspectionMpcController(LeafSystem):
     Outputs: ``thrust`` (3, N); ``value`` eq. 22 of the plan followed (includes
     S tr Gamma_0: J* where the solve converged and was followed, else
     ConstraintCheck.cost of the plan followed); ``solver_status`` (NaN before
-    the first solve); ``solve_time`` (s) and ``iterations``, of the main solve
-    plus the recovery solve when one ran; ``planned_states`` ((N+1)*6, km and
+    the first solve); ``solve_time`` (s) and ``iterations`` of the main solve
+    (a recovery solve, where one runs, comes on top); ``planned_states`` ((N+1)*6, km and
     km/s, row k = alpha_k), ``planned_thrust`` (N*3, N) and
     ``planned_covariance_trace`` (N+1, km^2) of the plan followed;
     ``plan_source`` (:class:`PlanSource` number; NaN before the first solve).
@@ -240,18 +242,15 @@ class InspectionMpcController(LeafSystem):
             )
             fallback = program.shifted_plan(previous, state)
         solution = program.solve(state, blocks, fallback)
-        solve_time, iterations = solution.solve_time_s, solution.iterations
         source, plan, value, trace = None, None, None, None
-        if all(solution.holds.values()):
+        if all(holds for name, holds in solution.holds.items() if name not in STATE_GROUPS):
             source, plan, value, trace = PlanSource.SOLVED, solution.plan, solution.value, solution.covariance_trace_km2
         if fallback is not None:
-            holds, cost, fallback_trace = check.evaluate(state, blocks, fallback)
+            holds, cost, fallback_trace = check.evaluate(state, blocks, fallback, STATE_GROUPS)
             if all(holds.values()) and (source is None or cost < value):
                 source, plan, value, trace = PlanSource.FALLBACK, fallback, cost, fallback_trace
         if source is None:
             recovery = self._recovery.solve(state, blocks, fallback)
-            solve_time += recovery.solve_time_s
-            iterations += max(recovery.iterations, 0)
             if all(recovery.holds.values()):
                 source, plan = PlanSource.RECOVERY, recovery.plan
             else:
@@ -269,8 +268,8 @@ class InspectionMpcController(LeafSystem):
         put(self._thrust_index, np.clip(plan.thrust_N[0], -self._max_thrust, self._max_thrust))
         put_scalar(self._value_index, value)
         put_scalar(self._status_index, int(solution.status))
-        put_scalar(self._solve_time_index, solve_time)
-        put_scalar(self._iterations_index, iterations)
+        put_scalar(self._solve_time_index, solution.solve_time_s)
+        put_scalar(self._iterations_index, solution.iterations)
         put(self._plan_states_index, plan.states)
         put(self._plan_thrust_index, plan.thrust_N)
         put(self._plan_trace_index, trace)

@@ -72,8 +72,11 @@ COAST_SAMPLES_PER_ORBIT = 64
 #: Recovery-only slack of the coast's keep-out rows.
 _COAST_KEEP_OUT = "coast_keep_out"
 #: Constraint groups each objective's status and holds leave out: "min_thrust_bound" makes the
-#: thrust bound its variable, "recovery" makes SOFT_GROUPS soft.
-IGNORED_GROUPS = {"inspection": (), "min_thrust_bound": ("thrust",), "recovery": SOFT_GROUPS}
+#: thrust bound its variable, "recovery" makes SOFT_GROUPS soft and judges only its plan (not the state).
+IGNORED_GROUPS = {"inspection": (), "min_thrust_bound": ("thrust",), "recovery": SOFT_GROUPS + ("initial_distance",)}
+#: Groups that say nothing about a plan (the measured state's own keep-out): a controller choosing
+#: between plans leaves them out, and solver_status keeps them.
+STATE_GROUPS = ("initial_distance",)
 #: Drift samples per stage allowed for mpc.passive_safety_horizon_s (each one is a quadratic row).
 MAX_PASSIVE_SAMPLES = 500
 #: Thrust cost weights are given per kN^2; the program's thrust is in N.
@@ -894,7 +897,8 @@ class ConstraintCheck:
         positions (:func:`drake_inspect.kalman.covariance_traces`), not through
         the program's channels; ``trace``, if given, is that propagation's
         :meth:`covariance_trace` (it saves doing it twice).  Keys: initial_state (km, km/s),
-        dynamics_position (km), dynamics_velocity (km/s), thrust (N), min_distance (km),
+        dynamics_position (km), dynamics_velocity (km/s), thrust (N), initial_distance (km, eq. 25
+        at k = 0: the given state inside r_min), min_distance (km, eq. 25 at k = 1..N),
         terminal_distance (km), terminal_covariance (km^2) and, with safety rows,
         between_samples_distance and passive_safety_distance (km, below r_min at
         the sub-samples of :meth:`between_sample_positions` and :meth:`passive_positions`).
@@ -910,7 +914,9 @@ class ConstraintCheck:
             "dynamics_position": max(dynamics[:3]),
             "dynamics_velocity": max(dynamics[3:]),
             "thrust": max(0.0, float(np.abs(thrust).max()) - p.max_thrust_N),
-            "min_distance": max(0.0, p.min_distance_km - float(distances.min())),
+            # Eq. 25 at k = 0 is the measured state's, which no plan changes; k = 1..N are the plan's.
+            "initial_distance": max(0.0, p.min_distance_km - float(distances[0])),
+            "min_distance": max(0.0, p.min_distance_km - float(distances[1:].min())),
             "terminal_distance": max(0.0, float(distances[-1]) - p.max_terminal_distance_km),
             "terminal_covariance": max(0.0, float(terminal_trace) - p.terminal_covariance_trace_km2),
         }
@@ -969,6 +975,7 @@ class ConstraintCheck:
             "dynamics_position": 1.0,
             "dynamics_velocity": _VELOCITY_SCALE_KM_S,
             "thrust": p.max_thrust_N,
+            "initial_distance": p.min_distance_km,
             "min_distance": p.min_distance_km,
             "terminal_distance": p.max_terminal_distance_km,
             "terminal_covariance": p.terminal_covariance_trace_km2,

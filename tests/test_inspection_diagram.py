@@ -229,6 +229,6 @@ def test_a_continuous_dip_counts_as_unsafe_only_where_between_samples_was_asked_
     asked = dataclasses.replace(paper, scenario=scenario)
     assert (
         len(asked.safety_failures()) == 1
-        and "45.0 m, inside r_min between the 4 sub-samples" in asked.safety_failures()[0]
+        and "45.0 m, inside r_min between samples despite 4" in asked.safety_failures()[0]
     )
     assert {s.word for s in PlanSource} == {"solved", "fallback", "recovery", "last_resort"}

@@ -195,9 +195,10 @@ def test_a_converged_claim_is_checked_against_every_constraint():
     dut = make_program()
     state = np.array([0.0, 0.04, 0.0, 0.0, 0.0, 0.0])
     solution = dut.solve(state, IDENTITY_BLOCKS)
-    assert solution.violations["min_distance"] > 0.009
+    # The state's own keep-out (k = 0) is a group apart: no plan changes it.
+    assert solution.violations["initial_distance"] == pytest.approx(0.01)
     assert solution.status != SolverStatus.CONVERGED
-    assert solution.holds == dut.check.holds(solution.violations) and not solution.holds["min_distance"]
+    assert solution.holds == dut.check.holds(solution.violations) and not solution.holds["initial_distance"]
     assert dut.check.status(SolverStatus.CONVERGED, solution.holds) == SolverStatus.INFEASIBLE
     assert dut.check.status(SolverStatus.ITERATION_LIMIT, solution.holds) == SolverStatus.ITERATION_LIMIT
     feasible = dut.solve(table1_state(), IDENTITY_BLOCKS)

@@ -4,3 +4,5 @@ faults:
   navigation_position_sigma_km: 1.0e-3
   navigation_velocity_sigma_km_s: 1.0e-6
   seed: 0
+mpc:
+  keep_out_between_samples: 4              # K: r_min at 4 sub-samples per dt too, as in every scenario but paper.yaml
