@@ -12,7 +12,10 @@ One run, one machine, so every target is a ratio measured in the same run:
   all-zero plan) starts of the project's program, replayed on the project's
   SNOPT closed loop;
 * growth of the solve time with the horizon N (from the paper's x(t_0) and
-  from station keeping) and with the number of points.
+  from station keeping) and with the number of points;
+* the safety features on the paper run: keep-out between samples (K = 4)
+  and passive safety against the paper's samples-only problem (K = 0), and
+  the cost of re-checking the fallback at every step.
 
 Writes ``bench.json`` into ``--output-dir`` and prints a table; about five
 minutes on two cores.  ``--quick`` is a smoke run (six literal steps, four
@@ -51,6 +54,16 @@ MAX_VALUE_RELATIVE_DIFFERENCE = 1e-6
 MAX_WARM_TO_COLD_ITERATIONS = 0.5
 MAX_GROWTH_EXPONENT = 1.0
 MAX_GLUE_FRACTION = 0.2
+#: Keep-out between samples (issue 10): with K = 4, median solve <= this times K = 0's, and the
+#: continuous trajectory no more than MAX_CONTINUOUS_DIP_KM inside r_min.
+MAX_BETWEEN_SAMPLES_SOLVE_RATIO = 1.5
+MAX_CONTINUOUS_DIP_KM = 1e-3
+#: The safety section's variants of the paper's mpc block; "paper" is the reference of the ratios.
+SAFETY_VARIANTS = {
+    "paper": {},
+    "between_samples_4": {"keep_out_between_samples": 4},
+    "between_samples_4_passive_300s": {"keep_out_between_samples": 4, "passive_safety_horizon_s": 300.0},
+}
 #: End of the paper run's approach, s: from here on the agent holds station near r_min, where
 #: the zero-thrust guess is itself close to the optimum (the optimal thrust is ~0.01 N).
 APPROACH_END_S = 600.0
@@ -403,6 +416,65 @@ def growth_summary(series: list[dict], size_key: str, time_key: str = "median_ms
     }
 
 
+def safety_features(scenario: Scenario, budget: Budget) -> dict:
+    """The paper's closed loop with each of SAFETY_VARIANTS, and the fallback re-check's cost.
+
+    SNOPT's paper and K = 4 runs are repeated ``budget.closed_loop_repeats``
+    times and their solve times pooled (the ratio target is judged on them);
+    the other runs are one each.  The fallback re-check (ConstraintCheck.evaluate
+    of the shifted plan, at every step, features off) is timed by replaying the
+    paper run's steps.
+    """
+    out = {}
+    for name, fields in SAFETY_VARIANTS.items():
+        for solver in SOLVERS if name != "between_samples_4_passive_300s" else ("snopt",):
+            repeats = (
+                budget.closed_loop_repeats if solver == "snopt" and name != "between_samples_4_passive_300s" else 1
+            )
+            mpc = dataclasses.replace(scenario.mpc, solver=solver, **fields)
+            runs = [run_closed_loop(dataclasses.replace(scenario, mpc=mpc)) for _ in range(repeats)]
+            summary = runs[0].summary()
+            row = stats(np.concatenate([r.solve_time_s for r in runs]), np.concatenate([r.iterations for r in runs]))
+            row.update(
+                runs=repeats,
+                status_counts=status_counts(runs[0].solver_status),
+                plan_source_counts=summary["plan_source_counts"],
+                min_distance_at_samples_km=summary["min_distance_at_samples_km"],
+                min_distance_continuous_km=summary["min_distance_continuous_km"],
+                total_delta_v_m_s=summary["total_delta_v_m_s"],
+                final_covariance_trace_km2=summary["final_covariance_trace_km2"],
+                build_s=float(np.median([r.build_time_s for r in runs])),
+            )
+            out[f"{name}_{solver}"] = row
+    for solver in SOLVERS:
+        for name in SAFETY_VARIANTS:
+            if name != "paper" and f"{name}_{solver}" in out:
+                out[f"{name}_{solver}"]["median_solve_ratio_to_paper"] = (
+                    out[f"{name}_{solver}"]["median_ms"] / out[f"paper_{solver}"]["median_ms"]
+                )
+    # The fallback re-check with every feature off: what each step pays beyond the solve.
+    program = make_program(scenario, "snopt")
+    state, blocks, previous, times, solves = np.array(scenario.initial_state), initial_blocks(scenario, 8), None, [], []
+    loop = NumpyLoop(scenario)
+    for _ in range(scenario.num_steps):
+        solution = solve_warm(program, state, blocks, previous)
+        solves.append(solution.solve_time_s)
+        if previous is not None:
+            fallback = program.shifted_plan(previous.plan, state)
+            start = time.perf_counter()
+            program.check.evaluate(state, blocks, fallback)
+            times.append(time.perf_counter() - start)
+        previous = solution
+        state, blocks = loop.step(state, blocks, solution.plan.thrust_N[0])
+    out["fallback_recheck"] = {
+        "steps": len(times),
+        "median_us": 1e6 * float(np.median(times)),
+        "max_us": 1e6 * float(np.max(times)) if times else float("nan"),
+        "fraction_of_median_solve": float(np.median(times) / np.median(solves)) if times else float("nan"),
+    }
+    return out
+
+
 def point_scaling(scenario: Scenario, budget: Budget) -> dict:
     """Points spread over the cube's faces, with Gamma_f and R scaled by a/8.
 
@@ -475,7 +547,16 @@ def targets(report: dict) -> dict:
     horizon_station = report["horizon_scaling"]["project_snopt_station_keeping"]["growth_exponent"]
     points = report["point_scaling"]["project_snopt"]["growth_exponent"]
     glue = project["snopt"]["glue_fraction"]
+    safety = report["safety"]
+    between_ratio = safety["between_samples_4_snopt"]["median_solve_ratio_to_paper"]
+    r_min = report["scenario_min_distance_km"]
+    dip = r_min - safety["between_samples_4_snopt"]["min_distance_continuous_km"]
     return {
+        "between_samples_median_solve_ratio_snopt": {
+            "value": between_ratio,
+            "target": f"<= {MAX_BETWEEN_SAMPLES_SOLVE_RATIO}",
+        },
+        "between_samples_continuous_dip_km_snopt": {"value": dip, "target": f"<= {MAX_CONTINUOUS_DIP_KM}"},
         "speedup_project_snopt_vs_literal_ipopt": {"value": speedup, "target": f">= {MIN_SPEEDUP}"},
         "max_relative_value_difference": {
             "value": comparison["max_relative_difference"],
@@ -507,6 +588,8 @@ def targets(report: dict) -> dict:
             "horizon_growth_station_keeping": horizon_station <= MAX_GROWTH_EXPONENT,
             "point_growth": points <= MAX_GROWTH_EXPONENT,
             "glue": glue < MAX_GLUE_FRACTION,
+            "between_samples_solve_ratio": between_ratio <= MAX_BETWEEN_SAMPLES_SOLVE_RATIO,
+            "between_samples_continuous": dip <= MAX_CONTINUOUS_DIP_KM,
         },
     }
 
@@ -581,6 +664,22 @@ def print_table(report: dict) -> None:
             f"points {name}: {cells}; exponent {r['growth_exponent']:.2f} "
             f"(solver time {r['growth_exponent_solver_time']:.2f})"
         )
+    for name, r in report["safety"].items():
+        if name == "fallback_recheck":
+            print(
+                f"safety: fallback re-check per step median {r['median_us']:.0f} us (max {r['max_us']:.0f} us), "
+                f"{r['fraction_of_median_solve']:.1%} of the median solve"
+            )
+            continue
+        ratio = r.get("median_solve_ratio_to_paper")
+        print(
+            f"safety {name}: median {r['median_ms']:.2f} ms"
+            + (f" (x{ratio:.2f} the paper's)" if ratio is not None else "")
+            + f", p90 {r['p90_ms']:.1f} ms, {r['median_iterations']:.0f} its, {r['runs']} run(s); "
+            f"min distance samples / continuous {1e3 * r['min_distance_at_samples_km']:.2f} / "
+            f"{1e3 * r['min_distance_continuous_km']:.2f} m; "
+            f"delta-v {r['total_delta_v_m_s']:.2f} m/s; status {r['status_counts']}; plans {r['plan_source_counts']}"
+        )
     for name, t in report["targets"].items():
         if name != "held":
             print(f"  {name}: {t['value']:.3g} (target {t['target']})")
@@ -600,7 +699,8 @@ def run_benchmark(scenario: Scenario, budget: Budget) -> dict:
         "budget": dataclasses.asdict(budget),
     }
     start = time.perf_counter()
-    bar = ProgressBar(6, "benchmark sections")
+    report["scenario_min_distance_km"] = scenario.mpc.min_distance_km
+    bar = ProgressBar(7, "benchmark sections")
     project = project_closed_loops(scenario, budget)
     bar.update()
     report["closed_loop"] = {"project": project, "literal": literal_closed_loops(scenario, budget)}
@@ -612,6 +712,8 @@ def run_benchmark(scenario: Scenario, budget: Budget) -> dict:
     report["horizon_scaling"] = horizon_scaling(scenario, budget, project)
     bar.update()
     report["point_scaling"] = point_scaling(scenario, budget)
+    bar.update()
+    report["safety"] = safety_features(scenario, budget)
     bar.update()
     bar.close()
     for r in project.values():

@@ -58,6 +58,11 @@ def test_every_section_runs_on_the_inputs_it_names(short_run):
         horizons = SMOKE.literal_horizons if name == "literal_ipopt" else SMOKE.horizons
         assert [row["horizon_steps"] for row in r["rows"]] == list(horizons)
     assert [row["points"] for row in report["point_scaling"]["project_snopt"]["rows"]] == list(SMOKE.point_counts)
+    safety = report["safety"]
+    for name in mpc_solve.SAFETY_VARIANTS:
+        assert safety[f"{name}_snopt"]["steps"] == steps * safety[f"{name}_snopt"]["runs"]
+        assert sum(safety[f"{name}_snopt"]["plan_source_counts"].values()) == steps
+    assert safety["fallback_recheck"]["steps"] == steps - 1
 
 
 @pytest.mark.slow
@@ -70,6 +75,12 @@ def test_targets_are_judged_from_the_reported_values(short_run, capsys):
     assert targets["speedup_project_snopt_vs_literal_ipopt"]["value"] == pytest.approx(speedup)
     assert held["speedup"] == (speedup >= mpc_solve.MIN_SPEEDUP)
     assert held["glue"] == (project_snopt["glue_fraction"] < mpc_solve.MAX_GLUE_FRACTION)
+    between = report["safety"]["between_samples_4_snopt"]
+    ratio = between["median_ms"] / report["safety"]["paper_snopt"]["median_ms"]
+    assert targets["between_samples_median_solve_ratio_snopt"]["value"] == pytest.approx(ratio)
+    assert held["between_samples_solve_ratio"] == (ratio <= mpc_solve.MAX_BETWEEN_SAMPLES_SOLVE_RATIO)
+    dip = report["scenario_min_distance_km"] - between["min_distance_continuous_km"]
+    assert held["between_samples_continuous"] == (dip <= mpc_solve.MAX_CONTINUOUS_DIP_KM)
     exponent = report["horizon_scaling"]["project_snopt"]["growth_exponent"]
     assert held["horizon_growth"] == (exponent <= mpc_solve.MAX_GROWTH_EXPONENT)
     # Both formulations solve the same problem: where both converged, J* agrees (the 1e-6).
@@ -79,3 +90,4 @@ def test_targets_are_judged_from_the_reported_values(short_run, capsys):
     mpc_solve.print_table(report)
     printed = capsys.readouterr().out
     assert "targets:" in printed and "horizon project_snopt_station_keeping" in printed
+    assert "safety between_samples_4_snopt" in printed and "fallback re-check" in printed
