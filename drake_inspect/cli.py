@@ -1,6 +1,7 @@
 """What the sims' command lines share: input errors, the output directory, interruption.
 
-Exit codes of every sim: 0 done, 2 an input error (one line on stderr: a
+Exit codes of every sim: 0 done, 3 (sims/inspection_diagram.py) an unsafe
+run (ClosedLoopRun.safety_failures; every output written), 2 an input error (one line on stderr: a
 bad flag, scenario file or output directory, or an output directory in use),
 130 interrupted by Ctrl-C (SIGINT), 143 stopped by SIGTERM (handled like
 Ctrl-C: the run stops cleanly and keeps what it has written).

@@ -86,10 +86,12 @@ class InspectionMpcController(LeafSystem):
        a solution where the next N samples can stay outside r_min: the
        dynamics, the thrust bound and the keep-out rows at the samples stay
        hard; terminal distance, terminal covariance and the between-sample and
-       passive-safety rows are soft with exact L1 penalties, so from outside
-       the feasible region it steers back toward it (from 20 km it closes in)
-       and inside it gives the inspection optimum.  Warm-started from the
-       fallback.  If its plan passes its hard rows: "recovery".
+       passive-safety rows are soft with exact L1 penalties, and the zero-thrust
+       coast from alpha_N over one orbit is softly kept inside r_max and outside
+       r_min, so from outside the feasible region it steers back toward it
+       without an N dt horizon's myopia (from 20 km at rest it kills HCW's
+       secular drift, then closes in).  Warm-started from the fallback.  If its
+       plan passes its hard rows: "recovery".
     4. Last resort, if even recovery's plan breaks its hard rows (a solver
        failure, or a state from which r_min cannot be kept at the next
        samples, e.g. closing fast from inside a few metres): every candidate's

@@ -59,9 +59,9 @@ OBJECTIVES = ("inspection", "min_thrust_bound", "recovery")
 #: Constraint groups the "recovery" objective makes soft (exact penalties); the rest stay hard.
 SOFT_GROUPS = ("terminal_distance", "terminal_covariance", "between_samples_distance", "passive_safety_distance")
 #: Weight of each soft group's slack in the "recovery" objective, per unit of the scaled constraint
-#: (1 = the bound itself), against eq. 22 divided by S Gamma_f.  An L1 penalty is exact (the recovery
-#: optimum is the inspection optimum wherever that one is feasible) once it exceeds the constraints'
-#: multipliers, which on the paper run stay below ~10 in these units.
+#: (1 = the bound itself), against eq. 22 divided by S Gamma_f (O(1) at station keeping).  An L1
+#: penalty is exact: where the soft rows can be met, their slacks are zero at the optimum once the
+#: weight exceeds the rows' multipliers; where they cannot, the optimum is the least total violation.
 RECOVERY_PENALTY = 1e3
 #: The "recovery" objective also soft-bounds the zero-thrust coast from alpha_N over one orbit T,
 #: at T / this: inside r_max (in the terminal_distance group) and outside r_min (its own slack).
