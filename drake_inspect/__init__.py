@@ -1,5 +1,12 @@
 """Information-aware MPC for spacecraft inspection, as reusable Drake systems."""
 
+from drake_inspect.animation import (
+    AnimationParams,
+    InspectionScene,
+    SceneGeometry,
+    record_animation,
+    write_animation_html,
+)
 from drake_inspect.closed_loop import ClosedLoopRun, run_closed_loop
 from drake_inspect.covariance_estimator import CovarianceEstimator, EstimatorParams
 from drake_inspect.dispersion import DispersionParams
@@ -14,6 +21,7 @@ from drake_inspect.hcw_plant import (
     natural_motion_circumnavigation,
 )
 from drake_inspect.inspection_loop import AddInspectionLoop, BuildInspectionDiagram, InspectionLoop
+from drake_inspect.meshcat_live import LiveInspectionScene
 from drake_inspect.mpc_controller import InspectionMpcController, PlanSource
 from drake_inspect.mpc_program import (
     ConstraintCheck,
@@ -32,6 +40,7 @@ from drake_inspect.target_sensor import SensorParams, TargetPointSensor, cube_co
 
 __all__ = [
     "AddInspectionLoop",
+    "AnimationParams",
     "BuildInspectionDiagram",
     "ClosedLoopRun",
     "ConstraintCheck",
@@ -45,6 +54,8 @@ __all__ = [
     "InspectionLoop",
     "InspectionMpcController",
     "InspectionMpcProgram",
+    "InspectionScene",
+    "LiveInspectionScene",
     "MpcParams",
     "MpcPlan",
     "MpcSolution",
@@ -52,6 +63,7 @@ __all__ = [
     "PlanSource",
     "SafetyRows",
     "Scenario",
+    "SceneGeometry",
     "SensorParams",
     "SolverStatus",
     "TargetPointSensor",
@@ -63,7 +75,9 @@ __all__ = [
     "hcw_continuous_matrices",
     "load_scenario",
     "natural_motion_circumnavigation",
+    "record_animation",
     "run_closed_loop",
     "safety_rows",
     "solve_literal_transcription",
+    "write_animation_html",
 ]

@@ -65,7 +65,7 @@ class ClosedLoopRun:
     solver_status: np.ndarray  # (M,) SolverStatus of step i
     solve_time_s: np.ndarray  # (M,) s
     iterations: np.ndarray  # (M,)
-    planned_states: np.ndarray  # (M, N+1, 6) plan of step i, row k = alpha_k (row 0 = x(t_i)), km and km/s
+    planned_states: np.ndarray  # (M, N+1, 6) plan made at t_i, row k = alpha_k (row 0 = navigation_states[i]), km, km/s
     plan_source: np.ndarray  # (M,) str: the plan followed at step i, a PlanSource word (solved, fallback, ...)
     points_km: np.ndarray  # (a, 3) true points of interest, km
     end_time_s: float  # t_f, s

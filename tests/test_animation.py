@@ -192,6 +192,15 @@ def test_live_scene_draws_the_run_and_changes_no_data(run):
     assert not meshcat.HasPath(f"/drake/path/{len(run.times_s)}")
 
 
+def test_cli_writes_the_page_and_serves_the_run_live(tmp_path, capsys):
+    argv = ["--duration", "120", "--no-plots", "--meshcat", "--meshcat-live", "--output-dir", str(tmp_path)]
+    assert inspection_diagram.main(argv) == 0  # stdin is no terminal here: no wait for Enter
+    assert (tmp_path / "animation.html").stat().st_size > 1e6
+    out = capsys.readouterr().out
+    assert re.search(r"drawn live at http://\S+:\d+", out) and re.search(r"replays at http://\S+:\d+", out)
+    assert "simulation time / 180" in out
+
+
 def _find_browser() -> str | None:
     for name in _BROWSERS:
         if found := shutil.which(name):
