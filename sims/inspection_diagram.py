@@ -92,7 +92,10 @@ def write_outputs(
         paths += write_figures(run, output_dir)
     if animation_params is not None:
         start = time.perf_counter()
-        paths.append(write_animation_html(run, output_dir / "animation.html", animation_params))
+        try:
+            paths.append(write_animation_html(run, output_dir / "animation.html", animation_params))
+        except RuntimeError as error:  # e.g. Meshcat disabled by DRAKE_ALLOW_NETWORK
+            raise ValueError(f"--meshcat: cannot record the animation: {error}") from None
         size_mb = paths[-1].stat().st_size / 1e6
         print(f"animation.html: {size_mb:.1f} MB, recorded in {time.perf_counter() - start:.2f} s", file=sys.stderr)
     return paths

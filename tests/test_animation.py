@@ -201,6 +201,15 @@ def test_cli_writes_the_page_and_serves_the_run_live(tmp_path, capsys):
     assert "simulation time / 180" in out
 
 
+def test_cli_says_why_when_meshcat_is_disabled(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("DRAKE_ALLOW_NETWORK", "none")
+    argv = ["--duration", "60", "--no-plots", "--meshcat", "--output-dir", str(tmp_path)]
+    assert inspection_diagram.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("error: --meshcat: cannot record the animation") and "DRAKE_ALLOW_NETWORK" in err
+    assert (tmp_path / "trajectory.csv").is_file()  # the run's data is written first
+
+
 def _find_browser() -> str | None:
     for name in _BROWSERS:
         if found := shutil.which(name):
