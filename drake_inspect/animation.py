@@ -30,6 +30,7 @@ import numpy as np
 from pydrake.geometry import Box, Cylinder, Meshcat, MeshcatAnimation, MeshcatCone, MeshcatParams, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 
+from drake_inspect.closed_loop import dense_trajectory
 from drake_inspect.kalman import vector_to_blocks
 from drake_inspect.validation import require_less, require_non_negative, require_positive
 
@@ -45,6 +46,8 @@ HORIZON_RGBA = Rgba(1.0, 0.3, 0.9, 1.0)
 SIGHT_RGBA = Rgba(1.0, 1.0, 0.6, 0.6)
 SUN_RGBA = Rgba(1.0, 0.85, 0.0, 1.0)
 _ELLIPSOID_OPACITY = 0.4
+#: A plan is drawn through 10 points per dt (6 s apart at dt = 60 s).
+_PLAN_SUBSTEPS = 10
 _COLORMAP = "viridis"
 
 
@@ -138,7 +141,9 @@ class InspectionScene:
     covariance_km2: np.ndarray  # (M, 9a) P(t_i) blocks, row-major, km^2, LVLH
     path_times_s: np.ndarray | None = None  # (K,) s, the continuous trajectory (default: the samples)
     path_positions_km: np.ndarray | None = None  # (K, 3) km
-    planned_positions_km: np.ndarray | None = None  # (M, N+1, 3) km: the plan made at t_i
+    # (M, K, 3) km: the positions the plan made at t_i flies through, drawn as a polyline (from_run
+    # gives its continuous ZOH trajectory; its N+1 samples alone would be joined by chords).
+    planned_positions_km: np.ndarray | None = None
     target_rotations: np.ndarray | None = None  # (M, 3, 3) R_LVLH_body(t_i) of the cube (default: identity)
     # (M, a, 3) km: the true points theta(t_i), LVLH (default: geometry.points_km turned by target_rotations).
     point_positions_km: np.ndarray | None = None
@@ -152,7 +157,14 @@ class InspectionScene:
     def from_run(cls, run) -> InspectionScene:
         """From a :class:`~drake_inspect.closed_loop.ClosedLoopRun` (or anything with its fields)."""
         planned = getattr(run, "planned_states", None)
+        planned_thrust = getattr(run, "planned_thrust_N", None)
         M, a = len(run.times_s), len(run.points_km)
+        if planned is not None and planned_thrust is not None:
+            planned = np.array(
+                [plan_positions_km(run.scenario, t, x, u) for t, x, u in zip(run.times_s, planned, planned_thrust)]
+            )
+        elif planned is not None:
+            planned = np.asarray(planned)[:, :, :3]
 
         def per_point(name):
             value = getattr(run, name, None)
@@ -167,7 +179,7 @@ class InspectionScene:
             covariance_km2=np.asarray(run.covariance_km2),
             path_times_s=getattr(run, "dense_times_s", None),
             path_positions_km=getattr(run, "dense_positions_km", None),
-            planned_positions_km=None if planned is None else np.asarray(planned)[:, :, :3],
+            planned_positions_km=planned,
             target_rotations=getattr(run, "target_rotations", None),
             point_positions_km=per_point("true_points_km"),
             estimates_km=per_point("estimates_km"),
@@ -201,7 +213,7 @@ class InspectionScene:
                 raise ValueError(f"{name} must have shape {shape}, got {np.shape(value)}")
         planned = self.planned_positions_km
         if planned is not None and (np.ndim(planned) != 3 or np.shape(planned)[0] != M or np.shape(planned)[2] != 3):
-            raise ValueError(f"planned_positions_km must have shape ({M}, N+1, 3), got {np.shape(planned)}")
+            raise ValueError(f"planned_positions_km must have shape ({M}, K, 3), got {np.shape(planned)}")
         if (self.path_times_s is None) != (self.path_positions_km is None):
             raise ValueError("path_times_s and path_positions_km come together")
         if self.path_times_s is not None and np.shape(self.path_positions_km) != (len(self.path_times_s), 3):
@@ -234,6 +246,18 @@ class InspectionScene:
         times = self.times_s if self.path_times_s is None else np.asarray(self.path_times_s)
         positions = self.agent_positions_km if self.path_positions_km is None else np.asarray(self.path_positions_km)
         return np.column_stack([np.interp(time_s, times, positions[:, axis]) for axis in range(3)])
+
+
+def plan_positions_km(scenario, start_s: float, planned_states: np.ndarray, planned_thrust_N: np.ndarray) -> np.ndarray:
+    """(K, 3) km: where a plan made at ``start_s`` flies, its samples alpha_k and the exact ZOH arcs
+    between them under beta_k (a chord between samples could cut the keep-out sphere where the
+    plan does not)."""
+    states = np.asarray(planned_states, dtype=float).reshape(-1, 6)
+    thrust = np.asarray(planned_thrust_N, dtype=float).reshape(-1, 3)
+    dt = scenario.time_step_s
+    N = len(thrust)
+    times = start_s + dt * np.arange(N)
+    return dense_trajectory(scenario, times, states[:N], thrust, start_s + N * dt, _PLAN_SUBSTEPS)[1]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -398,7 +422,7 @@ def legend_lines(
         f"(purple) to {high:.2g} km^2 (yellow), clamped outside; 1-sigma ellipsoids about the estimates, "
         f"magnified x{params.ellipsoid_scale:g}.",
         f"Agent: white sphere (marker, radius {M_PER_KM * params.agent_radius_km:g} m); past path cyan; "
-        "planned horizon of the current step magenta (its N+1 samples joined by straight lines).",
+        "planned horizon made at the current step magenta.",
         f"Keep-out sphere r_min = {M_PER_KM * geometry.min_distance_km:g} m (red); terminal-distance sphere "
         f"r_max = {M_PER_KM * geometry.max_terminal_distance_km:g} m (blue).",
         f"Sun direction (yellow arrow): {'shown' if has_sun else 'none in this scenario'}; lines of sight "

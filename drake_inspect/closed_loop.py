@@ -1,5 +1,7 @@
 """Runs the inspection diagram with Drake's Simulator and turns its logs into per-step data."""
 
+from __future__ import annotations
+
 import csv
 import dataclasses
 import json
@@ -8,19 +10,22 @@ from collections import Counter
 from collections.abc import Callable
 from importlib.metadata import version
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import EventStatus
 
-from drake_inspect.animation import AnimationParams
 from drake_inspect.hcw_plant import discretize_hcw
 from drake_inspect.inspection_loop import BuildInspectionDiagram
 from drake_inspect.kalman import normalized_estimation_error_squared
 from drake_inspect.mpc_controller import PlanSource
 from drake_inspect.mpc_program import CHECK_TOLERANCES, SolverStatus, resolve_solver
 from drake_inspect.scenario import Scenario
+
+if TYPE_CHECKING:  # animation.py draws runs with dense_trajectory: no import at run time
+    from drake_inspect.animation import AnimationParams
 
 #: Columns of trajectory.csv, in order.
 TRAJECTORY_COLUMNS = (
@@ -66,6 +71,7 @@ class ClosedLoopRun:
     solve_time_s: np.ndarray  # (M,) s
     iterations: np.ndarray  # (M,)
     planned_states: np.ndarray  # (M, N+1, 6) plan made at t_i, row k = alpha_k (row 0 = navigation_states[i]), km, km/s
+    planned_thrust_N: np.ndarray  # (M, N, 3) that plan's thrust beta_k, N
     plan_source: np.ndarray  # (M,) str: the plan followed at step i, a PlanSource word (solved, fallback, ...)
     points_km: np.ndarray  # (a, 3) true points of interest, km
     end_time_s: float  # t_f, s
@@ -281,6 +287,7 @@ def run_closed_loop(
         solve_time_s=data("solve_time")[1 : M + 1, 0],
         iterations=data("iterations")[1 : M + 1, 0].astype(int),
         planned_states=data("planned_states")[1 : M + 1].reshape(M, -1, 6),
+        planned_thrust_N=data("planned_thrust")[1 : M + 1].reshape(M, -1, 3),
         plan_source=np.array([PlanSource(int(s)).word for s in data("plan_source")[1 : M + 1, 0]]),
         points_km=loop.sensor.points_km,
         end_time_s=end_time,
@@ -297,10 +304,15 @@ def run_closed_loop(
 
 
 def dense_trajectory(
-    scenario: Scenario, times_s: np.ndarray, states: np.ndarray, thrust_N: np.ndarray, end_time_s: float
+    scenario: Scenario,
+    times_s: np.ndarray,
+    states: np.ndarray,
+    thrust_N: np.ndarray,
+    end_time_s: float,
+    substeps: int = _DENSE_SUBSTEPS,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Positions between samples by the exact ZOH propagator (1/60 of dt sub-steps)."""
-    h = scenario.time_step_s / _DENSE_SUBSTEPS
+    """Positions between samples by the exact ZOH propagator (sub-steps of dt / substeps, 1/60 by default)."""
+    h = scenario.time_step_s / substeps
     A, B = discretize_hcw(scenario.plant, h)
     dense_t, dense_r = [], []
     for i, (t, x, u) in enumerate(zip(times_s, states, thrust_N)):

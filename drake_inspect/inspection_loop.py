@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, VectorLogSink
 
-from drake_inspect.animation import AnimationParams
 from drake_inspect.covariance_estimator import CovarianceEstimator
 from drake_inspect.faults import NavigationError
 from drake_inspect.hcw_plant import HcwPlant
@@ -17,6 +17,9 @@ from drake_inspect.mpc_controller import InspectionMpcController
 from drake_inspect.mpc_program import channels_needed
 from drake_inspect.scenario import Scenario
 from drake_inspect.target_sensor import TargetPointSensor
+
+if TYPE_CHECKING:  # the live scene and animation.py import this module's users
+    from drake_inspect.animation import AnimationParams
 
 
 @dataclasses.dataclass
@@ -100,8 +103,8 @@ def BuildInspectionDiagram(
     plant's, true), navigation_state (what the controller sees), covariance,
     covariance_trace, estimate, measurement_variance (the sensor's V(x(t))),
     visible and true_points (the sensor's), thrust (commanded), applied_thrust
-    (the thruster's output, what the plant receives), value,
-    solver_status, solve_time, iterations, planned_states, plan_source.  A sample at t_i holds the values
+    (the thruster's output, what the plant receives), value, solver_status,
+    solve_time, iterations, planned_states, planned_thrust, plan_source.  A sample at t_i holds the values
     before the updates at t_i: the plant state, the navigation state and the
     estimator's posterior at t_i are what the controller used at t_i; the
     controller's outputs are those of its solve at t_{i-1}.
@@ -125,6 +128,7 @@ def BuildInspectionDiagram(
         "solve_time": loop.controller.get_solve_time_output_port(),
         "iterations": loop.controller.get_iterations_output_port(),
         "planned_states": loop.controller.get_planned_states_output_port(),
+        "planned_thrust": loop.controller.get_planned_thrust_output_port(),
         "plan_source": loop.controller.get_plan_source_output_port(),
     }
     loggers = {}
@@ -144,6 +148,7 @@ def BuildInspectionDiagram(
         builder.Connect(loop.sensor.get_true_points_output_port(), live.get_true_points_input_port())
         builder.Connect(loop.sensor.get_visible_output_port(), live.get_visible_input_port())
         builder.Connect(loop.controller.get_planned_states_output_port(), live.get_planned_states_input_port())
+        builder.Connect(loop.controller.get_planned_thrust_output_port(), live.get_planned_thrust_input_port())
         builder.Connect(loop.thruster.get_output_port(), live.get_thrust_input_port())
     diagram = builder.Build()
     diagram.set_name("inspection_loop")

@@ -16,6 +16,7 @@ from drake_inspect.animation import (
     apply_updates,
     draw_static_scene,
     drawn_km,
+    plan_positions_km,
     set_line,
     set_sight_lines,
     step_updates,
@@ -37,6 +38,7 @@ class LiveInspectionScene(LeafSystem):
         - true_points
         - visible
         - planned_states
+        - planned_thrust
         - thrust
 
     Publishes every dt from t_0 (and on a forced publish).  Drake publishes
@@ -48,7 +50,7 @@ class LiveInspectionScene(LeafSystem):
     arc just flown, [t_{i-1}, t_i] (propagated from x(t_{i-1}), which the
     system's one state holds from its update at t_{i-1}, under the thrust the
     plant received on it), and the plan made at t_{i-1}, the one being
-    followed.  The scene is the one
+    followed (its ZOH trajectory through planned_states under planned_thrust).  The scene is the one
     :func:`~drake_inspect.animation.record_animation` draws, with the same
     drawing functions; a recording replaces it after the run.
 
@@ -76,6 +78,7 @@ class LiveInspectionScene(LeafSystem):
         self._true_points_port = self.DeclareVectorInputPort(name="true_points", size=3 * a)
         self._visible_port = self.DeclareVectorInputPort(name="visible", size=a)
         self._planned_states_port = self.DeclareVectorInputPort(name="planned_states", size=(N + 1) * 6)
+        self._planned_thrust_port = self.DeclareVectorInputPort(name="planned_thrust", size=N * 3)
         self._thrust_port = self.DeclareVectorInputPort(name="thrust", size=3)
         # x(t_{i-1}) for the arc drawn at t_i; NaN until the first update.
         self._previous_state_index = self.DeclareDiscreteState(BasicVector(np.full(6, np.nan)))
@@ -106,6 +109,9 @@ class LiveInspectionScene(LeafSystem):
     def get_planned_states_input_port(self):
         return self._planned_states_port
 
+    def get_planned_thrust_input_port(self):
+        return self._planned_thrust_port
+
     def get_thrust_input_port(self):
         return self._thrust_port
 
@@ -128,10 +134,10 @@ class LiveInspectionScene(LeafSystem):
         )
         apply_updates(self._meshcat, updates)
         self._meshcat.SetTransform("/drake/agent", RigidTransform(M_PER_KM * np.asarray(state[:3])))
+        dt = self._scenario.time_step_s
+        step = int(np.ceil(time_s / dt - 1e-9)) - 1  # the step just flown, whose plan the inputs hold
         previous = context.get_discrete_state(self._previous_state_index).get_value()
-        if np.all(np.isfinite(previous)):
-            dt = self._scenario.time_step_s
-            step = int(np.ceil(time_s / dt - 1e-9)) - 1  # the step just flown
+        if step >= 0 and np.all(np.isfinite(previous)):
             _, arc = dense_trajectory(
                 self._scenario, np.array([step * dt]), previous[None], self._thrust_port.Eval(context)[None], time_s
             )
@@ -141,8 +147,9 @@ class LiveInspectionScene(LeafSystem):
                 set_sight_lines(self._meshcat, "/drake/sight/live", state[:3], drawn_km(self._params, points_km)[seen])
             else:
                 self._meshcat.Delete("/drake/sight/live")
-        plan = self._planned_states_port.Eval(context).reshape(-1, 6)
-        if np.all(np.isfinite(plan)):  # NaN until the first solve
-            set_line(self._meshcat, "/drake/horizon/live", plan[:, :3], HORIZON_RGBA, width=3.0)
+        plan = self._planned_states_port.Eval(context)
+        if step >= 0 and np.all(np.isfinite(plan)):  # NaN until the first solve
+            positions = plan_positions_km(self._scenario, step * dt, plan, self._planned_thrust_port.Eval(context))
+            set_line(self._meshcat, "/drake/horizon/live", positions, HORIZON_RGBA, width=3.0)
         self._meshcat.SetSimulationTime(time_s)
         return EventStatus.Succeeded()

@@ -64,6 +64,17 @@ def test_plans_start_where_the_controller_believes_the_agent_is():
     assert np.abs(run.navigation_states - run.states).max() > 1e-4  # 1 m errors: the two differ
 
 
+def test_the_horizon_is_drawn_along_the_plans_own_trajectory(run):
+    scene = InspectionScene.from_run(run)
+    N = run.scenario.mpc.horizon_steps
+    per_step = 10  # points drawn per dt
+    assert scene.planned_positions_km.shape == (len(run.times_s), N * per_step + 1, 3)
+    # Through every planned sample alpha_k (the ZOH model is exact), curving between them.
+    np.testing.assert_allclose(scene.planned_positions_km[:, ::per_step], run.planned_states[:, :, :3], atol=1e-9)
+    chord_midpoints = 0.5 * (run.planned_states[:, :-1, :3] + run.planned_states[:, 1:, :3])
+    assert np.abs(scene.planned_positions_km[:, per_step // 2 :: per_step] - chord_midpoints).max() > 1e-3
+
+
 def test_scene_from_run_and_agent_between_samples(run):
     scene = InspectionScene.from_run(run)
     scene.validate()
