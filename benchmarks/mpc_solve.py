@@ -421,9 +421,9 @@ def safety_features(scenario: Scenario, budget: Budget) -> dict:
 
     SNOPT's paper and K = 4 runs are repeated ``budget.closed_loop_repeats``
     times and their solve times pooled (the ratio target is judged on them);
-    the other runs are one each.  The fallback re-check (ConstraintCheck.evaluate
-    of the shifted plan, at every step, features off) is timed by replaying the
-    paper run's steps.
+    the other runs are one each.  The fallback re-check in full (cost_and_trace,
+    violations and holds of the shifted plan, features off) is timed by
+    replaying the paper run's steps.
     """
     out = {}
     for name, fields in SAFETY_VARIANTS.items():
@@ -462,7 +462,8 @@ def safety_features(scenario: Scenario, budget: Budget) -> dict:
         if previous is not None:
             fallback = program.shifted_plan(previous.plan, state)
             start = time.perf_counter()
-            program.check.evaluate(state, blocks, fallback)
+            _, trace = program.check.cost_and_trace(blocks, fallback)
+            program.check.holds(program.check.violations(state, blocks, fallback, trace))
             times.append(time.perf_counter() - start)
         previous = solution
         state, blocks = loop.step(state, blocks, solution.plan.thrust_N[0])

@@ -248,9 +248,12 @@ class InspectionMpcController(LeafSystem):
         if all(holds for name, holds in solution.holds.items() if name not in STATE_GROUPS):
             source, plan, value, trace = PlanSource.SOLVED, solution.plan, solution.value, solution.covariance_trace_km2
         if fallback is not None:
-            holds, cost, fallback_trace = check.evaluate(state, blocks, fallback, STATE_GROUPS)
-            if all(holds.values()) and (source is None or cost < value):
-                source, plan, value, trace = PlanSource.FALLBACK, fallback, cost, fallback_trace
+            # Its cost first: where the solve passed and is no dearer, the fallback's check can be skipped.
+            cost, fallback_trace = check.cost_and_trace(blocks, fallback)
+            if source is None or cost < value:
+                violations = check.violations(state, blocks, fallback, fallback_trace)
+                if all(check.holds(violations, STATE_GROUPS).values()):
+                    source, plan, value, trace = PlanSource.FALLBACK, fallback, cost, fallback_trace
         if source is None:
             recovery = self._recovery.solve(state, blocks, fallback)
             if all(recovery.holds.values()):

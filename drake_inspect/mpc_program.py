@@ -984,13 +984,6 @@ class ConstraintCheck:
         }
         return {name: value <= tolerance * scale[name] for name, value in violations.items() if name not in ignore}
 
-    def evaluate(
-        self, state: np.ndarray, covariance_blocks: np.ndarray, plan: MpcPlan, ignore: tuple[str, ...] = ()
-    ) -> tuple[dict[str, bool], float, np.ndarray]:
-        """(:meth:`holds`, :meth:`cost`, :meth:`covariance_trace`) of ``plan`` from one Kalman propagation."""
-        cost, trace = self.cost_and_trace(covariance_blocks, plan)
-        return self.holds(self.violations(state, covariance_blocks, plan, trace), ignore), cost, trace
-
     def reported(
         self, status: SolverStatus, covariance_blocks: np.ndarray, plan: MpcPlan, value: float, trace: np.ndarray
     ) -> tuple[float, np.ndarray]:
