@@ -149,9 +149,16 @@ def _cube_edges(points: np.ndarray):
 def plot_value(run, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(8, 4))
     converged = run.solver_status == 1
-    ax.semilogy(run.times_s, run.value, color="C0", lw=1, label="J*")
+    ax.semilogy(run.times_s, run.value, color="C0", lw=1, label="value (J* where solved)")
     ax.semilogy(run.times_s[~converged], run.value[~converged], "rx", label="not converged")
-    _finish_time_plot(fig, ax, path, ylabel="value function J* [-]", title="Value function of the MPC solution")
+    # The safety policy's other plans: where the value is not the new solve's.
+    for source, marker in (("fallback", "o"), ("recovery", "s"), ("last_resort", "^")):
+        steps = run.plan_source == source
+        if steps.any():
+            ax.semilogy(run.times_s[steps], run.value[steps], marker, mfc="none", ms=5, label=f"plan: {source}")
+    _finish_time_plot(
+        fig, ax, path, ylabel="value of the plan followed, eq. 22 [-]", title="Value function of the MPC solution"
+    )
 
 
 FIGURES = {
