@@ -39,11 +39,12 @@ import numpy as np
 from drake_inspect.closed_loop import run_closed_loop
 from drake_inspect.hcw_plant import discretize_hcw
 from drake_inspect.kalman import covariance_step, vector_to_blocks
+from drake_inspect.measurement_model import MeasurementModel
 from drake_inspect.mpc_program import ConstraintCheck, InspectionMpcProgram, MpcPlan, MpcSolution, SolverStatus
 from drake_inspect.progress import ProgressBar
 from drake_inspect.reference_mpc import solve_literal_transcription
 from drake_inspect.scenario import Scenario
-from drake_inspect.target_sensor import cube_face_points
+from drake_inspect.target import cube_face_points
 
 SOLVERS = ("snopt", "ipopt")
 HORIZONS = (8, 16, 32, 64)
@@ -132,7 +133,11 @@ def make_program(scenario: Scenario, solver: str, horizon: int | None = None, **
     if horizon is not None:
         params.horizon_steps = horizon
     return InspectionMpcProgram(
-        scenario.plant, scenario.sensor, scenario.estimator.process_noise_km2, params, scenario.time_step_s
+        scenario.plant,
+        MeasurementModel.from_scenario(scenario),
+        scenario.estimator.process_noise_km2,
+        params,
+        scenario.time_step_s,
     )
 
 
@@ -146,11 +151,12 @@ class NumpyLoop:
     def __init__(self, scenario: Scenario):
         self._scenario = scenario
         self._A, self._B = discretize_hcw(scenario.plant, scenario.time_step_s)
+        self._model = MeasurementModel.from_scenario(scenario)
 
     def step(self, state, blocks, thrust):
         u_max = self._scenario.mpc.max_thrust_N
         state = self._A @ state + self._B @ np.clip(thrust, -u_max, u_max)
-        variance = float(self._scenario.sensor.measurement_variance_km2(state[:3]))
+        variance = float(self._model.isotropic_variance(state[:3]))
         return state, covariance_step(blocks, self._scenario.estimator.process_noise_km2, variance)
 
 
@@ -270,7 +276,7 @@ def reference_accuracy(scenario: Scenario, project_runs: dict, budget: Budget) -
     params = dataclasses.replace(scenario.mpc, solver="ipopt")
     check = ConstraintCheck(
         discretize_hcw(scenario.plant, scenario.time_step_s),
-        scenario.sensor,
+        MeasurementModel.from_scenario(scenario),
         scenario.estimator.process_noise_km2,
         scenario.mpc,
     )

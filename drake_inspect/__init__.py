@@ -21,6 +21,7 @@ from drake_inspect.hcw_plant import (
     natural_motion_circumnavigation,
 )
 from drake_inspect.inspection_loop import AddInspectionLoop, BuildInspectionDiagram, InspectionLoop
+from drake_inspect.measurement_model import NOISE_MODELS, MeasurementModel, SensorParams
 from drake_inspect.meshcat_live import LiveInspectionScene
 from drake_inspect.mpc_controller import InspectionMpcController, PlanSource
 from drake_inspect.mpc_program import (
@@ -36,7 +37,8 @@ from drake_inspect.mpc_program import (
 )
 from drake_inspect.reference_mpc import solve_literal_transcription
 from drake_inspect.scenario import Scenario, load_scenario
-from drake_inspect.target_sensor import SensorParams, TargetPointSensor, cube_corner_points, cube_face_points
+from drake_inspect.target import Target, TargetParams, cube_corner_points, cube_face_points
+from drake_inspect.target_sensor import TargetPointSensor
 
 __all__ = [
     "AddInspectionLoop",
@@ -56,6 +58,8 @@ __all__ = [
     "InspectionMpcProgram",
     "InspectionScene",
     "LiveInspectionScene",
+    "MeasurementModel",
+    "NOISE_MODELS",
     "MpcParams",
     "MpcPlan",
     "MpcSolution",
@@ -66,6 +70,8 @@ __all__ = [
     "SceneGeometry",
     "SensorParams",
     "SolverStatus",
+    "Target",
+    "TargetParams",
     "TargetPointSensor",
     "clohessy_wiltshire_stm",
     "covariance_channels",

@@ -63,7 +63,7 @@ class ClosedLoopRun:
     times_s: np.ndarray  # (M,) t_i, s
     states: np.ndarray  # (M, 6) x(t_i), km and km/s
     thrust_N: np.ndarray  # (M, 3) thrust applied on [t_i, t_i + dt), N
-    measurement_variance_km2: np.ndarray  # (M,) v(x(t_i)) = Psi_0 of step i, km^2
+    measurement_variance_km2: np.ndarray  # (M,) mean eigenvalue tr(V)/(3a) of the sensor's V_j at t_i (Psi_0), km^2
     covariance_km2: np.ndarray  # (M, 9a) P(t_i) blocks, row-major, km^2
     covariance_trace_km2: np.ndarray  # (M,) tr P(t_i), km^2
     value: np.ndarray  # (M,) J* of step i
@@ -279,7 +279,7 @@ def run_closed_loop(
         times_s=times[:M].copy(),
         states=states,
         thrust_N=thrust,
-        measurement_variance_km2=data("measurement_variance")[:M, 0],
+        measurement_variance_km2=mean_noise_variance(data("noise_covariance")[:M]),
         covariance_km2=data("covariance")[:M],
         covariance_trace_km2=data("covariance_trace")[:M, 0],
         value=data("value")[1 : M + 1, 0],
@@ -301,6 +301,14 @@ def run_closed_loop(
         true_points_km=data("true_points")[:M],
         visible=visible,
     )
+
+
+def mean_noise_variance(noise_covariance: np.ndarray) -> np.ndarray:
+    """tr(V)/(3a) of each row of 9a noise-covariance entries: v itself for the isotropic V_j = v I (km^2)."""
+    blocks = noise_covariance.reshape(len(noise_covariance), -1, 3, 3)
+    if np.array_equal(blocks, np.broadcast_to(blocks[:, :1, :1, :1] * np.eye(3), blocks.shape)):
+        return blocks[:, 0, 0, 0].copy()
+    return np.trace(blocks, axis1=2, axis2=3).mean(axis=1) / 3.0
 
 
 def dense_trajectory(

@@ -7,7 +7,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_inspect.kalman import blocks_to_vector, joseph_update, predict, vector_to_blocks
-from drake_inspect.target_sensor import cube_corner_points
+from drake_inspect.target import Target
 from drake_inspect.validation import require_non_negative, require_positive, require_spd
 
 
@@ -39,24 +39,26 @@ class CovarianceEstimator(LeafSystem):
         name: CovarianceEstimator
         input_ports:
         - measurement
-        - measurement_variance
+        - noise_covariance
         - visible
         output_ports:
         - estimate
         - covariance
-        - measurement_variance
         - covariance_trace
 
-    Per point j, every sample period (A_theta = C = I, eqs. 17-21):
+    Per point j, every sample period (C = I, eqs. 17-21):
 
-        P-_i = P+_{i-1} + W,  K_i = P-_i (P-_i + V_i)^-1,
-        P+_i = (I - K_i) P-_i (I - K_i)^T + K_i V_i K_i^T   (Joseph form),
-        theta+_i = theta+_{i-1} + K_i (y_i - theta+_{i-1}).
+        theta-_i = A_theta theta+_{i-1},  P-_i = A_theta P+_{i-1} A_theta^T + W,
+        K_i = P-_i (P-_i + V_i)^-1,
+        P+_i = (I - K_i) P-_i (I - K_i)^T + K_i V_i K_i^T   (Joseph form, full 3x3 V_i),
+        theta+_i = theta-_i + K_i (y_i - theta-_i),
 
-    Points whose ``visible`` flag is 0 (a lost measurement) are not updated:
-    P+_i = P-_i, theta+_i = theta+_{i-1}; every point is propagated.  The
-    ``visible`` input (a flags, 1 measured, 0 not) may be left unconnected,
-    which means every point is measured at every sample.
+    with A_theta the target's exact rotation over dt (I for a fixed target)
+    and V_i point j's block of the ``noise_covariance`` input (9a, km^2).
+    Points whose ``visible`` flag is 0 (hidden by a gate, or a lost sample)
+    are not updated: P+_i = P-_i, theta+_i = theta-_i; every point is
+    propagated.  The ``visible`` input (a flags, 1 measured, 0 not) may be
+    left unconnected, which means every point is measured at every sample.
 
     Timing follows the paper's loop.  The prior P(t_0) holds at t_0 (no
     measurement then); the first measurement is absorbed at t_1 = dt.  The
@@ -67,41 +69,44 @@ class CovarianceEstimator(LeafSystem):
 
     Output layouts: ``estimate`` is the a points' positions (3a, km);
     ``covariance`` the a 3x3 blocks, each row-major (9a, km^2, see
-    :mod:`drake_inspect.kalman`); ``measurement_variance`` the variance v of the
-    latest absorbed measurement (km^2, NaN before the first; a sample with no
-    visible point absorbs nothing and keeps it);
-    ``covariance_trace`` the total trace over all points (km^2), the quantity
-    of the terminal constraint.
+    :mod:`drake_inspect.kalman`); ``covariance_trace`` the total trace over
+    all points (km^2), the quantity of the terminal constraint.
 
     Args:
         params: prior covariance per point (km^2) and process noise (km^2).
         sample_period_s: dt, s.
         initial_estimate_km: a priori point positions (a, 3), km; default the
-            corners of a 1 m cube.
+            target's points at t_0.
+        target: the target, whose rotation over dt is A_theta; default the
+            fixed cube of 1 m with its 8 corners.
     """
 
-    def __init__(self, params: EstimatorParams | None = None, sample_period_s: float = 60.0, initial_estimate_km=None):
+    def __init__(
+        self,
+        params: EstimatorParams | None = None,
+        sample_period_s: float = 60.0,
+        initial_estimate_km=None,
+        target: Target | None = None,
+    ):
         super().__init__()
         self._params = dataclasses.replace(params) if params is not None else EstimatorParams()
         self._params.validate()
         require_positive("sample_period_s", sample_period_s)
         self._period = float(sample_period_s)
-        estimate = cube_corner_points(1e-3) if initial_estimate_km is None else np.array(initial_estimate_km, float)
+        target = target if target is not None else Target()
+        estimate = target.points_km(0.0) if initial_estimate_km is None else np.array(initial_estimate_km, float)
         if estimate.ndim != 2 or estimate.shape[1] != 3:
             raise ValueError(f"initial_estimate_km must have shape (a, 3), got {estimate.shape}")
         self._num_points = estimate.shape[0]
         a = self._num_points
+        # A_theta over dt, None for a fixed target (A_theta = I, the paper's filter exactly).
+        self._rotation = target.step_rotation(self._period) if target.tumbling else None
         initial_blocks = np.repeat(np.array(self._params.initial_covariance_km2)[None], a, axis=0)
         # State: [estimate (3a), covariance blocks (9a), time of the latest
-        # absorbed measurement (s), its variance (km^2)].  The prior counts as
-        # absorbed at t = 0, so the first measurement is due at t_1 = dt.
-        self._slices = {
-            "estimate": slice(0, 3 * a),
-            "covariance": slice(3 * a, 12 * a),
-            "time": 12 * a,
-            "variance": 12 * a + 1,
-        }
-        initial_state = np.concatenate([estimate.reshape(-1), blocks_to_vector(initial_blocks), [0.0, np.nan]])
+        # absorbed measurement (s)].  The prior counts as absorbed at t = 0,
+        # so the first measurement is due at t_1 = dt.
+        self._slices = {"estimate": slice(0, 3 * a), "covariance": slice(3 * a, 12 * a), "time": 12 * a}
+        initial_state = np.concatenate([estimate.reshape(-1), blocks_to_vector(initial_blocks), [0.0]])
         self._state_index = self.DeclareDiscreteState(BasicVector(initial_state))
         # Four outputs and the update read the posterior; compute it once per (time, state, input).
         self._posterior_cache = self.DeclareCacheEntry(
@@ -114,16 +119,13 @@ class CovarianceEstimator(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
 
         self._measurement_port = self.DeclareVectorInputPort(name="measurement", size=3 * a)
-        self._variance_input_port = self.DeclareVectorInputPort(name="measurement_variance", size=1)
+        self._noise_covariance_port = self.DeclareVectorInputPort(name="noise_covariance", size=9 * a)
         self._visible_port = self.DeclareVectorInputPort(name="visible", size=a)
         self._estimate_port = self.DeclareVectorOutputPort(
             name="estimate", size=3 * a, calc=self._posterior_output("estimate")
         )
         self._covariance_port = self.DeclareVectorOutputPort(
             name="covariance", size=9 * a, calc=self._posterior_output("covariance")
-        )
-        self._variance_output_port = self.DeclareVectorOutputPort(
-            name="measurement_variance", size=1, calc=self._posterior_output("variance")
         )
         self._trace_port = self.DeclareVectorOutputPort(name="covariance_trace", size=1, calc=self._calc_trace)
 
@@ -138,8 +140,8 @@ class CovarianceEstimator(LeafSystem):
     def get_measurement_input_port(self):
         return self._measurement_port
 
-    def get_measurement_variance_input_port(self):
-        return self._variance_input_port
+    def get_noise_covariance_input_port(self):
+        return self._noise_covariance_port
 
     def get_visible_input_port(self):
         return self._visible_port
@@ -149,9 +151,6 @@ class CovarianceEstimator(LeafSystem):
 
     def get_covariance_output_port(self):
         return self._covariance_port
-
-    def get_measurement_variance_output_port(self):
-        return self._variance_output_port
 
     def get_covariance_trace_output_port(self):
         return self._trace_port
@@ -177,21 +176,34 @@ class CovarianceEstimator(LeafSystem):
         if not self._measurement_due(context, stored):
             return stored.copy()
         estimate = stored[self._slices["estimate"]].reshape(-1, 3)
-        prior = predict(vector_to_blocks(stored[self._slices["covariance"]]), self._params.process_noise_km2)
+        prior = predict(
+            vector_to_blocks(stored[self._slices["covariance"]]), self._params.process_noise_km2, self._rotation
+        )
+        if self._rotation is not None:
+            estimate = estimate @ self._rotation.T
         visible = self._visible(context)
         if not visible.any():
-            kept_variance = stored[self._slices["variance"]]
-            return np.concatenate([estimate.reshape(-1), blocks_to_vector(prior), [context.get_time(), kept_variance]])
-        variance = float(self._variance_input_port.Eval(context)[0])
-        if not variance > 0:
-            raise RuntimeError(f"CovarianceEstimator: measurement variance must be > 0 km^2, got {variance}")
+            return np.concatenate([estimate.reshape(-1), blocks_to_vector(prior), [context.get_time()]])
+        noise = self._noise(context)
         measurement = self._measurement_port.Eval(context).reshape(-1, 3)
-        gain, posterior = joseph_update(prior, variance)
+        gain, posterior = joseph_update(prior, noise)
         if not visible.all():
             gain = np.where(visible[:, None, None], gain, 0.0)
             posterior = np.where(visible[:, None, None], posterior, prior)
         estimate = estimate + np.einsum("jab,jb->ja", gain, measurement - estimate)
-        return np.concatenate([estimate.reshape(-1), blocks_to_vector(posterior), [context.get_time(), variance]])
+        return np.concatenate([estimate.reshape(-1), blocks_to_vector(posterior), [context.get_time()]])
+
+    def _noise(self, context):
+        """V: the scalar v where every block is v I (the paper's kernel, exactly), else the (a, 3, 3) blocks."""
+        blocks = vector_to_blocks(self._noise_covariance_port.Eval(context))
+        v = float(blocks[0, 0, 0])
+        if np.array_equal(blocks, np.broadcast_to(v * np.eye(3), blocks.shape)):
+            if not (np.isfinite(v) and v > 0):
+                raise RuntimeError(f"CovarianceEstimator: measurement variance must be > 0 km^2, got {v}")
+            return v
+        if not (np.all(np.isfinite(blocks)) and np.all(np.linalg.eigvalsh(blocks) > 0)):
+            raise RuntimeError("CovarianceEstimator: every noise covariance block must be finite and positive definite")
+        return blocks
 
     def _visible(self, context) -> np.ndarray:
         """Which points are measured at this sample: (a,) booleans; all where the port is unconnected."""

@@ -27,11 +27,11 @@ from pathlib import Path
 import numpy as np
 
 from drake_inspect.hcw_plant import natural_motion_circumnavigation
+from drake_inspect.measurement_model import MeasurementModel
 from drake_inspect.mpc_program import InspectionMpcProgram, SolverStatus, channels_needed
 from drake_inspect.progress import ProgressBar
 from drake_inspect.scenario import Scenario
 from drake_inspect.sweep import RowTable, Sweep, read_rows, run_sweep
-from drake_inspect.target_sensor import cube_corner_points
 from drake_inspect.validation import require_positive, require_positive_int
 
 #: The constraints the paper maps one by one (its Fig. 10), as constraint_violations keys.
@@ -121,11 +121,12 @@ class InitialConditionEvaluator:
         scenario.validate()
         mpc = dataclasses.replace(scenario.mpc, solver=solver or scenario.mpc.solver)
         self.scenario = scenario
-        num_points = len(cube_corner_points(scenario.sensor.cube_side_length_km))
+        model = MeasurementModel.from_scenario(scenario)
+        num_points = model.num_points
         prior = np.asarray(scenario.estimator.initial_covariance_km2, float)
         self.covariance_blocks = np.repeat(prior[None], num_points, axis=0)
         channels = channels_needed(self.covariance_blocks)
-        args = (scenario.plant, scenario.sensor, scenario.estimator.process_noise_km2)
+        args = (scenario.plant, model, scenario.estimator.process_noise_km2)
         self.program = InspectionMpcProgram(*args, mpc, scenario.time_step_s, channels)
         self.min_thrust_program = InspectionMpcProgram(
             *args,

@@ -13,6 +13,7 @@ from pydrake.systems.primitives import LogVectorOutput, MatrixGain, VectorLogSin
 from drake_inspect.covariance_estimator import CovarianceEstimator
 from drake_inspect.faults import NavigationError
 from drake_inspect.hcw_plant import HcwPlant
+from drake_inspect.measurement_model import MeasurementModel
 from drake_inspect.mpc_controller import InspectionMpcController
 from drake_inspect.mpc_program import channels_needed
 from drake_inspect.scenario import Scenario
@@ -40,7 +41,8 @@ def AddInspectionLoop(builder: DiagramBuilder, scenario: Scenario) -> Inspection
     """Adds and connects the systems of the paper's loop and its faults; returns them.
 
     plant.state -> sensor, navigation -> controller.state; sensor.measurement,
-    measurement_variance, visible -> estimator; estimator.covariance ->
+    noise_covariance, visible -> estimator; one MeasurementModel (noise, gates,
+    target) for the sensor, the estimator's A_theta and the controller; estimator.covariance ->
     controller; controller.thrust -> thruster -> plant.thrust.  The faults
     (scenario.faults) live in the sensor's dropout, the thruster gain and the
     navigation error; with none they pass everything through unchanged.  The
@@ -53,10 +55,12 @@ def AddInspectionLoop(builder: DiagramBuilder, scenario: Scenario) -> Inspection
     faults = scenario.faults
     initial_state = scenario.dispersion.initial_state(scenario.initial_state)
     plant = builder.AddNamedSystem("plant", HcwPlant(scenario.plant, initial_state))
+    # One model of the measurement and the target, shared by the sensor, the estimator and the controller.
+    model = MeasurementModel.from_scenario(scenario)
     sensor = builder.AddNamedSystem(
         "sensor",
         TargetPointSensor(
-            scenario.sensor,
+            model,
             dt,
             dropout_probability=faults.measurement_dropout_probability,
             dropout_seed=faults.seed,
@@ -64,7 +68,8 @@ def AddInspectionLoop(builder: DiagramBuilder, scenario: Scenario) -> Inspection
     )
     initial_estimate = scenario.dispersion.initial_estimate(sensor.points_km, scenario.estimator.initial_covariance_km2)
     estimator = builder.AddNamedSystem(
-        "estimator", CovarianceEstimator(scenario.estimator, dt, initial_estimate_km=initial_estimate)
+        "estimator",
+        CovarianceEstimator(scenario.estimator, dt, initial_estimate_km=initial_estimate, target=model.target),
     )
     thruster = builder.AddNamedSystem("thruster", MatrixGain(faults.thruster_gain()))
     navigation = builder.AddNamedSystem("navigation", NavigationError(faults, dt))
@@ -72,7 +77,7 @@ def AddInspectionLoop(builder: DiagramBuilder, scenario: Scenario) -> Inspection
         "controller",
         InspectionMpcController(
             scenario.plant,
-            scenario.sensor,
+            model,
             scenario.estimator,
             scenario.mpc,
             dt,
@@ -86,7 +91,7 @@ def AddInspectionLoop(builder: DiagramBuilder, scenario: Scenario) -> Inspection
     builder.Connect(plant.get_state_output_port(), navigation.get_true_state_input_port())
     builder.Connect(navigation.get_state_output_port(), controller.get_state_input_port())
     builder.Connect(sensor.get_measurement_output_port(), estimator.get_measurement_input_port())
-    builder.Connect(sensor.get_measurement_variance_output_port(), estimator.get_measurement_variance_input_port())
+    builder.Connect(sensor.get_noise_covariance_output_port(), estimator.get_noise_covariance_input_port())
     builder.Connect(sensor.get_visible_output_port(), estimator.get_visible_input_port())
     builder.Connect(estimator.get_covariance_output_port(), controller.get_covariance_input_port())
     return InspectionLoop(plant, sensor, estimator, controller, thruster, navigation)
@@ -101,7 +106,7 @@ def BuildInspectionDiagram(
 
     Loggers (Drake's LogVectorOutput, publish period dt) by name: state (the
     plant's, true), navigation_state (what the controller sees), covariance,
-    covariance_trace, estimate, measurement_variance (the sensor's V(x(t))),
+    covariance_trace, estimate, noise_covariance (the sensor's V_j(x(t)), 9a),
     visible and true_points (the sensor's), thrust (commanded), applied_thrust
     (the thruster's output, what the plant receives), value, solver_status,
     solve_time, iterations, planned_states, planned_thrust, plan_source.  A sample at t_i holds the values
@@ -118,7 +123,7 @@ def BuildInspectionDiagram(
         "covariance": loop.estimator.get_covariance_output_port(),
         "covariance_trace": loop.estimator.get_covariance_trace_output_port(),
         "estimate": loop.estimator.get_estimate_output_port(),
-        "measurement_variance": loop.sensor.get_measurement_variance_output_port(),
+        "noise_covariance": loop.sensor.get_noise_covariance_output_port(),
         "visible": loop.sensor.get_visible_output_port(),
         "true_points": loop.sensor.get_true_points_output_port(),
         "thrust": loop.controller.get_thrust_output_port(),

@@ -28,17 +28,28 @@ def vector_to_blocks(covariance_vector: np.ndarray) -> np.ndarray:
 _IDENTITY = np.eye(3)
 
 
-def predict(P: np.ndarray, process_noise_km2: float) -> np.ndarray:
-    """A priori covariance, eq. 18 with A_theta = I: P- = P+ + W, W = w I."""
+def predict(P: np.ndarray, process_noise_km2: float, rotation: np.ndarray | None = None) -> np.ndarray:
+    """A priori covariance, eq. 18: P- = A_theta P+ A_theta^T + W, W = w I (A_theta = I if ``rotation`` is None)."""
+    if rotation is not None:
+        P = rotation @ P @ rotation.T
     return P + process_noise_km2 * _IDENTITY
 
 
-def kalman_gain(P_prior: np.ndarray, measurement_variance_km2: float) -> np.ndarray:
-    """K = P- (P- + V)^-1, eq. 19 with C = I and V = v I, on stacked blocks (..., 3, 3).
+def _as_noise(measurement_noise_km2) -> np.ndarray | float:
+    # V given as v (V = v I) or as blocks (..., 3, 3).
+    return measurement_noise_km2 if np.ndim(measurement_noise_km2) == 0 else np.asarray(measurement_noise_km2, float)
+
+
+def _noise_matrix(measurement_noise_km2):
+    return measurement_noise_km2 * _IDENTITY if np.ndim(measurement_noise_km2) == 0 else measurement_noise_km2
+
+
+def kalman_gain(P_prior: np.ndarray, measurement_noise_km2) -> np.ndarray:
+    """K = P- (P- + V)^-1, eq. 19 with C = I, on stacked blocks (..., 3, 3); V = v I for a scalar v, else blocks.
 
     P- and P- + V are symmetric, so K = ((P- + V)^-1 P-)^T: one solve, no inverse.
     """
-    return np.linalg.solve(P_prior + measurement_variance_km2 * _IDENTITY, P_prior).swapaxes(-1, -2)
+    return np.linalg.solve(P_prior + _noise_matrix(_as_noise(measurement_noise_km2)), P_prior).swapaxes(-1, -2)
 
 
 def is_diagonal(covariance_blocks: np.ndarray) -> bool:
@@ -61,18 +72,22 @@ def diagonal_joseph_update(
     return gain, posterior
 
 
-def joseph_update(P_prior: np.ndarray, measurement_variance_km2: float) -> tuple[np.ndarray, np.ndarray]:
+def joseph_update(P_prior: np.ndarray, measurement_noise_km2) -> tuple[np.ndarray, np.ndarray]:
     """Kalman gain and Joseph-form a posteriori covariance, eqs. 19 and 21 (C = I).
 
-    P+ = (I - K) P- (I - K)^T + K V K^T, V = v I.  Works on stacked blocks (..., 3, 3).
+    P+ = (I - K) P- (I - K)^T + K V K^T, with V = v I for a scalar v or full
+    blocks V_j (..., 3, 3).  Works on stacked blocks (..., 3, 3).
     """
-    if is_diagonal(P_prior):
+    V = _as_noise(measurement_noise_km2)
+    scalar = np.ndim(V) == 0
+    if scalar and is_diagonal(P_prior):
         # A fifth of the cost of the matrix form, which numpy's per-call overhead dominates at 3x3.
-        gain, posterior = diagonal_joseph_update(np.diagonal(P_prior, axis1=-2, axis2=-1), measurement_variance_km2)
+        gain, posterior = diagonal_joseph_update(np.diagonal(P_prior, axis1=-2, axis2=-1), V)
         return _diagonal_blocks(gain), _diagonal_blocks(posterior)
-    K = kalman_gain(P_prior, measurement_variance_km2)
+    K = kalman_gain(P_prior, V)
     I_minus_K = _IDENTITY - K
-    P_post = I_minus_K @ P_prior @ I_minus_K.swapaxes(-1, -2) + measurement_variance_km2 * (K @ K.swapaxes(-1, -2))
+    noise_term = V * (K @ K.swapaxes(-1, -2)) if scalar else K @ V @ K.swapaxes(-1, -2)
+    P_post = I_minus_K @ P_prior @ I_minus_K.swapaxes(-1, -2) + noise_term
     # Symmetrize: the Joseph form is symmetric in exact arithmetic only.
     return K, 0.5 * (P_post + P_post.swapaxes(-1, -2))
 
@@ -81,6 +96,20 @@ def _diagonal_blocks(diagonals: np.ndarray) -> np.ndarray:
     blocks = np.zeros(diagonals.shape + (3,))
     np.einsum("...ii->...i", blocks)[...] = diagonals
     return blocks
+
+
+def weighted_update(P_prior: np.ndarray, measurement_noise_km2, weight) -> np.ndarray:
+    """The MPC's smooth update P+ = P- - gamma P- (gamma P- + V)^-1 P- on blocks (..., 3, 3), gamma (...,) in [0, 1].
+
+    The Kalman update at gamma = 1, no update at gamma = 0; equal to
+    (P-^-1 + gamma V^-1)^-1 (Woodbury), so it is monotone in gamma.
+    """
+    gamma = np.asarray(weight, dtype=float)[..., None, None]
+    V = _noise_matrix(_as_noise(measurement_noise_km2))
+    # (gamma P- + V)^-1 P- by a solve; both symmetric, so P- (gamma P- + V)^-1 P- = P- X.
+    X = np.linalg.solve(gamma * P_prior + V, P_prior)
+    P_post = P_prior - gamma * (P_prior @ X)
+    return 0.5 * (P_post + P_post.swapaxes(-1, -2))
 
 
 def simple_update(P_prior: np.ndarray, measurement_variance_km2: float) -> np.ndarray:

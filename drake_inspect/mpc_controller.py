@@ -10,8 +10,8 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from drake_inspect.covariance_estimator import EstimatorParams
 from drake_inspect.hcw_plant import HcwPlantParams
 from drake_inspect.kalman import vector_to_blocks
+from drake_inspect.measurement_model import MeasurementModel, SensorParams
 from drake_inspect.mpc_program import STATE_GROUPS, InspectionMpcProgram, MpcParams, MpcPlan
-from drake_inspect.target_sensor import SensorParams
 
 
 class PlanSource(enum.IntEnum):
@@ -118,7 +118,9 @@ class InspectionMpcController(LeafSystem):
 
     Args:
         plant: orbit and agent mass (km^3/s^2, km, kg).
-        sensor: noise model the controller predicts with (zeta, eps in km^2).
+        sensor: the measurement model the controller predicts with (noise,
+            gates, target), or sensor parameters of one on the default target;
+            the main and the recovery program share it.
         estimator: process noise w (km^2) the controller predicts with.
         params: horizon, weights (R per kN^2, S per km^2), bounds (km, N,
             km^2) and solver.
@@ -131,7 +133,7 @@ class InspectionMpcController(LeafSystem):
     def __init__(
         self,
         plant: HcwPlantParams | None = None,
-        sensor: SensorParams | None = None,
+        sensor: MeasurementModel | SensorParams | None = None,
         estimator: EstimatorParams | None = None,
         params: MpcParams | None = None,
         time_step_s: float = 60.0,
@@ -140,9 +142,10 @@ class InspectionMpcController(LeafSystem):
     ):
         super().__init__()
         estimator = estimator if estimator is not None else EstimatorParams()
+        model = MeasurementModel.of(sensor)
         self._program = InspectionMpcProgram(
             plant if plant is not None else HcwPlantParams(),
-            sensor if sensor is not None else SensorParams(),
+            model,
             estimator.process_noise_km2,
             params if params is not None else MpcParams(),
             time_step_s,
@@ -151,7 +154,7 @@ class InspectionMpcController(LeafSystem):
         # Built once too: it is solved only at steps where no candidate passes.
         self._recovery = InspectionMpcProgram(
             plant if plant is not None else HcwPlantParams(),
-            sensor if sensor is not None else SensorParams(),
+            model,
             estimator.process_noise_km2,
             params if params is not None else MpcParams(),
             time_step_s,

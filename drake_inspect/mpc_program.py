@@ -44,7 +44,7 @@ from pydrake.solvers import (
 
 from drake_inspect.hcw_plant import HcwPlantParams, discretize_hcw
 from drake_inspect.kalman import covariance_traces, is_diagonal, variance_step
-from drake_inspect.target_sensor import SensorParams
+from drake_inspect.measurement_model import MeasurementModel, SensorParams
 from drake_inspect.validation import (
     require_choice,
     require_less,
@@ -381,6 +381,17 @@ class SolverPrintFile:
             self._stream.close()
 
 
+def require_channels_exact(model: MeasurementModel) -> None:
+    """Raises ValueError unless the eigenvalue channels are exact for ``model`` (isotropic, no gate, fixed target)."""
+    if not model.channels_exact:
+        raise ValueError(
+            "the MPC's covariance channels are exact only for sensor.noise_model = 'isotropic' with every gate off "
+            "and target.spin_rate_deg_s = 0; this model (noise "
+            f"{model.sensor.noise_model!r}, gates on: {[g for g, on in model.sensor.gates.items() if on]}, spin "
+            f"{model.target.params.spin_rate_deg_s:g} deg/s) needs the full-block prediction, not built yet"
+        )
+
+
 def _stacked_propagation(A: np.ndarray, B: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
     """(F, G) with [x_0; ...; x_N] = F x_0 + G [beta_0; ...; beta_{N-1}] for x' = A x + B beta."""
     powers = [np.eye(A.shape[0])]
@@ -453,7 +464,9 @@ class InspectionMpcProgram:
 
     Args:
         plant: orbit and agent mass (km^3/s^2, km, kg).
-        sensor: measurement noise model (zeta dimensionless, eps km^2).
+        sensor: the measurement model the program predicts with (or sensor
+            parameters of one on the default target); its noise, gates and
+            target enter only through the model's methods.
         process_noise_km2: w, km^2 per step (W = w I).
         params: horizon, weights, bounds and solver.
         time_step_s: dt, s.
@@ -491,7 +504,7 @@ class InspectionMpcProgram:
     def __init__(
         self,
         plant: HcwPlantParams,
-        sensor: SensorParams,
+        sensor: MeasurementModel | SensorParams,
         process_noise_km2: float,
         params: MpcParams,
         time_step_s: float,
@@ -501,14 +514,14 @@ class InspectionMpcProgram:
         require_choice("objective", objective, OBJECTIVES)
         self.objective = objective
         plant.validate()
-        sensor.validate()
+        self.model = MeasurementModel.of(sensor)
+        require_channels_exact(self.model)
         require_non_negative("estimator.process_noise_km2", process_noise_km2)
         params.validate()
         require_positive("time_step_s", time_step_s)
         require_positive_int("num_covariance_channels", num_covariance_channels)
         self.params = dataclasses.replace(params)
         self.solver_name = resolve_solver(params.solver)
-        self._sensor = dataclasses.replace(sensor)
         self._w = float(process_noise_km2)
         self._A, self._B = discretize_hcw(plant, time_step_s)
         self._propagation = _stacked_propagation(self._A, self._B, params.horizon_steps)
@@ -517,7 +530,7 @@ class InspectionMpcProgram:
         coast_step = plant.orbital_period_s / COAST_SAMPLES_PER_ORBIT
         drift = sub_step_position_maps(plant, coast_step, COAST_SAMPLES_PER_ORBIT)[:, :, :6]
         self._coast = drift if objective == "recovery" else None
-        self.check = ConstraintCheck((self._A, self._B), self._sensor, self._w, self.params, self._safety)
+        self.check = ConstraintCheck((self._A, self._B), self.model, self._w, self.params, self._safety)
         self._build()
         # Positions of the variables in the program's vector, so that solve()
         # writes guesses and reads solutions by index rather than by Variable lookup.
@@ -544,7 +557,7 @@ class InspectionMpcProgram:
         D = np.diag(self._state_unit)
         A_scaled = np.linalg.solve(D, self._A @ D)
         B_scaled = np.linalg.solve(D, self._B)
-        zeta, eps, w = self._sensor.variance_distance_scale, self._sensor.min_variance_km2, self._w
+        w = self._w
         S = p.covariance_weight_per_km2
         self._cost_scale = cost_scale(p)
 
@@ -642,7 +655,7 @@ class InspectionMpcProgram:
         for k in range(N):
             r = xi[k + 1, :3]
             # Elementwise: numpy matmul on symbolic object arrays warns spuriously.
-            log_v = sym.log(zeta * (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]) + eps)
+            log_v = sym.log(self.model.isotropic_variance(r))
             for c in range(C):
                 prior = sym.exp(s[k, c]) + w
                 # s' = ln v + ln(lam + w) - ln(lam + w + v): eq. 32 in log form.
@@ -685,8 +698,8 @@ class InspectionMpcProgram:
         return self._A.copy(), self._B.copy()
 
     def measurement_variance_km2(self, positions_km: np.ndarray) -> np.ndarray:
-        """v = zeta |r|^2 + eps for each row of ``positions_km`` (km^2)."""
-        return self._sensor.measurement_variance_km2(np.atleast_2d(positions_km))
+        """The model's v(r) (eq. 16) for each row of ``positions_km`` (km^2)."""
+        return self.model.isotropic_variance(np.atleast_2d(positions_km))
 
     # ----------------------------------------------------------------- guess
     def approach_plan(self, state: np.ndarray, num_eigenvalues: float) -> MpcPlan:
@@ -703,10 +716,8 @@ class InspectionMpcProgram:
         state = np.asarray(state, float)
         free, forced = self._propagation
         reach, drift = forced[6 * N : 6 * N + 3], free[6 * N : 6 * N + 3] @ state
-        zeta, eps = self._sensor.variance_distance_scale, self._sensor.min_variance_km2
-        slack = max(0.0, p.terminal_covariance_trace_km2 / num_eigenvalues - eps)
         # A range-independent sensor (zeta = 0) meets the bound at any radius or at none.
-        covariance_radius = np.sqrt(slack / zeta) if zeta > 0 else (np.inf if slack > 0 else 0.0)
+        covariance_radius = self.model.distance_for_variance(p.terminal_covariance_trace_km2 / num_eigenvalues)
         outer = np.clip(covariance_radius, p.min_distance_km, p.max_terminal_distance_km)
         radius = 0.5 * (p.min_distance_km + outer)
         distance = np.linalg.norm(state[:3])
@@ -838,7 +849,7 @@ class ConstraintCheck:
 
     Args:
         dynamics: (A_d, B_d), km, km/s, N.
-        sensor: measurement noise model (zeta, eps in km^2).
+        sensor: the measurement model (or sensor parameters of one on the default target).
         process_noise_km2: w, km^2.
         params: the bounds (km, N, km^2) and the constraint tolerance.
         safety: the between-sample and passive-safety rows (:func:`safety_rows`),
@@ -851,13 +862,14 @@ class ConstraintCheck:
     def __init__(
         self,
         dynamics: tuple[np.ndarray, np.ndarray],
-        sensor: SensorParams,
+        sensor: MeasurementModel | SensorParams,
         process_noise_km2: float,
         params: MpcParams,
         safety: SafetyRows | None = None,
     ):
         self._A, self._B = dynamics
-        self._sensor = sensor
+        self.model = MeasurementModel.of(sensor)
+        require_channels_exact(self.model)
         self._w = float(process_noise_km2)
         self.params = params
         self.safety = safety
@@ -1011,5 +1023,5 @@ class ConstraintCheck:
 
     def covariance_trace(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> np.ndarray:
         """tr(Gamma_k), k = 0..N, by Kalman propagation of every block along ``plan`` (km^2)."""
-        variances = self._sensor.measurement_variance_km2(plan.states[1:, :3])
+        variances = self.model.isotropic_variance(plan.states[1:, :3])
         return covariance_traces(covariance_blocks, self._w, variances)

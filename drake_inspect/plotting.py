@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from drake_inspect.kalman import vector_to_blocks  # noqa: E402
+from drake_inspect.measurement_model import MeasurementModel  # noqa: E402
 
 _AXES = ("x (radial)", "y (along-track)", "z (cross-track)")
 
@@ -86,8 +87,11 @@ def plot_thrust(run, path: Path) -> None:
 def plot_measurement_variance(run, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.semilogy(run.times_s, run.measurement_variance_km2, marker=".", ms=3)
-    floor = run.scenario.sensor.variance_distance_scale * run.scenario.mpc.min_distance_km**2
-    floor += run.scenario.sensor.min_variance_km2
+    floor = float(
+        MeasurementModel.from_scenario(run.scenario).isotropic_variance(
+            np.array([run.scenario.mpc.min_distance_km, 0, 0])
+        )
+    )
     ax.axhline(floor, color="C3", ls=":", label=f"V at r_min = {floor:.3g} km^2")
     _finish_time_plot(fig, ax, path, ylabel="measurement variance v [km^2]", title="Measurement covariance V = v I")
 

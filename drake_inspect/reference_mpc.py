@@ -35,6 +35,7 @@ from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver
 
 from drake_inspect.hcw_plant import discretize_hcw
 from drake_inspect.kalman import covariance_step
+from drake_inspect.measurement_model import MeasurementModel
 from drake_inspect.mpc_program import (
     N2_PER_KN2,
     ConstraintCheck,
@@ -44,11 +45,11 @@ from drake_inspect.mpc_program import (
     SolverPrintFile,
     cost_scale,
     map_solution_result,
+    require_channels_exact,
     resolve_solver,
     solver_options,
 )
 from drake_inspect.scenario import Scenario
-from drake_inspect.target_sensor import SensorParams
 from drake_inspect.validation import require_non_negative
 
 #: Off-diagonal covariance entries, relative to the largest diagonal one, that the diagonal storage still accepts.
@@ -74,12 +75,11 @@ def _build_program(
     gamma_0: np.ndarray,
     A: np.ndarray,
     B: np.ndarray,
-    sensor: SensorParams,
+    model: MeasurementModel,
     w: float,
     params: MpcParams,
 ) -> tuple[MathematicalProgram, np.ndarray, np.ndarray, np.ndarray]:
     N, q = params.horizon_steps, gamma_0.size
-    zeta, eps = sensor.variance_distance_scale, sensor.min_variance_km2
     prog = MathematicalProgram()
     alpha = prog.NewContinuousVariables(N + 1, 6, "alpha")
     beta = prog.NewContinuousVariables(N, 3, "beta")
@@ -96,7 +96,7 @@ def _build_program(
     prog.AddBoundingBoxConstraint(-params.max_thrust_N, params.max_thrust_N, beta.reshape(-1))  # eq. 27
     for k in range(N):  # Psi_{k+1} and Gamma_{k+1} = F(Gamma_k, Psi_{k+1}) (eq. 32), one row per diagonal entry
         r = alpha[k + 1, :3]
-        psi = zeta * (r @ r) + eps
+        psi = model.isotropic_variance(r)
         prior = gamma[k] + w
         gain = prior / (prior + psi)
         posterior = (1.0 - gain) ** 2 * prior + gain**2 * psi
@@ -115,16 +115,20 @@ def solve_literal_transcription(
     covariance_blocks: np.ndarray,
     scenario: Scenario,
     params: MpcParams | None = None,
+    model: MeasurementModel | None = None,
 ) -> MpcSolution:
     """Builds eqs. 22-33 literally for ``state`` (km, km/s) and P(t_i) (a, 3, 3 blocks, km^2), and solves it.
 
     The plant, sensor, process noise and dt come from ``scenario``; ``params``
     (the scenario's ``mpc`` if None) sets the horizon, bounds, solver and its
-    Table 1 options exactly as for the project's program.  ``solve_time_s`` is
+    Table 1 options exactly as for the project's program; ``model`` (the
+    scenario's if None) the measurement model.  ``solve_time_s`` is
     the solver call alone; building the program (every call) is not included.
     """
     params = scenario.mpc if params is None else params
-    plant, sensor, time_step_s = scenario.plant, scenario.sensor, scenario.time_step_s
+    plant, time_step_s = scenario.plant, scenario.time_step_s
+    model = MeasurementModel.from_scenario(scenario) if model is None else model
+    require_channels_exact(model)
     process_noise_km2 = scenario.estimator.process_noise_km2
     state = np.asarray(state, dtype=float).reshape(6)
     if not np.all(np.isfinite(state)):
@@ -138,7 +142,7 @@ def solve_literal_transcription(
     # Solvers can leave floating-point exception flags raised, which numpy then
     # reports on the next object-array (symbolic) arithmetic; the build has no floats to check.
     with np.errstate(all="ignore"):
-        prog, alpha, beta, gamma = _build_program(state, gamma_0, A, B, sensor, w, params)
+        prog, alpha, beta, gamma = _build_program(state, gamma_0, A, B, model, w, params)
 
     guess = np.zeros(prog.num_vars())
     guess_states = [state]
@@ -148,7 +152,7 @@ def solve_literal_transcription(
     blocks = np.asarray(covariance_blocks, dtype=float).reshape(-1, 3, 3)
     guess_gamma = [gamma_0]
     for r in guess_states[1:, :3]:
-        blocks = covariance_step(blocks, w, float(sensor.measurement_variance_km2(r)))
+        blocks = covariance_step(blocks, w, float(model.isotropic_variance(r)))
         guess_gamma.append(diagonal_storage_vector(blocks))
     prog.SetDecisionVariableValueInVector(alpha, guess_states, guess)
     prog.SetDecisionVariableValueInVector(gamma, np.array(guess_gamma), guess)
@@ -172,7 +176,7 @@ def solve_literal_transcription(
         states=np.array(result.GetSolution(alpha)).reshape(N + 1, 6),
         thrust_N=np.array(result.GetSolution(beta)).reshape(N, 3),
     )
-    check = ConstraintCheck((A, B), sensor, w, params)
+    check = ConstraintCheck((A, B), model, w, params)
     solution_result = result.get_solution_result()
     violations, holds, status = check.assess(state, covariance_blocks, plan, map_solution_result(solution_result))
     value, trace = check.reported(status, covariance_blocks, plan, float(result.get_optimal_cost()), gammas.sum(axis=1))

@@ -12,8 +12,9 @@ from drake_inspect.covariance_estimator import EstimatorParams
 from drake_inspect.dispersion import DispersionParams
 from drake_inspect.faults import FaultParams
 from drake_inspect.hcw_plant import HcwPlantParams, natural_motion_circumnavigation
+from drake_inspect.measurement_model import SensorParams
 from drake_inspect.mpc_program import MpcParams
-from drake_inspect.target_sensor import SensorParams
+from drake_inspect.target import TargetParams
 from drake_inspect.validation import check_types, require_positive, require_vector, use_builtin_numbers
 
 
@@ -34,6 +35,8 @@ class Scenario:
     initial_state: list[float] = dataclasses.field(default_factory=_table1_initial_state)
     plant: HcwPlantParams = dataclasses.field(default_factory=HcwPlantParams)
     sensor: SensorParams = dataclasses.field(default_factory=SensorParams)
+    # The target's points of interest and its spin.
+    target: TargetParams = dataclasses.field(default_factory=TargetParams)
     estimator: EstimatorParams = dataclasses.field(default_factory=EstimatorParams)
     mpc: MpcParams = dataclasses.field(default_factory=MpcParams)
     # Faults (dropout, thrusters, navigation error); the default is none.
@@ -53,6 +56,7 @@ class Scenario:
         require_positive("duration_orbits", self.duration_orbits)
         self.plant.validate("plant")
         self.sensor.validate("sensor")
+        self.target.validate("target")
         self.estimator.validate("estimator")
         self.mpc.validate("mpc")
         self.faults.validate("faults")

@@ -8,10 +8,9 @@ from drake_inspect.kalman import covariance_step, vector_to_blocks
 def test_ports_and_sizes():
     dut = CovarianceEstimator()
     assert dut.get_measurement_input_port().size() == 24
-    assert dut.get_measurement_variance_input_port().size() == 1
+    assert dut.get_noise_covariance_input_port().size() == 72
     assert dut.get_estimate_output_port().size() == 24
     assert dut.get_covariance_output_port().size() == 72
-    assert dut.get_measurement_variance_output_port().size() == 1
     assert dut.get_covariance_trace_output_port().size() == 1
     for port, name in [
         (dut.get_estimate_output_port(), "estimate"),
@@ -24,7 +23,7 @@ def test_ports_and_sizes():
 def _fixed(dut, measurement, variance):
     context = dut.CreateDefaultContext()
     dut.get_measurement_input_port().FixValue(context, measurement)
-    dut.get_measurement_variance_input_port().FixValue(context, [variance])
+    dut.get_noise_covariance_input_port().FixValue(context, np.tile(variance * np.eye(3), (8, 1, 1)).reshape(-1))
     return context
 
 
@@ -38,7 +37,6 @@ def test_timing_prior_at_t0_posterior_at_t1_held_between():
         vector_to_blocks(dut.get_covariance_output_port().Eval(context)), np.tile(np.eye(3), (8, 1, 1))
     )
     np.testing.assert_allclose(dut.get_covariance_trace_output_port().Eval(context), [24.0])
-    assert np.isnan(dut.get_measurement_variance_output_port().Eval(context)[0])
     # The update at t_0 stores the prior unchanged.
     context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context).get_vector().get_value())
     np.testing.assert_allclose(dut.get_covariance_trace_output_port().Eval(context), [24.0])
@@ -47,7 +45,6 @@ def test_timing_prior_at_t0_posterior_at_t1_held_between():
     expected = covariance_step(np.eye(3), 1e-6, 1e-5)
     posterior = vector_to_blocks(dut.get_covariance_output_port().Eval(context)).copy()
     np.testing.assert_allclose(posterior, np.tile(expected, (8, 1, 1)), rtol=1e-12)
-    np.testing.assert_allclose(dut.get_measurement_variance_output_port().Eval(context), [1e-5])
     gain = 1.000001 / 1.000011
     np.testing.assert_allclose(dut.get_estimate_output_port().Eval(context), points + gain * 1e-3, rtol=1e-12)
     # The update at t_1 stores exactly that posterior; between samples it is held.

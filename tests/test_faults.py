@@ -106,7 +106,7 @@ def test_estimator_updates_visible_points_and_propagates_all():
     context = dut.CreateDefaultContext()
     points = dut.get_estimate_output_port().Eval(context).copy()
     dut.get_measurement_input_port().FixValue(context, points + 1e-3)
-    dut.get_measurement_variance_input_port().FixValue(context, [1e-5])
+    dut.get_noise_covariance_input_port().FixValue(context, np.tile(1e-5 * np.eye(3), (8, 1, 1)).reshape(-1))
     visible = np.array([1, 0, 1, 1, 0, 1, 1, 1], dtype=float)
     dut.get_visible_input_port().FixValue(context, visible)
     context.SetTime(60.0)
@@ -119,9 +119,8 @@ def test_estimator_updates_visible_points_and_propagates_all():
         else:
             np.testing.assert_allclose(blocks[j], (1 + 1e-6) * np.eye(3), rtol=1e-15)
             np.testing.assert_array_equal(estimate[j], points.reshape(8, 3)[j])
-    # Nothing visible: the variance of the latest absorbed measurement is kept (none yet: NaN).
+    # Nothing visible: every point only propagated.
     dut.get_visible_input_port().FixValue(context, np.zeros(8))
-    assert np.isnan(dut.get_measurement_variance_output_port().Eval(context)[0])
     np.testing.assert_allclose(dut.get_covariance_trace_output_port().Eval(context), [24 * (1 + 1e-6)], rtol=1e-15)
     dut.get_visible_input_port().FixValue(context, np.full(8, 0.5))
     with pytest.raises(RuntimeError, match="visible flags must be 0 or 1"):
@@ -209,7 +208,8 @@ def test_point_random_walk_moves_the_truth_with_variance_q():
     context.SetTime(60.0 * 40)
     np.testing.assert_array_equal(dut.get_true_points_output_port().Eval(context), walk[40])
     # The sensor measures the moving truth.
-    noise = np.sqrt(dut.get_measurement_variance_output_port().Eval(context)[0]) * dut.noise_sample(40)
+    variance = dut.get_noise_covariance_output_port().Eval(context)[0]
+    noise = np.sqrt(variance) * dut.noise_sample(40)
     np.testing.assert_allclose(dut.get_measurement_output_port().Eval(context), walk[40] + noise, rtol=1e-12)
 
 

@@ -17,7 +17,9 @@ def test_ports_and_sizes():
     assert dut.get_agent_state_input_port().size() == 6
     assert dut.get_measurement_output_port().get_name() == "measurement"
     assert dut.get_measurement_output_port().size() == 24
-    assert dut.get_measurement_variance_output_port().size() == 1
+    assert dut.get_noise_covariance_output_port().get_name() == "noise_covariance"
+    assert dut.get_noise_covariance_output_port().size() == 72
+    assert dut.get_visible_output_port().size() == 8
 
 
 def test_variance_grows_with_distance_eq16():
@@ -25,7 +27,8 @@ def test_variance_grows_with_distance_eq16():
     context = dut.CreateDefaultContext()
     for position, expected in [([0, 0, 0], 1e-8), ([0, 1, 0], 1e-5 + 1e-8), ([0.03, 0.04, 0], 2.5e-8 + 1e-8)]:
         dut.get_agent_state_input_port().FixValue(context, np.concatenate([position, [1e-3, 0, 0]]))
-        np.testing.assert_allclose(dut.get_measurement_variance_output_port().Eval(context), [expected], rtol=1e-12)
+        blocks = dut.get_noise_covariance_output_port().Eval(context).reshape(8, 3, 3)
+        np.testing.assert_allclose(blocks, np.tile(expected * np.eye(3), (8, 1, 1)), rtol=1e-12, atol=0)
 
 
 def test_noise_is_reproducible_held_and_has_the_model_statistics():

@@ -13,10 +13,28 @@ plant:
   agent_mass_kg: 50.0                            # m [kg]
 sensor:
   cube_side_length_km: 0.001       # d [km]: 1 m cube, points of interest at its corners
-  variance_distance_scale: 1.0e-05 # zeta [-]: V = (zeta |r|^2 + eps) I
-  min_variance_km2: 1.0e-08        # eps [km^2]
+  noise_model: isotropic           # isotropic (eq. 16) | range_bearing
+  variance_distance_scale: 1.0e-05 # zeta [-]: isotropic V = (zeta |r|^2 + eps) I
+  min_variance_km2: 1.0e-08        # eps [km^2]: variance floor of every noise model
+  range_variance_scale: 1.0e-03    # zeta_r [-]: range_bearing sigma_r^2 = zeta_r rho^2 + eps (unused here)
+  cross_range_variance_scale: 1.0e-05  # zeta_c [-]: range_bearing sigma_c^2 = zeta_c rho^2 + eps (unused here)
+  self_occlusion: false            # gate: a face is seen iff n_f . u > cos(theta_view)
+  max_emission_angle_deg: 60.0     # theta_view [deg]
+  illumination: false              # gate: a face is lit iff n_f . s > cos(theta_sun)
+  max_sun_incidence_deg: 60.0      # theta_sun [deg]
+  field_of_view: false             # gate: b . (-u) > cos(theta_fov), b = -r/|r|
+  field_of_view_half_angle_deg: 15.0   # theta_fov [deg]
+  sun_exclusion: false             # gate (whole camera): b . s < cos(theta_excl)
+  sun_exclusion_angle_deg: 30.0    # theta_excl [deg]
+  sun_initial_angle_deg: 0.0       # theta_0 [deg]: s(t) azimuth theta = theta_0 + n t
+  sun_elevation_deg: 0.0           # beta [deg]: sun elevation above the orbit plane
   noise_seed: 0                    # measurement noise seed
   point_random_walk_km2: 0.0       # q [km^2/step]: random walk of the true points (0: rigid target)
+target:
+  points: corners                  # corners (8, 3 faces each) | face_points
+  num_face_points: 26              # points on the faces, for points = face_points
+  spin_axis: [0.0, 0.0, 1.0]       # k, LVLH: the fixed axis the target spins about
+  spin_rate_deg_s: 0.0             # omega [deg/s] (0: the paper's fixed target)
 estimator:
   initial_covariance_km2:          # P(t_0) per point [km^2] (I_24 overall)
   - [1.0, 0.0, 0.0]

@@ -1,0 +1,212 @@
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_inspect.covariance_estimator import CovarianceEstimator, EstimatorParams
+from drake_inspect.hcw_plant import HcwPlantParams
+from drake_inspect.kalman import covariance_step, joseph_update, weighted_update
+from drake_inspect.measurement_model import MeasurementModel, SensorParams
+from drake_inspect.mpc_controller import InspectionMpcController
+from drake_inspect.mpc_program import InspectionMpcProgram, MpcParams, SolverStatus
+from drake_inspect.scenario import Scenario
+from drake_inspect.target import Target, TargetParams, rotation_about
+from drake_inspect.target_sensor import TargetPointSensor
+
+PACKAGE = Path(__file__).resolve().parents[1] / "drake_inspect"
+HALF = 0.5e-3
+
+
+class FourTimesNoise(MeasurementModel):
+    """The issue's experiment: the noise function multiplied by 4, in one place."""
+
+    def isotropic_variance(self, position_km):
+        return 4.0 * super().isotropic_variance(position_km)
+
+
+def test_eq16_is_written_once():
+    # The noise parameters are read only by the measurement model: no copy of eq. 16 elsewhere.
+    for path in PACKAGE.glob("*.py"):
+        if path.name == "measurement_model.py":
+            continue
+        text = path.read_text()
+        assert not re.search(r"\.(variance_distance_scale|min_variance_km2)\b", text), path.name
+
+
+def test_changing_the_model_in_one_place_moves_the_sensor_the_program_and_the_check():
+    state = np.array([0.0, 0.06, 0.0, 0.0, 0.0, 0.0])
+    blocks = np.tile(1e-6 * np.eye(3), (8, 1, 1))
+    sensor = TargetPointSensor(FourTimesNoise())
+    context = sensor.CreateDefaultContext()
+    sensor.get_agent_state_input_port().FixValue(context, state)
+    context.SetTime(60.0)
+    v = 1e-5 * 0.06**2 + 1e-8
+    np.testing.assert_allclose(sensor.get_noise_covariance_output_port().Eval(context)[0], 4 * v, rtol=1e-12)
+    terminal = {}
+    for name, model in (("nominal", MeasurementModel()), ("four_times", FourTimesNoise())):
+        dut = InspectionMpcProgram(HcwPlantParams(), model, 1e-6, MpcParams(), 60.0)
+        solution = dut.solve(state, blocks)
+        assert solution.status == SolverStatus.CONVERGED
+        # The program's own prediction is the independent check's Kalman propagation of every block.
+        checked = dut.check.covariance_trace(blocks, solution.plan)
+        np.testing.assert_allclose(solution.covariance_trace_km2, checked, rtol=1e-6)
+        terminal[name] = solution.covariance_trace_km2[-1]
+    # The 4x noise moves the program's terminal trace (it has to work harder for the same bound).
+    assert terminal["four_times"] > 1.5 * terminal["nominal"]
+
+
+def test_the_controller_shares_one_model_between_its_programs():
+    model = FourTimesNoise()
+    dut = InspectionMpcController(sensor=model)
+    assert dut.program.model is model and dut.recovery_program.model is model and dut.program.check.model is model
+
+
+def test_from_far_along_x_only_the_four_plus_x_corners_pass_self_occlusion():
+    dut = MeasurementModel(SensorParams(self_occlusion=True))
+    seen = dut.visible([10.0, 0.0, 0.0], 0.0)
+    np.testing.assert_array_equal(seen, dut.target.points_km()[:, 0] > 0)
+    assert seen.sum() == 4
+    # Off a corner's diagonal, at 45 deg between +x and +y, every corner with x or y = +d/2 (6 of 8).
+    seen = dut.visible([10.0, 10.0, 0.0], 0.0)
+    points = dut.target.points_km()
+    np.testing.assert_array_equal(seen, (points[:, 0] > 0) | (points[:, 1] > 0))
+
+
+def test_a_point_whose_only_faces_are_unlit_is_not_visible():
+    # Sun along +x (theta_0 = 0, beta = 0, t = 0): only the +x faces are lit within 60 deg.
+    dut = MeasurementModel(SensorParams(illumination=True))
+    np.testing.assert_allclose(dut.sun_direction(0.0), [1.0, 0.0, 0.0])
+    seen = dut.visible([0.0, 10.0, 0.0], 0.0)
+    np.testing.assert_array_equal(seen, dut.target.points_km()[:, 0] > 0)
+    # Face points: one face each; a point on the -x face is never lit by a +x sun.
+    face = MeasurementModel(SensorParams(illumination=True), Target(1e-3, TargetParams(points="face_points")))
+    normals = face.target.normals()[:, 0]
+    np.testing.assert_array_equal(face.visible([0.0, 10.0, 0.0], 0.0), normals[:, 0] > 0.5)
+
+
+def test_the_sun_behind_the_target_blinds_the_camera_and_the_fov_gates_off_boresight_points():
+    dut = MeasurementModel(SensorParams(sun_exclusion=True))
+    # Agent on -x looking along +x at the target, sun along +x: the sun is on the boresight.
+    assert not dut.visible([-1.0, 0.0, 0.0], 0.0).any()
+    assert dut.visible([1.0, 0.0, 0.0], 0.0).all()
+    assert dut.margins([-1.0, 0.0, 0.0], 0.0)["sun_exclusion"] == pytest.approx(np.cos(np.deg2rad(30)) - 1)
+    # 15 deg field of view: from 5 m every corner is inside it, from 1 m none is (they sit ~31 deg off).
+    fov = MeasurementModel(SensorParams(field_of_view=True))
+    assert fov.visible([0.005, 0.0, 0.0], 0.0).all()
+    assert not fov.visible([0.0012, 0.0, 0.0], 0.0).any()
+
+
+def test_range_bearing_covariance_has_sigma_r_along_the_line_of_sight_and_sigma_c_across():
+    dut = MeasurementModel(SensorParams(noise_model="range_bearing"))
+    position = np.array([0.03, -0.04, 0.02])
+    blocks = dut.noise_covariance(position, dut.target.points_km())
+    for block, point in zip(blocks, dut.target.points_km()):
+        line = position - point
+        rho2 = line @ line
+        u = line / np.sqrt(rho2)
+        eigenvalues, vectors = np.linalg.eigh(block)
+        np.testing.assert_allclose(eigenvalues, sorted([1e-5 * rho2 + 1e-8] * 2 + [1e-3 * rho2 + 1e-8]), rtol=1e-10)
+        np.testing.assert_allclose(abs(vectors[:, -1] @ u), 1.0, rtol=1e-10)
+        np.testing.assert_allclose(block @ u, (1e-3 * rho2 + 1e-8) * u, rtol=1e-10)
+
+
+def test_the_sun_turns_with_the_mean_motion():
+    n = 1e-3
+    dut = MeasurementModel(SensorParams(sun_initial_angle_deg=30.0, sun_elevation_deg=20.0), mean_motion_rad_s=n)
+    t = 600.0
+    theta, beta = np.deg2rad(30.0) + n * t, np.deg2rad(20.0)
+    expected = [np.cos(beta) * np.cos(theta), -np.cos(beta) * np.sin(theta), np.sin(beta)]
+    np.testing.assert_allclose(dut.sun_direction(t), expected, rtol=1e-12)
+
+
+def test_tumbling_target_turns_points_and_normals_by_the_exact_rotation():
+    target = Target(1e-3, TargetParams(spin_rate_deg_s=0.2))
+    A = target.step_rotation(60.0)
+    np.testing.assert_allclose(A, rotation_about([0, 0, 1], np.deg2rad(12.0)), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(target.points_km(120.0), target.points_km(60.0) @ A.T, rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(target.normals(60.0), target.body_normals @ A.T, atol=1e-15)
+    # After 90 deg (450 s) the +x faces point along +y: seen from far +y, the corners that were at x = +d/2.
+    model = MeasurementModel(SensorParams(self_occlusion=True), target)
+    np.testing.assert_array_equal(model.visible([0.0, 10.0, 0.0], 450.0), target.body_points_km[:, 0] > 0)
+
+
+def test_estimator_with_full_noise_blocks_and_a_tumbling_target():
+    target = Target(1e-3, TargetParams(spin_rate_deg_s=0.2))
+    dut = CovarianceEstimator(EstimatorParams(), 60.0, target=target)
+    context = dut.CreateDefaultContext()
+    model = MeasurementModel(SensorParams(noise_model="range_bearing"), target)
+    noise = model.noise_covariance([0.05, 0.02, 0.0], target.points_km(60.0))
+    dut.get_noise_covariance_input_port().FixValue(context, noise.reshape(-1))
+    dut.get_measurement_input_port().FixValue(context, target.points_km(60.0).reshape(-1))
+    context.SetTime(60.0)
+    A = target.step_rotation(60.0)
+    prior = A @ np.eye(3) @ A.T + 1e-6 * np.eye(3)
+    blocks = dut.get_covariance_output_port().Eval(context).reshape(8, 3, 3)
+    for j in range(8):
+        # Joseph form with the full V_j, written out.
+        K = prior @ np.linalg.inv(prior + noise[j])
+        expected = (np.eye(3) - K) @ prior @ (np.eye(3) - K).T + K @ noise[j] @ K.T
+        np.testing.assert_allclose(blocks[j], expected, rtol=1e-9, atol=1e-20)
+    # The estimate is rotated with the target before the update: a perfect measurement leaves it there.
+    np.testing.assert_allclose(
+        dut.get_estimate_output_port().Eval(context), target.points_km(60.0).reshape(-1), rtol=1e-9, atol=1e-15
+    )
+
+
+def test_isotropic_ungated_estimator_equals_the_paper_kernel():
+    # V_j = v I on every block selects the scalar kernel: bit for bit the paper's filter.
+    prior = np.diag([2.0, 1.0, 0.5])
+    scalar = joseph_update(prior, 1e-5)[1]
+    full = joseph_update(prior, 1e-5 * np.eye(3)[None])[1][0]
+    np.testing.assert_allclose(full, scalar, rtol=1e-12)
+    dut = CovarianceEstimator(EstimatorParams(initial_covariance_km2=prior.tolist()))
+    context = dut.CreateDefaultContext()
+    dut.get_noise_covariance_input_port().FixValue(context, np.tile(1e-5 * np.eye(3), (8, 1, 1)).reshape(-1))
+    dut.get_measurement_input_port().FixValue(context, np.zeros(24))
+    context.SetTime(60.0)
+    blocks = dut.get_covariance_output_port().Eval(context).reshape(8, 3, 3)
+    np.testing.assert_array_equal(blocks[0], covariance_step(prior, 1e-6, 1e-5))
+
+
+def test_weighted_update_is_the_kalman_update_at_one_and_none_at_zero():
+    prior = np.array([[2.0, 0.3, 0.0], [0.3, 1.0, 0.1], [0.0, 0.1, 0.5]])
+    noise = np.diag([1e-3, 2e-3, 5e-4])
+    np.testing.assert_allclose(weighted_update(prior, noise, 1.0), joseph_update(prior, noise)[1], rtol=1e-10)
+    np.testing.assert_allclose(weighted_update(prior, noise, 0.0), prior, rtol=0)
+    # Between, the information form: (P^-1 + gamma V^-1)^-1.
+    expected = np.linalg.inv(np.linalg.inv(prior) + 0.3 * np.linalg.inv(noise))
+    np.testing.assert_allclose(weighted_update(prior, noise, 0.3), expected, rtol=1e-9)
+
+
+def test_smooth_weights_tend_to_the_hard_gates_away_from_the_boundaries():
+    dut = MeasurementModel(SensorParams(self_occlusion=True, illumination=True, field_of_view=True, sun_exclusion=True))
+    # Paths whose smallest margin is 0.017 or more: the error falls with delta and vanishes at 5e-4.
+    for position, t in (([0.006, 0.002, 0.0], 0.0), ([0.004, 0.0, 0.003], 300.0), ([-0.005, 0.0, 0.0], 0.0)):
+        hard = dut.visible(position, t).astype(float)
+        errors = [np.abs(dut.visibility_weight(position, t, delta) - hard).max() for delta in (0.05, 0.005, 0.0005)]
+        assert errors[0] >= errors[1] >= errors[2] and errors[0] > 1e-12 and errors[2] < 1e-12
+        assert 0 < hard.sum() < 8 or position[0] < 0
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("noise_model", "lidar", r"sensor.noise_model must be one of \['isotropic', 'range_bearing'\]"),
+        ("max_emission_angle_deg", 0.0, r"sensor.max_emission_angle_deg must be in \(0, 180\) deg"),
+        ("sun_elevation_deg", 91.0, r"sensor.sun_elevation_deg must be in \[-90, 90\] deg"),
+        ("range_variance_scale", -1.0, "sensor.range_variance_scale must be >= 0"),
+    ],
+)
+def test_bad_sensor_fields_are_rejected(field, value, message):
+    scenario = Scenario()
+    setattr(scenario.sensor, field, value)
+    with pytest.raises(ValueError, match=message):
+        scenario.validate()
+
+
+def test_bad_target_fields_are_rejected():
+    with pytest.raises(ValueError, match="target.points must be one of"):
+        TargetParams(points="edges").validate()
+    with pytest.raises(ValueError, match="target.spin_axis must be a non-zero vector"):
+        TargetParams(spin_axis=[0.0, 0.0, 0.0]).validate()
