@@ -1,0 +1,160 @@
+"""Monte Carlo study of the closed loop: K seeds, filter consistency (NEES) and the spread of outcomes.
+
+    python sims/monte_carlo.py [--scenario FILE] [--seeds K] [--first-seed S] [--solver snopt|ipopt]
+        [--duration SECONDS | --orbits K] [--workers W | --dask-scheduler ADDRESS] [--resume]
+        [--output-dir DIR] [--no-plots]
+
+Seed s sets the scenario's sensor.noise_seed, faults.seed and dispersion.seed
+to s and draws the filter's initial estimate from N(truth, P(t_0)).  Writes
+runs.csv (one row per seed, appended as seeds finish), nees.csv, summary.json
+and the figures nees.png and distributions.png, then prints a summary.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+from drake_inspect.cli import OneLineErrorParser, run_main
+from drake_inspect.monte_carlo import MonteCarloResult, run_monte_carlo
+from drake_inspect.progress import ProgressBar
+from drake_inspect.scenario import Scenario, load_scenario
+from drake_inspect.validation import require_positive_int
+
+DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
+
+
+def simulate(
+    scenario: Scenario | None = None,
+    seeds: int = 100,
+    first_seed: int = 0,
+    solver: str | None = None,
+    duration_s: float | None = None,
+    workers: int | None = None,
+    dask_scheduler: str | None = None,
+    output_dir: str | Path = "output/monte_carlo",
+    resume: bool = False,
+    plots: bool = True,
+    progress: bool = False,
+) -> MonteCarloResult:
+    """Runs seeds first_seed .. first_seed + seeds - 1 of ``scenario`` (Table 1 unless given)."""
+    scenario = dataclasses.replace(scenario) if scenario is not None else Scenario()
+    require_positive_int("seeds", seeds)
+    if isinstance(first_seed, bool) or not isinstance(first_seed, int) or first_seed < 0:
+        raise ValueError(f"first seed must be an integer >= 0, got {first_seed!r}")
+    if solver is not None:
+        scenario.mpc = dataclasses.replace(scenario.mpc, solver=solver)
+    if duration_s is not None:
+        if not duration_s > 0:
+            raise ValueError(f"duration must be > 0 s, got {duration_s}")
+        scenario.duration_orbits = duration_s / scenario.plant.orbital_period_s
+    scenario.validate()
+    bar: list[ProgressBar] = []
+
+    def on_progress(done: int, total: int) -> None:
+        if not progress or total == 0:
+            return
+        if not bar:
+            bar.append(ProgressBar(total, "Monte Carlo seeds"))
+        bar[0].update(done - bar[0].done)
+
+    try:
+        return run_monte_carlo(
+            scenario,
+            range(first_seed, first_seed + seeds),
+            output_dir,
+            workers=workers,
+            dask_scheduler=dask_scheduler,
+            resume=resume,
+            plots=plots,
+            on_progress=on_progress,
+        )
+    finally:
+        if bar:
+            bar[0].close()
+
+
+def print_summary(result: MonteCarloResult, stream=None) -> None:
+    stream = sys.stdout if stream is None else stream
+    s = result.summary
+    lower, upper = s["nees_band_95"]
+
+    def spread(key, scale=1.0, unit=""):
+        d = s[key]
+        if not d["count"]:
+            return "none"
+        return f"{scale * d['mean']:.4g} mean, {scale * d['min']:.4g} .. {scale * d['max']:.4g}{unit}"
+
+    rows = [
+        ("seeds x points", f"{s['seeds']} x {s['points']}"),
+        ("mean NEES 95% band", f"[{lower:.4f}, {upper:.4f}] (expected 3)"),
+        (
+            "mean NEES after t_0",
+            f"median {s['nees_median']:.4g}; {100 * s['nees_share_inside_band']:.1f}% of {s['nees_steps_after_t0']} "
+            f"steps inside the band, {s['nees_steps_above_band']} above, {s['nees_steps_below_band']} below",
+        ),
+        ("max mean NEES / upper edge", f"{s['nees_max_over_upper']:.4g}"),
+        ("total delta-v [m/s]", spread("total_delta_v_m_s")),
+        ("min distance at samples [m]", spread("min_distance_at_samples_km", 1e3)),
+        ("min distance between samples [m]", spread("min_distance_continuous_km", 1e3)),
+        ("seeds with a sample inside r_min", s["seeds_inside_r_min"]),
+        ("final covariance trace [km^2]", spread("final_covariance_trace_km2")),
+        ("steps per plan source", ", ".join(f"{k}={v}" for k, v in s["plan_source_steps"].items())),
+        ("samples lost (dropout)", s["samples_lost"]),
+        ("seeds with NaN or inf", s["seeds_with_non_finite_values"]),
+    ]
+    width = max(len(name) for name, _ in rows)
+    for name, value in rows:
+        print(f"{name:<{width}}  {value}", file=stream)
+    print(f"outputs in {result.paths[0].parent}: " + ", ".join(p.name for p in result.paths), file=stream)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = OneLineErrorParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: paper.yaml)")
+    parser.add_argument("--seeds", type=int, default=100, metavar="K", help="number of seeds (default 100)")
+    parser.add_argument("--first-seed", type=int, default=0, metavar="S", help="seeds S .. S+K-1 (default 0)")
+    parser.add_argument("--solver", choices=("snopt", "ipopt"), help="override the scenario's solver")
+    length = parser.add_mutually_exclusive_group()
+    length.add_argument("--duration", type=float, metavar="SECONDS", help="simulated time per seed [s]")
+    length.add_argument("--orbits", type=float, metavar="K", help="simulated time per seed in orbital periods")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="W", help="local worker processes (default: all cores)")
+    where.add_argument("--dask-scheduler", metavar="ADDRESS", help="run on this Dask distributed scheduler")
+    parser.add_argument("--resume", action="store_true", help="keep the seeds of an interrupted run in DIR")
+    parser.add_argument("--output-dir", type=Path, default=Path("output/monte_carlo"), metavar="DIR")
+    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    return run_main(parser, argv, _run, _interrupted)
+
+
+def _run(args) -> int:
+    scenario = load_scenario(args.scenario)
+    duration = args.duration
+    if args.orbits is not None:
+        if not args.orbits > 0:
+            raise ValueError(f"--orbits must be > 0, got {args.orbits}")
+        duration = args.orbits * scenario.plant.orbital_period_s
+    result = simulate(
+        scenario,
+        seeds=args.seeds,
+        first_seed=args.first_seed,
+        solver=args.solver,
+        duration_s=duration,
+        workers=args.workers,
+        dask_scheduler=args.dask_scheduler,
+        output_dir=args.output_dir,
+        resume=args.resume,
+        plots=not args.no_plots,
+        progress=True,
+    )
+    print_summary(result)
+    return 0
+
+
+def _interrupted(args) -> str:
+    return f"interrupted; finished seeds are in {args.output_dir / 'runs.csv'} (rerun with --resume)"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

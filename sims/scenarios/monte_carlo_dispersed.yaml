@@ -1,0 +1,10 @@
+# paper.yaml with every random input of a Monte Carlo seed switched on: measurement noise
+# (always), 10% dropout, navigation error of 1 m and 1 mm/s, and an initial-state dispersion
+# of 10 m and 1 cm/s per component.  sims/monte_carlo.py sets every seed field per seed.
+faults:
+  measurement_dropout_probability: 0.1
+  navigation_position_sigma_km: 1.0e-3
+  navigation_velocity_sigma_km_s: 1.0e-6
+dispersion:
+  initial_position_sigma_km: 0.01
+  initial_velocity_sigma_km_s: 1.0e-5

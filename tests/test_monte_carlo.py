@@ -1,0 +1,149 @@
+"""Monte Carlo study: per-seed runs, the NEES table and band, resume, the command line."""
+
+import csv
+import json
+
+import monte_carlo as monte_carlo_sim
+import numpy as np
+import pytest
+
+from drake_inspect.chi_square import chi_square_quantile
+from drake_inspect.closed_loop import run_closed_loop
+from drake_inspect.monte_carlo import (
+    NEES_COLUMNS,
+    RUN_COLUMNS,
+    RUNS_TABLE,
+    expected_nees,
+    nees_band,
+    run_monte_carlo,
+    run_seed,
+    seed_scenario,
+)
+from drake_inspect.mpc_controller import PlanSource
+from drake_inspect.scenario import Scenario
+
+
+def _short(duration_s: float = 300.0, **sensor) -> Scenario:
+    scenario = Scenario()
+    scenario.duration_orbits = duration_s / scenario.plant.orbital_period_s
+    for name, value in sensor.items():
+        setattr(scenario.sensor, name, value)
+    return scenario
+
+
+def test_band_is_the_chi_square_band_of_the_mean():
+    lower, upper = nees_band(800)
+    assert lower == chi_square_quantile(0.025, 2400) / 800 and upper == chi_square_quantile(0.975, 2400) / 800
+    assert lower < 3 < upper
+    narrow = nees_band(8000)
+    assert lower < narrow[0] < 3 < narrow[1] < upper
+
+
+def test_seed_scenario_varies_every_seed_field_and_nothing_else():
+    base = _short()
+    base.faults.measurement_dropout_probability = 0.2
+    seeded = seed_scenario(base, 7)
+    assert (seeded.sensor.noise_seed, seeded.faults.seed, seeded.dispersion.seed) == (7, 7, 7)
+    assert seeded.dispersion.initial_estimate_from_prior and not base.dispersion.initial_estimate_from_prior
+    assert seeded.faults.measurement_dropout_probability == 0.2 and base.sensor.noise_seed == 0
+    # The row of a seed is what run_closed_loop gives on its scenario.
+    row = run_seed(base, 7)
+    run = run_closed_loop(seeded)
+    assert tuple(row) == tuple(RUN_COLUMNS)
+    np.testing.assert_allclose(row["nees_per_step"], run.nees().mean(axis=1))
+    assert row["total_delta_v_m_s"] == run.summary()["total_delta_v_m_s"]
+    assert sum(row[f"steps_{source.word}"] for source in PlanSource) == len(run.times_s)
+    assert row["nees_per_step"][0] > 0  # the initial estimate is a draw, not the truth
+
+
+def test_nees_is_consistent_when_the_truth_takes_the_filters_random_walk():
+    """With the truth moving by W, every NEES term is chi-square(3): the mean over seeds, points, steps is 3."""
+    scenario = _short(600.0, point_random_walk_km2=1e-6)
+    terms = np.concatenate([run_seed(scenario, seed)["nees_per_step"][1:] for seed in range(4)])
+    # 4 seeds x 10 steps x 8 points: the mean of 320 chi-square(3) terms, standard deviation sqrt(6 / 320).
+    assert abs(terms.mean() - 3.0) < 4 * np.sqrt(6.0 / 320)
+
+
+def test_expected_nees_is_3_where_the_truth_has_the_filters_w_and_below_for_a_rigid_truth():
+    walking = run_closed_loop(seed_scenario(_short(600.0, point_random_walk_km2=1e-6), 1))
+    np.testing.assert_allclose(expected_nees(walking), 3.0, rtol=1e-9)
+    rigid = run_closed_loop(seed_scenario(_short(600.0), 1))
+    expected = expected_nees(rigid)
+    np.testing.assert_allclose(expected[:2], 3.0, rtol=1e-9)  # P(t_0), then one update from the same prior
+    assert np.all(expected[2:] < 2.95) and np.all(expected[2:] > 2.5)
+    # With dropout a lost sample keeps Sigma + q I against P + W.
+    lossy = _short(600.0)
+    lossy.faults.measurement_dropout_probability = 0.5
+    run = run_closed_loop(seed_scenario(lossy, 2))
+    assert np.any(run.visible[1:] == 0) and np.all(np.isfinite(expected_nees(run)))
+
+
+def _read(path):
+    with open(path, newline="") as stream:
+        return list(csv.DictReader(stream))
+
+
+def test_run_writes_runs_nees_summary_and_figures_and_resumes(tmp_path):
+    scenario = _short()
+    progress = []
+    result = run_monte_carlo(scenario, range(3), tmp_path, workers=1, on_progress=lambda *a: progress.append(a))
+    assert progress[0] == (0, 3) and progress[-1] == (3, 3)
+    assert [p.name for p in result.paths] == ["runs.csv", "nees.csv", "summary.json", "nees.png", "distributions.png"]
+    runs = _read(tmp_path / "runs.csv")
+    assert tuple(runs[0]) == tuple(RUN_COLUMNS) and [int(r["seed"]) for r in runs] == [0, 1, 2]
+    nees = _read(tmp_path / "nees.csv")
+    assert tuple(nees[0]) == NEES_COLUMNS and len(nees) == scenario.num_steps
+    per_seed = np.array([[float(v) for v in r["nees_per_step"].split()] for r in runs])
+    np.testing.assert_allclose([float(r["mean_nees"]) for r in nees], per_seed.mean(axis=0), rtol=1e-14)
+    np.testing.assert_allclose([float(r["t_s"]) for r in nees], 60.0 * np.arange(scenario.num_steps))
+    lower, upper = nees_band(3 * 8)
+    assert {(float(r["lower_95"]), float(r["upper_95"])) for r in nees} == {(lower, upper)}
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["seeds"] == 3 and summary["nees_steps_after_t0"] == scenario.num_steps - 1
+    assert summary["seeds_with_non_finite_values"] == 0
+    for path in result.paths:
+        assert path.stat().st_size > 0
+    # Resume with one more seed: only seed 3 runs, the others are kept as they were.
+    progress.clear()
+    more = run_monte_carlo(
+        scenario, range(4), tmp_path, workers=1, resume=True, plots=False, on_progress=lambda *a: progress.append(a)
+    )
+    assert progress[0] == (0, 1)
+    assert [RUNS_TABLE.to_csv(r) for r in more.rows[:3]] == [RUNS_TABLE.to_csv(r) for r in result.rows]
+    assert more.rows[3]["seed"] == 3
+    with pytest.raises(ValueError, match="other settings"):
+        run_monte_carlo(_short(240.0), range(4), tmp_path, workers=1, resume=True)
+
+
+def test_cli_runs_on_two_workers_and_reports(tmp_path, capsys):
+    code = monte_carlo_sim.main(
+        ["--seeds", "2", "--duration", "180", "--workers", "2", "--no-plots", "--output-dir", str(tmp_path)]
+    )
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "mean NEES 95% band" in out and "2 x 8" in out
+    assert len(_read(tmp_path / "runs.csv")) == 2 and not (tmp_path / "nees.png").exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--seeds", "0"], "seeds must be an integer >= 1"),
+        (["--first-seed", "-1"], "first seed must be an integer >= 0"),
+        (["--workers", "2", "--dask-scheduler", "tcp://x:1"], "not allowed with argument"),
+        (["--duration", "-1"], "duration must be > 0"),
+    ],
+)
+def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, message):
+    assert monte_carlo_sim.main(args + ["--output-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_a_seed_whose_dispersion_enters_the_keep_out_sphere_stops_before_any_run(tmp_path):
+    scenario = _short()
+    scenario.initial_state = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0]
+    scenario.dispersion.initial_position_sigma_km = 1e-3
+    with pytest.raises(ValueError, match=r"dispersion \(seed 3\) puts initial_state inside"):
+        run_monte_carlo(scenario, range(5), tmp_path, workers=1)
+    assert not (tmp_path / "runs.csv").exists()
