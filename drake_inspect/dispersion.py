@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 
 from drake_inspect.sampling import Stream, sample_generator
-from drake_inspect.validation import require_non_negative
+from drake_inspect.validation import require_non_negative, require_non_negative_int
 
 
 @dataclasses.dataclass
@@ -33,9 +33,7 @@ class DispersionParams:
             raise ValueError(
                 f"{prefix}.initial_estimate_from_prior must be true or false, got {self.initial_estimate_from_prior!r}"
             )
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer):
-            raise ValueError(f"{prefix}.seed must be an integer, got {self.seed!r}")
-        require_non_negative(f"{prefix}.seed", self.seed)
+        require_non_negative_int(f"{prefix}.seed", self.seed)
 
     def initial_state(self, nominal_state: np.ndarray) -> np.ndarray:
         """x(t_0) of the run: the nominal state plus the seeded dispersion, (6,) km and km/s."""

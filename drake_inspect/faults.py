@@ -13,7 +13,12 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_inspect.sampling import Stream, sample_generator, sample_index
-from drake_inspect.validation import require_non_negative, require_positive, require_probability
+from drake_inspect.validation import (
+    require_non_negative,
+    require_non_negative_int,
+    require_positive,
+    require_probability,
+)
 
 #: Thruster axes by name, in LVLH order.
 AXES = ("x", "y", "z")
@@ -49,9 +54,7 @@ class FaultParams:
             raise ValueError(f"{prefix}.dead_thruster_axes must not repeat an axis, got {axes}")
         require_non_negative(f"{prefix}.navigation_position_sigma_km", self.navigation_position_sigma_km)
         require_non_negative(f"{prefix}.navigation_velocity_sigma_km_s", self.navigation_velocity_sigma_km_s)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer):
-            raise ValueError(f"{prefix}.seed must be an integer, got {self.seed!r}")
-        require_non_negative(f"{prefix}.seed", self.seed)
+        require_non_negative_int(f"{prefix}.seed", self.seed)
 
     def thruster_gain(self) -> np.ndarray:
         """The 3x3 map from commanded to applied thrust: eta on live axes, 0 on dead ones."""

@@ -33,7 +33,7 @@ def _scenario(duration_s: float, **faults) -> Scenario:
         ("faults:\n  dead_thruster_axes: [z, z]\n", "faults.dead_thruster_axes must not repeat"),
         ("faults:\n  navigation_position_sigma_km: -1.0e-3\n", "faults.navigation_position_sigma_km must be >= 0"),
         ("faults:\n  navigation_velocity_sigma_km_s: .nan\n", "faults.navigation_velocity_sigma_km_s must be finite"),
-        ("faults:\n  seed: -1\n", "faults.seed must be >= 0"),
+        ("faults:\n  seed: -1\n", "faults.seed must be an integer >= 0"),
         ("dispersion:\n  initial_position_sigma_km: -1\n", "dispersion.initial_position_sigma_km must be >= 0"),
         (
             "initial_state: [0, 0.05, 0, 0, 0, 0]\ndispersion:\n  initial_position_sigma_km: 1.0e-3\n  seed: 3\n",
