@@ -355,7 +355,13 @@ def write_monte_carlo_figures(rows: list[dict], table: NeesTable, output_dir: st
     fig, axes = plt.subplots(1, len(panels), figsize=(14, 3.6))
     for ax, (column, scale, label, bound) in zip(axes, panels):
         values = scale * np.array([row[column] for row in rows], dtype=float)
-        ax.hist(values[np.isfinite(values)], bins=min(30, max(5, len(rows) // 3)), color="C0", alpha=0.8)
+        values = values[np.isfinite(values)]
+        bins = min(30, max(5, len(rows) // 3))
+        if column == "final_covariance_trace_km2" and values.size and values.min() > 0:
+            # Traces spread over decades where samples are lost at the end: log bins.
+            bins = np.geomspace(values.min(), max(values.max(), 1.0001 * values.min()), bins + 1)
+            ax.set_xscale("log")
+        ax.hist(values, bins=bins, color="C0", alpha=0.8)
         if bound is not None:
             ax.axvline(bound, color="C3", ls="--", label="r_min" if scale == 1e3 else "Gamma_f")
             ax.legend(fontsize=8)
