@@ -84,6 +84,7 @@ class ClosedLoopRun:
     estimates_km: np.ndarray  # (M, 3a) the filter's point estimates at t_i (the posterior), km
     true_points_km: np.ndarray  # (M, 3a) the true point positions theta(t_i), km
     visible: np.ndarray  # (M, a) 1 where the posterior at t_i absorbed a measurement of the point (0 at t_0)
+    noise_covariance_km2: np.ndarray  # (M, 9a) the sensor's V_j blocks at t_i, row-major, km^2 (absorbed where visible)
 
     @property
     def estimation_errors_km(self) -> np.ndarray:
@@ -300,6 +301,7 @@ def run_closed_loop(
         estimates_km=data("estimate")[:M],
         true_points_km=data("true_points")[:M],
         visible=visible,
+        noise_covariance_km2=data("noise_covariance")[:M],
     )
 
 

@@ -167,17 +167,17 @@ def error_covariance_step(
     error_covariance: np.ndarray,
     gain: np.ndarray,
     truth_process_noise_km2: float,
-    measurement_variance_km2: float,
+    measurement_noise_km2,
 ) -> np.ndarray:
     """The true error covariance after one step of a filter with ``gain``, on blocks (..., 3, 3), km^2.
 
     e- = e + w_truth, e+ = (I - K) e- + K v:  Sigma+ = (I - K)(Sigma + q I)(I - K)^T + K V K^T,
-    with q the truth's own random walk (0 for a rigid target), whatever W the filter assumes.
-    Where the filter's model is the truth's (q = w), Sigma equals the filter's P.
+    with q the truth's own random walk (0 for a rigid target), whatever W the filter assumes, and
+    V = v I for a scalar v, else blocks.  Where the filter's model is the truth's (q = w), Sigma
+    equals the filter's P.
     """
     I_minus_K = _IDENTITY - gain
     prior = error_covariance + truth_process_noise_km2 * _IDENTITY
-    posterior = I_minus_K @ prior @ I_minus_K.swapaxes(-1, -2) + measurement_variance_km2 * (
-        gain @ gain.swapaxes(-1, -2)
-    )
+    V = _noise_matrix(_as_noise(measurement_noise_km2))
+    posterior = I_minus_K @ prior @ I_minus_K.swapaxes(-1, -2) + gain @ V @ gain.swapaxes(-1, -2)
     return 0.5 * (posterior + posterior.swapaxes(-1, -2))

@@ -32,10 +32,10 @@ import numpy as np
 from drake_inspect.chi_square import chi_square_quantile
 from drake_inspect.closed_loop import ClosedLoopRun, run_closed_loop
 from drake_inspect.kalman import error_covariance_step, joseph_update, predict
+from drake_inspect.measurement_model import MeasurementModel
 from drake_inspect.mpc_controller import PlanSource
 from drake_inspect.scenario import Scenario
 from drake_inspect.sweep import RowTable, Sweep, lock_output_dir, run_sweep
-from drake_inspect.target_sensor import cube_corner_points
 from drake_inspect.validation import require_positive_int
 
 #: Degrees of freedom of one point's NEES term (a 3-vector position error).
@@ -99,23 +99,27 @@ def expected_nees(run: ClosedLoopRun) -> np.ndarray:
 
     Sigma is the true error covariance of the filter's estimate: it starts at
     P(t_0) (the initial estimate is drawn from it) and follows the filter's own
-    gains (recomputed from the logged P and V by the filter's kernels) applied
-    to the truth's random walk q (``sensor.point_random_walk_km2``) instead of
-    the filter's W.  With q = w it stays equal to P and the expectation is 3;
-    with a rigid truth (q = 0) and W > 0 it is below 3: P is larger than the
-    true error covariance, the filter conservative by design.
+    gains (recomputed from the logged P and V_j by the filter's kernels)
+    applied to the truth's random walk q (``sensor.point_random_walk_km2``)
+    instead of the filter's W.  With q = w it stays equal to P and the
+    expectation is 3; with a rigid truth (q = 0) and W > 0 it is below 3: P is
+    larger than the true error covariance, the filter conservative by design.
+    NaN for a tumbling target, whose A_theta this recursion does not carry.
     """
     scenario = run.scenario
     w, q = scenario.estimator.process_noise_km2, scenario.sensor.point_random_walk_km2
     steps = len(run.times_s)
     blocks = run.covariance_km2.reshape(steps, -1, 3, 3)
+    if MeasurementModel.from_scenario(scenario).target.tumbling:
+        return np.full(blocks.shape[:2], np.nan)
+    noise = run.noise_covariance_km2.reshape(steps, -1, 3, 3)
     sigma = blocks[0].copy()
     expected = np.empty(blocks.shape[:2])
     expected[0] = np.trace(np.linalg.solve(blocks[0], sigma), axis1=1, axis2=2)
     for i in range(1, steps):
-        gain, _ = joseph_update(predict(blocks[i - 1], w), float(run.measurement_variance_km2[i]))
+        gain, _ = joseph_update(predict(blocks[i - 1], w), noise[i])
         gain = np.where(run.visible[i][:, None, None] == 1, gain, 0.0)
-        sigma = error_covariance_step(sigma, gain, q, float(run.measurement_variance_km2[i]))
+        sigma = error_covariance_step(sigma, gain, q, noise[i])
         expected[i] = np.trace(np.linalg.solve(blocks[i], sigma), axis1=1, axis2=2)
     return expected
 
@@ -167,7 +171,7 @@ def nees_table(rows: list[dict], scenario: Scenario) -> NeesTable:
     if not rows:
         raise ValueError("nees_table needs at least one seed")
     per_seed = np.array([row["nees_per_step"] for row in rows])
-    points = len(cube_corner_points(scenario.sensor.cube_side_length_km))
+    points = MeasurementModel.from_scenario(scenario).num_points
     lower, upper = nees_band(len(rows) * points)
     return NeesTable(
         times_s=scenario.time_step_s * np.arange(per_seed.shape[1]),

@@ -1,6 +1,8 @@
 """Monte Carlo study: per-seed runs, the NEES table and band, resume, the command line."""
 
+import copy
 import csv
+import dataclasses
 import json
 
 import monte_carlo as monte_carlo_sim
@@ -15,6 +17,7 @@ from drake_inspect.monte_carlo import (
     RUNS_TABLE,
     expected_nees,
     nees_band,
+    nees_table,
     run_monte_carlo,
     run_seed,
     seed_scenario,
@@ -76,6 +79,21 @@ def test_expected_nees_is_3_where_the_truth_has_the_filters_w_and_below_for_a_ri
     lossy.faults.measurement_dropout_probability = 0.5
     run = run_closed_loop(seed_scenario(lossy, 2))
     assert np.any(run.visible[1:] == 0) and np.all(np.isfinite(expected_nees(run)))
+
+
+def test_expected_nees_and_band_count_the_targets_points():
+    scenario = _short(300.0)
+    scenario.target.points = "face_points"
+    scenario.target.num_face_points = 6
+    run = run_closed_loop(seed_scenario(scenario, 1))
+    expected = expected_nees(run)
+    assert expected.shape == (5, 6) and np.all(np.isfinite(expected)) and np.all(expected[2:] < 3.0)
+    table = nees_table([run_seed(scenario, 1), run_seed(scenario, 2)], scenario)
+    assert (table.points, (table.lower_95, table.upper_95)) == (6, nees_band(12))
+    # A tumbling target's A_theta is not in the recursion: no number rather than a wrong one.
+    spinning = copy.deepcopy(scenario)
+    spinning.target.spin_rate_deg_s = 0.5
+    assert np.all(np.isnan(expected_nees(dataclasses.replace(run, scenario=spinning))))
 
 
 def _read(path):
