@@ -165,3 +165,17 @@ def test_a_seed_whose_dispersion_enters_the_keep_out_sphere_stops_before_any_run
     with pytest.raises(ValueError, match=r"dispersion \(seed 3\) puts initial_state inside"):
         run_monte_carlo(scenario, range(5), tmp_path, workers=1)
     assert not (tmp_path / "runs.csv").exists()
+
+
+def test_dask_cluster_gives_the_rows_of_a_local_run(tmp_path):
+    import distributed
+
+    scenario = _short(180.0)
+    scenario.faults.measurement_dropout_probability = 0.3
+    local = run_monte_carlo(scenario, range(2), tmp_path / "local", workers=1, plots=False)
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
+        remote = run_monte_carlo(
+            scenario, range(2), tmp_path / "dask", dask_scheduler=cluster.scheduler_address, plots=False
+        )
+    assert [RUNS_TABLE.to_csv(r) for r in remote.rows] == [RUNS_TABLE.to_csv(r) for r in local.rows]
+    assert (tmp_path / "dask" / "nees.csv").read_text() == (tmp_path / "local" / "nees.csv").read_text()
