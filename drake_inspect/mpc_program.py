@@ -148,6 +148,11 @@ class MpcParams:
     # T_p, s: the zero-thrust drift from each planned state alpha_k, k = 1..N, stays outside r_min
     # over [0, T_p], sampled every dt/(K+1); 0 = off (the paper).
     passive_safety_horizon_s: float = 0.0
+    # delta_r, km: the controller plans with keep-out radius r_min + delta_r (every row, check and
+    # recovery of the program), while safety is judged against r_min itself.  It absorbs what the
+    # plan cannot see: navigation error (a few sigma of the radial position error) or a thrust
+    # shortfall.  0 = the paper.
+    keep_out_margin_km: float = 0.0
 
     def validate(self, prefix: str = "mpc") -> None:
         require_positive_int(f"{prefix}.horizon_steps", self.horizon_steps)
@@ -170,6 +175,21 @@ class MpcParams:
         require_positive(f"{prefix}.ipopt_tolerance", self.ipopt_tolerance)
         require_non_negative_int(f"{prefix}.keep_out_between_samples", self.keep_out_between_samples)
         require_non_negative(f"{prefix}.passive_safety_horizon_s", self.passive_safety_horizon_s)
+        require_non_negative(f"{prefix}.keep_out_margin_km", self.keep_out_margin_km)
+        require_less(
+            f"{prefix}.min_distance_km + {prefix}.keep_out_margin_km",
+            self.min_distance_km + self.keep_out_margin_km,
+            f"{prefix}.max_terminal_distance_km",
+            self.max_terminal_distance_km,
+        )
+
+    def planning(self) -> "MpcParams":
+        """The problem the controller solves: r_min grown by keep_out_margin_km (a copy; self if no margin)."""
+        if self.keep_out_margin_km == 0:
+            return self
+        return dataclasses.replace(
+            self, min_distance_km=self.min_distance_km + self.keep_out_margin_km, keep_out_margin_km=0.0
+        )
 
 
 @dataclasses.dataclass
@@ -520,7 +540,8 @@ class InspectionMpcProgram:
         params.validate()
         require_positive("time_step_s", time_step_s)
         require_positive_int("num_covariance_channels", num_covariance_channels)
-        self.params = dataclasses.replace(params)
+        # The margin is applied here, once, so every row, guess, recovery and check of the program sees it.
+        self.params = dataclasses.replace(params.planning())
         self.solver_name = resolve_solver(params.solver)
         self._w = float(process_noise_km2)
         self._A, self._B = discretize_hcw(plant, time_step_s)

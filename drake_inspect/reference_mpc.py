@@ -135,6 +135,7 @@ def solve_literal_transcription(
         raise ValueError(f"state must be finite, got {state}")
     require_non_negative("process_noise_km2", process_noise_km2)
     params.validate()
+    params = params.planning()
     solver_name = resolve_solver(params.solver)
     gamma_0 = diagonal_storage_vector(covariance_blocks)
     A, B = discretize_hcw(plant, time_step_s)

@@ -282,11 +282,35 @@ def test_passive_safety_solution_keeps_its_drift_outside_r_min():
         ("keep_out_between_samples", 1.5, "mpc.keep_out_between_samples must be an integer >= 0"),
         ("passive_safety_horizon_s", -1.0, "mpc.passive_safety_horizon_s must be >= 0"),
         ("passive_safety_horizon_s", float("nan"), "mpc.passive_safety_horizon_s must be finite"),
+        ("keep_out_margin_km", -1e-3, "mpc.keep_out_margin_km must be >= 0"),
+        ("keep_out_margin_km", 1.5, r"mpc.min_distance_km \+ mpc.keep_out_margin_km must be < mpc.max_terminal"),
     ],
 )
 def test_safety_fields_are_validated(field, value, message):
     with pytest.raises(ValueError, match=message):
         MpcParams(**{field: value}).validate()
+
+
+def test_the_keep_out_margin_grows_every_keep_out_row_and_check_of_the_program():
+    margin = 0.01
+    dut = make_program(keep_out_margin_km=margin, keep_out_between_samples=2)
+    assert dut.params.min_distance_km == pytest.approx(0.05 + margin)
+    # A state 55 m out is outside r_min but inside r_min + margin: the program's check says so.
+    state = np.array([0.055, 0.0, 0.0, 0.0, 0.0, 0.0])
+    plan = dut.zero_thrust_plan(state)
+    assert dut.check.violations(state, IDENTITY_BLOCKS, plan)["initial_distance"] == pytest.approx(0.005)
+    assert make_program().check.violations(state, IDENTITY_BLOCKS, plan)["initial_distance"] == 0.0
+    # The solved plan keeps r_min + margin at the samples and at the sub-samples.
+    solution = dut.solve(table1_state(), IDENTITY_BLOCKS)
+    assert solution.status == SolverStatus.CONVERGED
+    _, positions = dense_trajectory(
+        Scenario(), 60.0 * np.arange(dut.horizon_steps), solution.plan.states[:-1], solution.plan.thrust_N, 480.0, 3
+    )
+    assert np.linalg.norm(solution.plan.states[1:, :3], axis=1).min() >= 0.05 + margin - 1e-6
+    assert np.linalg.norm(positions, axis=1).min() >= 0.05 + margin - 1e-6
+    # Without a margin the planning problem is the scenario's own object, untouched.
+    params = MpcParams()
+    assert params.planning() is params
 
 
 def test_a_passive_horizon_with_too_many_samples_is_refused():

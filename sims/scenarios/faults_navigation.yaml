@@ -5,4 +5,5 @@ faults:
   navigation_velocity_sigma_km_s: 1.0e-6
   seed: 0
 mpc:
+  keep_out_margin_km: 0.003                # delta_r [km]: plan with r_min + 3 sigma_r, the radial navigation error's 3 sigma
   keep_out_between_samples: 4              # K: r_min at 4 sub-samples per dt too, as in every scenario but paper.yaml
