@@ -61,6 +61,22 @@ def sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+def add_duration_arguments(parser: argparse.ArgumentParser, what: str = "simulated time") -> None:
+    """--duration SECONDS | --orbits K, read back by :func:`duration_from_args`."""
+    length = parser.add_mutually_exclusive_group()
+    length.add_argument("--duration", type=float, metavar="SECONDS", help=f"{what} [s]")
+    length.add_argument("--orbits", type=float, metavar="K", help=f"{what} in orbital periods")
+
+
+def duration_from_args(args: argparse.Namespace, orbital_period_s: float) -> float | None:
+    """t_f in s from --duration or --orbits (None: the scenario's own); raises ValueError for K <= 0."""
+    if args.orbits is None:
+        return args.duration
+    if not args.orbits > 0:
+        raise ValueError(f"--orbits must be > 0, got {args.orbits}")
+    return args.orbits * orbital_period_s
+
+
 def require_output_dir(path: str | Path) -> Path:
     """Creates ``path`` if needed and checks that files can be written in it, before any long work.
 

@@ -75,6 +75,18 @@ class Scenario:
                 f"|r| = {dispersed:.6g} km < mpc.min_distance_km = {self.mpc.min_distance_km:.6g} km"
             )
 
+    def with_overrides(self, solver: str | None = None, duration_s: float | None = None) -> "Scenario":
+        """A copy with the solver and t_f (s) replaced where given (a sim's --solver and --duration), validated."""
+        scenario = dataclasses.replace(self)
+        if solver is not None:
+            scenario.mpc = dataclasses.replace(scenario.mpc, solver=solver)
+        if duration_s is not None:
+            if not duration_s > 0:
+                raise ValueError(f"duration must be > 0 s, got {duration_s}")
+            scenario.duration_orbits = duration_s / scenario.plant.orbital_period_s
+        scenario.validate()
+        return scenario
+
     @property
     def duration_s(self) -> float:
         """t_f, s."""

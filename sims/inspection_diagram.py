@@ -18,7 +18,6 @@ then one line on stderr says why.
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -32,7 +31,7 @@ from drake_inspect.animation import (
     scene_legend_lines,
     write_animation_html,
 )
-from drake_inspect.cli import OneLineErrorParser, run_main
+from drake_inspect.cli import OneLineErrorParser, add_duration_arguments, duration_from_args, run_main
 from drake_inspect.closed_loop import ClosedLoopRun, run_closed_loop
 from drake_inspect.plotting import write_figures
 from drake_inspect.progress import ProgressBar
@@ -53,14 +52,7 @@ def simulate(
 
     With a ``meshcat`` the run is drawn in it live (the data returned is the same).
     """
-    scenario = dataclasses.replace(scenario) if scenario is not None else Scenario()
-    if solver is not None:
-        scenario.mpc = dataclasses.replace(scenario.mpc, solver=solver)
-    if duration_s is not None:
-        if not duration_s > 0:
-            raise ValueError(f"duration must be > 0 s, got {duration_s}")
-        scenario.duration_orbits = duration_s / scenario.plant.orbital_period_s
-    scenario.validate()
+    scenario = (scenario if scenario is not None else Scenario()).with_overrides(solver, duration_s)
     if not progress:
         return run_closed_loop(scenario, meshcat=meshcat, animation_params=animation_params)
     bar = ProgressBar(scenario.num_steps, "closed loop")
@@ -135,9 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = OneLineErrorParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: paper.yaml)")
     parser.add_argument("--solver", choices=("snopt", "ipopt"), help="override the scenario's solver")
-    length = parser.add_mutually_exclusive_group()
-    length.add_argument("--duration", type=float, metavar="SECONDS", help="simulated time [s]")
-    length.add_argument("--orbits", type=float, metavar="K", help="simulated time in orbital periods")
+    add_duration_arguments(parser)
     parser.add_argument("--output-dir", type=Path, default=Path("output/inspection_diagram"), metavar="DIR")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--meshcat", action="store_true", help="write animation.html (3-D, opens offline)")
@@ -164,11 +154,7 @@ def _run(args) -> int:
     )
     animation_params.validate("animation")
     scenario = load_scenario(args.scenario)
-    duration = args.duration
-    if args.orbits is not None:
-        if not args.orbits > 0:
-            raise ValueError(f"--orbits must be > 0, got {args.orbits}")
-        duration = args.orbits * scenario.plant.orbital_period_s
+    duration = duration_from_args(args, scenario.plant.orbital_period_s)
     live = _live_meshcat() if args.meshcat_live else None
     run = simulate(scenario, args.solver, duration, progress=True, meshcat=live, animation_params=animation_params)
     paths = write_outputs(run, args.output_dir, not args.no_plots, animation_params if args.meshcat else None)

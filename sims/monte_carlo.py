@@ -12,11 +12,10 @@ and the figures nees.png and distributions.png, then prints a summary.
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 from pathlib import Path
 
-from drake_inspect.cli import OneLineErrorParser, run_main
+from drake_inspect.cli import OneLineErrorParser, add_duration_arguments, duration_from_args, run_main
 from drake_inspect.monte_carlo import MonteCarloResult, run_monte_carlo
 from drake_inspect.progress import ProgressBar
 from drake_inspect.scenario import Scenario, load_scenario
@@ -39,17 +38,10 @@ def simulate(
     progress: bool = False,
 ) -> MonteCarloResult:
     """Runs seeds first_seed .. first_seed + seeds - 1 of ``scenario`` (Table 1 unless given)."""
-    scenario = dataclasses.replace(scenario) if scenario is not None else Scenario()
     require_positive_int("seeds", seeds)
     if isinstance(first_seed, bool) or not isinstance(first_seed, int) or first_seed < 0:
         raise ValueError(f"first seed must be an integer >= 0, got {first_seed!r}")
-    if solver is not None:
-        scenario.mpc = dataclasses.replace(scenario.mpc, solver=solver)
-    if duration_s is not None:
-        if not duration_s > 0:
-            raise ValueError(f"duration must be > 0 s, got {duration_s}")
-        scenario.duration_orbits = duration_s / scenario.plant.orbital_period_s
-    scenario.validate()
+    scenario = (scenario if scenario is not None else Scenario()).with_overrides(solver, duration_s)
     bar: list[ProgressBar] = []
 
     def on_progress(done: int, total: int) -> None:
@@ -116,9 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=100, metavar="K", help="number of seeds (default 100)")
     parser.add_argument("--first-seed", type=int, default=0, metavar="S", help="seeds S .. S+K-1 (default 0)")
     parser.add_argument("--solver", choices=("snopt", "ipopt"), help="override the scenario's solver")
-    length = parser.add_mutually_exclusive_group()
-    length.add_argument("--duration", type=float, metavar="SECONDS", help="simulated time per seed [s]")
-    length.add_argument("--orbits", type=float, metavar="K", help="simulated time per seed in orbital periods")
+    add_duration_arguments(parser, "simulated time per seed")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, metavar="W", help="local worker processes (default: all cores)")
     where.add_argument("--dask-scheduler", metavar="ADDRESS", help="run on this Dask distributed scheduler")
@@ -130,11 +120,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run(args) -> int:
     scenario = load_scenario(args.scenario)
-    duration = args.duration
-    if args.orbits is not None:
-        if not args.orbits > 0:
-            raise ValueError(f"--orbits must be > 0, got {args.orbits}")
-        duration = args.orbits * scenario.plant.orbital_period_s
+    duration = duration_from_args(args, scenario.plant.orbital_period_s)
     result = simulate(
         scenario,
         seeds=args.seeds,
