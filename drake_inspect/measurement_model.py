@@ -25,6 +25,7 @@ gates', gamma_j = (1 - prod_f (1 - face_f)) sig(m_fov / delta) sig(m_excl / delt
 """
 
 import dataclasses
+from typing import NamedTuple
 
 import numpy as np
 
@@ -61,8 +62,44 @@ def _range_bearing(model: "MeasurementModel", position_km, relative_km) -> np.nd
     return range_variance[..., None, None] * along + cross_variance[..., None, None] * (np.eye(3) - along)
 
 
-#: sensor.noise_model -> V_j(r, l_j) on (..., a, 3) relative positions: a new model is one entry.
-NOISE_MODELS = {"isotropic": _isotropic, "range_bearing": _range_bearing}
+def _isotropic_gradient(model: "MeasurementModel", position_km, relative_km) -> np.ndarray:
+    # d/dr_i of v(r) I, from the model's own v by central differences of its quadratic (exact for eq. 16).
+    step = 1e-3 * max(float(np.sqrt(squared_norm(position_km))), 1e-6)
+    slope = np.array(
+        [
+            (model.isotropic_variance(position_km + step * e) - model.isotropic_variance(position_km - step * e))
+            / (2 * step)
+            for e in np.eye(3)
+        ]
+    )
+    return np.broadcast_to(np.eye(3)[:, :, None] * slope, (len(relative_km), 3, 3, 3)).copy()
+
+
+def _range_bearing_gradient(model: "MeasurementModel", position_km, relative_km) -> np.ndarray:
+    params = model.sensor
+    squared = squared_norm(relative_km)
+    rho = np.sqrt(squared)
+    u = relative_km / rho[:, None]
+    along = u[:, :, None] * u[:, None, :]
+    range_variance = params.range_variance_scale * squared + params.min_variance_km2
+    cross_variance = params.cross_range_variance_scale * squared + params.min_variance_km2
+    # V = sigma_c^2 I + (sigma_r^2 - sigma_c^2) u u^T; d sigma^2/dr = 2 zeta l; du/dr_i = (e_i - u u_i) / rho.
+    du = (np.eye(3)[None] - u[:, :, None] * u[:, None, :]) / rho[:, None, None]  # (a, 3 component, 3 i)
+    d_along = np.einsum("jai,jb->jabi", du, u) + np.einsum("ja,jbi->jabi", u, du)
+    d_range = 2 * params.range_variance_scale * relative_km
+    d_cross = 2 * params.cross_range_variance_scale * relative_km
+    return (
+        np.eye(3)[None, :, :, None] * d_cross[:, None, None, :]
+        + along[..., None] * (d_range - d_cross)[:, None, None, :]
+        + (range_variance - cross_variance)[:, None, None, None] * d_along
+    )
+
+
+#: sensor.noise_model -> (V_j, dV_j/dr) on (a, 3) relative positions l_j: a new model is one entry.
+NOISE_MODELS = {
+    "isotropic": (_isotropic, _isotropic_gradient),
+    "range_bearing": (_range_bearing, _range_bearing_gradient),
+}
 
 
 @dataclasses.dataclass
@@ -144,6 +181,14 @@ class SensorParams:
         }
 
 
+class Geometry(NamedTuple):
+    """The target's pose and the sun at one instant, LVLH."""
+
+    points: np.ndarray  # (a, 3) km
+    normals: np.ndarray  # (a, F, 3) unit incident-face normals
+    sun: np.ndarray  # (3,) unit
+
+
 def logistic(z):
     """sig(z) = 1 / (1 + e^-z), without overflow for large |z|."""
     z = np.asarray(z, dtype=float)
@@ -172,7 +217,7 @@ class MeasurementModel:
         self._cos_sun = np.cos(np.deg2rad(p.max_sun_incidence_deg))
         self._cos_fov = np.cos(np.deg2rad(p.field_of_view_half_angle_deg))
         self._cos_exclusion = np.cos(np.deg2rad(p.sun_exclusion_angle_deg))
-        self._noise = NOISE_MODELS[p.noise_model]
+        self._noise, self._noise_gradient = NOISE_MODELS[p.noise_model]
 
     @classmethod
     def from_scenario(cls, scenario) -> "MeasurementModel":
@@ -235,27 +280,46 @@ class MeasurementModel:
             [np.cos(beta) * np.cos(theta), -np.cos(beta) * np.sin(theta), np.full_like(theta, np.sin(beta))], -1
         )
 
-    def margins(self, position_km, time_s: float) -> dict[str, np.ndarray]:
+    def geometry(self, time_s: float) -> Geometry:
+        """The target's points and normals and the sun at t: what the gates need besides r."""
+        return Geometry(self.target.points_km(time_s), self.target.normals(time_s), self.sun_direction(time_s))
+
+    def margins(self, position_km, time_s: float, geometry: "Geometry | None" = None) -> dict[str, np.ndarray]:
         """Every gate's margin at agent position r (3,) km and time t (s), on or off.
 
         Keys: self_occlusion and illumination (a, F) per incident face,
         field_of_view (a,), sun_exclusion (scalar).  A gate passes iff its margin > 0.
+        ``geometry`` (:meth:`geometry` of the same t) saves recomputing the target's pose.
         """
+        return self._margins(position_km, self.geometry(time_s) if geometry is None else geometry)[0]
+
+    def _margins(self, position_km, geometry: "Geometry"):
+        # The margins and their gradients with respect to r (1/km): the one place the gates are written.
         r = np.asarray(position_km, dtype=float)
         distance = float(np.sqrt(squared_norm(r)))
         if not distance > 0:
             raise ValueError("the measurement model's gates are undefined at the target's centre (r = 0)")
-        relative = r - self.target.points_km(time_s)
-        u = relative / np.sqrt(squared_norm(relative))[:, None]
-        normals = self.target.normals(time_s)
-        sun = self.sun_direction(time_s)
+        relative = r - geometry.points
+        rho = np.sqrt(squared_norm(relative))
+        u = relative / rho[:, None]
         boresight = -r / distance
-        return {
+        # du_j/dr = (I - u_j u_j^T) / rho_j, db/dr = -(I - b b^T) / |r|.
+        du = (np.eye(3) - u[:, :, None] * u[:, None, :]) / rho[:, None, None]
+        db = -(np.eye(3) - np.outer(boresight, boresight)) / distance
+        normals, sun = geometry.normals, geometry.sun
+        margins = {
             "self_occlusion": np.einsum("jfa,ja->jf", normals, u) - self._cos_view,
             "illumination": normals @ sun - self._cos_sun,
             "field_of_view": -(u @ boresight) - self._cos_fov,
             "sun_exclusion": np.asarray(self._cos_exclusion - boresight @ sun),
         }
+        gradients = {
+            "self_occlusion": np.einsum("jfa,jab->jfb", normals, du),
+            "illumination": np.zeros(normals.shape),
+            "field_of_view": -(u @ db) - np.einsum("a,jab->jb", boresight, du),
+            "sun_exclusion": -(sun @ db),
+        }
+        return margins, gradients
 
     def visible(self, position_km, time_s: float) -> np.ndarray:
         """Hard gates: which points the camera sees, (a,) booleans (all where every gate is off)."""
@@ -269,8 +333,43 @@ class MeasurementModel:
             return np.ones(self.num_points)
         return self._combine(self.margins(position_km, time_s), lambda m: logistic(m / smoothing))
 
+    def visibility_weight_gradient(
+        self, position_km, geometry: "Geometry", smoothing: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(gamma_j, d gamma_j / dr): the smooth weights (a,) and their gradients (a, 3) in 1/km."""
+        a = self.num_points
+        if not self.gated:
+            return np.ones(a), np.zeros((a, 3))
+        margins, gradients = self._margins(position_km, geometry)
+        gates = self.sensor.gates
+        # Each factor's value and gradient; products by the product rule.
+        face = np.ones(margins["self_occlusion"].shape)
+        face_gradient = np.zeros(face.shape + (3,))
+        for name in ("self_occlusion", "illumination"):
+            if gates[name]:
+                weight = logistic(margins[name] / smoothing)
+                slope = (weight * (1 - weight) / smoothing)[..., None] * gradients[name]
+                face_gradient = face_gradient * weight[..., None] + face[..., None] * slope
+                face = face * weight
+        missed = 1.0 - face
+        missed_all = np.prod(missed, axis=1)
+        # d prod_f (1 - w_f) = - sum_f prod_{g != f} (1 - w_g) dw_f; written without dividing by (1 - w_f).
+        ones = np.ones((a, 1))
+        before = np.cumprod(np.hstack([ones, missed[:, :-1]]), axis=1)
+        after = np.cumprod(np.hstack([ones, missed[:, :0:-1]]), axis=1)[:, ::-1]
+        others = before * after
+        seen = 1.0 - missed_all
+        seen_gradient = np.einsum("jf,jfb->jb", others, face_gradient)
+        for name in ("field_of_view", "sun_exclusion"):
+            if gates[name]:
+                weight = logistic(np.broadcast_to(margins[name], (a,)) / smoothing)
+                slope = (weight * (1 - weight) / smoothing)[:, None] * np.broadcast_to(gradients[name], (a, 3))
+                seen_gradient = seen_gradient * weight[:, None] + seen[:, None] * slope
+                seen = seen * weight
+        return seen, seen_gradient
+
     def _combine(self, margins: dict[str, np.ndarray], weight) -> np.ndarray:
-        # The one place the gates combine, hard (weight = step) or smooth (weight = logistic).
+        # Hard (weight = step) or smooth (weight = logistic) gates, combined as the model prescribes.
         gates = self.sensor.gates
         face = np.ones(margins["self_occlusion"].shape)
         for name in ("self_occlusion", "illumination"):
@@ -282,6 +381,10 @@ class MeasurementModel:
         if gates["sun_exclusion"]:
             seen = seen * weight(margins["sun_exclusion"])
         return np.asarray(seen, dtype=float)
+
+    def noise_covariance_gradient(self, position_km, points_km) -> np.ndarray:
+        """dV_j/dr_i, (a, 3, 3, 3) km^2/km (last axis i), at agent position r (3,) and points (a, 3)."""
+        return self._noise_gradient(self, np.asarray(position_km, float), np.asarray(position_km, float) - points_km)
 
     # ------------------------------------------------------------ prediction
     def predicted(self, positions_km, times_s, smoothing: float) -> tuple[np.ndarray, np.ndarray]:

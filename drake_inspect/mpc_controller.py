@@ -239,14 +239,16 @@ class InspectionMpcController(LeafSystem):
         state = self._state_port.Eval(context)
         blocks = vector_to_blocks(self._covariance_port.Eval(context))
         program, check = self._program, self._program.check
+        time = context.get_time()
         fallback = None
         if context.get_discrete_state(self._warm_start_valid_index).GetAtIndex(0) > 0:
             previous = MpcPlan(
                 states=context.get_discrete_state(self._plan_states_index).get_value().reshape(-1, 6),
                 thrust_N=context.get_discrete_state(self._plan_thrust_index).get_value().reshape(-1, 3),
+                start_time_s=time - self._period,
             )
             fallback = program.shifted_plan(previous, state)
-        solution = program.solve(state, blocks, fallback)
+        solution = program.solve(state, blocks, fallback, time)
         source, plan, value, trace = None, None, None, None
         if all(holds for name, holds in solution.holds.items() if name not in STATE_GROUPS):
             source, plan, value, trace = PlanSource.SOLVED, solution.plan, solution.value, solution.covariance_trace_km2
@@ -258,13 +260,13 @@ class InspectionMpcController(LeafSystem):
                 if all(check.holds(violations, STATE_GROUPS).values()):
                     source, plan, value, trace = PlanSource.FALLBACK, fallback, cost, fallback_trace
         if source is None:
-            recovery = self._recovery.solve(state, blocks, fallback)
+            recovery = self._recovery.solve(state, blocks, fallback, time)
             if all(recovery.holds.values()):
                 source, plan = PlanSource.RECOVERY, recovery.plan
             else:
                 source = PlanSource.LAST_RESORT
                 candidates = [recovery.plan, solution.plan] + ([fallback] if fallback is not None else [])
-                plan = self._least_keep_out_violation(state, candidates + [self._escape_plan(state)])
+                plan = self._least_keep_out_violation(state, candidates + [self._escape_plan(state, time)], time)
             value, trace = check.cost_and_trace(blocks, plan)
 
         def put(index, values):
@@ -285,20 +287,20 @@ class InspectionMpcController(LeafSystem):
         # The plan followed, whatever its source, is the next step's warm start and fallback candidate.
         put_scalar(self._warm_start_valid_index, 1.0)
 
-    def _escape_plan(self, state: np.ndarray) -> MpcPlan:
+    def _escape_plan(self, state: np.ndarray, time_s: float) -> MpcPlan:
         """Thrust radially away from the target, u_max on the largest axis, over the whole horizon."""
         distance = np.linalg.norm(state[:3])
         direction = state[:3] / distance if distance > 0 else np.array([1.0, 0.0, 0.0])
         thrust = np.tile(self._max_thrust * direction / np.abs(direction).max(), (self._program.horizon_steps, 1))
-        return self._program.plan_from_thrust(state, thrust)
+        return self._program.plan_from_thrust(state, thrust, time_s)
 
-    def _least_keep_out_violation(self, state: np.ndarray, candidates: list[MpcPlan]) -> MpcPlan:
+    def _least_keep_out_violation(self, state: np.ndarray, candidates: list[MpcPlan], time_s: float) -> MpcPlan:
         """The candidate whose thrust, clipped and re-propagated from ``state``, comes least inside r_min at k >= 1."""
         r_min = self._program.params.min_distance_km
         best, best_violation = None, np.inf
         for candidate in candidates:
             thrust = np.clip(np.nan_to_num(candidate.thrust_N), -self._max_thrust, self._max_thrust)
-            plan = self._program.plan_from_thrust(state, thrust)
+            plan = self._program.plan_from_thrust(state, thrust, time_s)
             violation = max(0.0, r_min - float(np.linalg.norm(plan.states[1:, :3], axis=1).min()))
             if violation < best_violation:
                 best, best_violation = plan, violation

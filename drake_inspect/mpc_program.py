@@ -42,6 +42,7 @@ from pydrake.solvers import (
     SolverOptions,
 )
 
+from drake_inspect.full_block import FullBlockRows, propagate_blocks
 from drake_inspect.hcw_plant import HcwPlantParams, discretize_hcw
 from drake_inspect.kalman import covariance_traces, is_diagonal, variance_step
 from drake_inspect.measurement_model import MeasurementModel, SensorParams
@@ -153,6 +154,14 @@ class MpcParams:
     # plan cannot see: navigation error (a few sigma of the radial position error) or a thrust
     # shortfall.  0 = the paper.
     keep_out_margin_km: float = 0.0
+    # delta: each visibility gate's margin m becomes the weight sig(m / delta) in the prediction
+    # (the full-block program only; the channel program has no gates).
+    visibility_smoothing: float = 0.05
+    # "hard": tr(Gamma_N) <= Gamma_f (eq. 33, the paper); "soft": <= Gamma_f (1 + sigma), sigma >= 0,
+    # with S Gamma_f rho_s sigma added to J (where the hidden side cannot be reached within N dt).
+    terminal_covariance_bound: str = "hard"
+    # rho_s, dimensionless: weight of the soft bound's slack sigma.
+    terminal_slack_weight: float = 1e3
 
     def validate(self, prefix: str = "mpc") -> None:
         require_positive_int(f"{prefix}.horizon_steps", self.horizon_steps)
@@ -182,6 +191,13 @@ class MpcParams:
             f"{prefix}.max_terminal_distance_km",
             self.max_terminal_distance_km,
         )
+        require_positive(f"{prefix}.visibility_smoothing", self.visibility_smoothing)
+        require_choice(f"{prefix}.terminal_covariance_bound", self.terminal_covariance_bound, ("hard", "soft"))
+        require_positive(f"{prefix}.terminal_slack_weight", self.terminal_slack_weight)
+
+    @property
+    def soft_terminal(self) -> bool:
+        return self.terminal_covariance_bound == "soft"
 
     def planning(self) -> "MpcParams":
         """The problem the controller solves: r_min grown by keep_out_margin_km (a copy; self if no margin)."""
@@ -198,6 +214,7 @@ class MpcPlan:
 
     states: np.ndarray  # (N+1, 6) km, km/s: alpha_0..alpha_N
     thrust_N: np.ndarray  # (N, 3) N: beta_0..beta_{N-1}
+    start_time_s: float = 0.0  # t_i, s, of alpha_0: where the gates, the sun and the target's pose are taken
 
 
 @dataclasses.dataclass
@@ -401,6 +418,11 @@ class SolverPrintFile:
             self._stream.close()
 
 
+def terminal_slack(terminal_trace_km2: float, params: MpcParams) -> float:
+    """sigma >= 0 of the soft terminal bound: max(0, tr(Gamma_N) / Gamma_f - 1)."""
+    return max(0.0, float(terminal_trace_km2) / params.terminal_covariance_trace_km2 - 1.0)
+
+
 def require_channels_exact(model: MeasurementModel) -> None:
     """Raises ValueError unless the eigenvalue channels are exact for ``model`` (isotropic, no gate, fixed target)."""
     if not model.channels_exact:
@@ -535,7 +557,8 @@ class InspectionMpcProgram:
         self.objective = objective
         plant.validate()
         self.model = MeasurementModel.of(sensor)
-        require_channels_exact(self.model)
+        # The eigenvalue channels where they are exact; full 3x3 blocks per point elsewhere.
+        self.full_blocks = not self.model.channels_exact
         require_non_negative("estimator.process_noise_km2", process_noise_km2)
         params.validate()
         require_positive("time_step_s", time_step_s)
@@ -551,13 +574,17 @@ class InspectionMpcProgram:
         coast_step = plant.orbital_period_s / COAST_SAMPLES_PER_ORBIT
         drift = sub_step_position_maps(plant, coast_step, COAST_SAMPLES_PER_ORBIT)[:, :, :6]
         self._coast = drift if objective == "recovery" else None
-        self.check = ConstraintCheck((self._A, self._B), self.model, self._w, self.params, self._safety)
+        self.check = ConstraintCheck(
+            (self._A, self._B), self.model, self._w, self.params, self._safety, time_step_s=time_step_s
+        )
+        self._time_step_s = float(time_step_s)
         self._build()
         # Positions of the variables in the program's vector, so that solve()
         # writes guesses and reads solutions by index rather than by Variable lookup.
         self._index = {
             name: np.array(self._prog.FindDecisionVariableIndices(variables.reshape(-1)))
-            for name, variables in (("xi", self._xi), ("u", self._u), ("s", self._s), ("m", self._m))
+            for name, variables in (("xi", self._xi), ("u", self._u), ("s", self._s), ("m", self._m), ("z", self._z))
+            if variables is not None
         }
         self._solver = SnoptSolver() if self.solver_name == "snopt" else IpoptSolver()
         self._workdir = tempfile.TemporaryDirectory(prefix="drake_inspect_")
@@ -585,13 +612,18 @@ class InspectionMpcProgram:
         prog = MathematicalProgram()
         xi = prog.NewContinuousVariables(N + 1, 6, "xi")
         u = prog.NewContinuousVariables(N, 3, "u")
-        s = prog.NewContinuousVariables(N + 1, C, "s")
-        m = prog.NewContinuousVariables(C, "m")
-        self._xi, self._u, self._s, self._m = xi, u, s, m
-
+        self._xi, self._u, self._z = xi, u, None
         self._initial_state = prog.AddBoundingBoxConstraint(np.zeros(6), np.zeros(6), xi[0])
-        self._initial_channels = prog.AddBoundingBoxConstraint(np.zeros(C), np.zeros(C), s[0])
-        self._multiplicities = prog.AddBoundingBoxConstraint(np.zeros(C), np.zeros(C), m)
+        if self.full_blocks:
+            self._s = self._m = None
+            self._rows = FullBlockRows(self.model, w, N, self._time_step_s, p.visibility_smoothing)
+            self._z = self._rows.add(prog, xi[:, :3])
+        else:
+            s = prog.NewContinuousVariables(N + 1, C, "s")
+            m = prog.NewContinuousVariables(C, "m")
+            self._s, self._m = s, m
+            self._initial_channels = prog.AddBoundingBoxConstraint(np.zeros(C), np.zeros(C), s[0])
+            self._multiplicities = prog.AddBoundingBoxConstraint(np.zeros(C), np.zeros(C), m)
         dynamics = np.hstack([A_scaled, B_scaled, -np.eye(6)])
         for k in range(N):
             prog.AddLinearEqualityConstraint(dynamics, np.zeros(6), np.concatenate([xi[k], u[k], xi[k + 1]]))
@@ -618,6 +650,13 @@ class InspectionMpcProgram:
             slacks = np.array(list(self._slacks.values()))
             prog.AddBoundingBoxConstraint(0.0, np.inf, slacks)
             prog.AddLinearCost(np.full(len(slacks), RECOVERY_PENALTY), 0.0, slacks)
+        elif p.soft_terminal and self.objective == "inspection":
+            # sigma of the soft terminal bound: S Gamma_f rho_s sigma in J, rho_s sigma in the scaled cost.
+            self._slacks["terminal_covariance"] = prog.NewContinuousVariables(1, "terminal_slack")[0]
+            sigma = self._slacks["terminal_covariance"]
+            prog.AddBoundingBoxConstraint(0.0, np.inf, sigma)
+            weight = self._cost_scale * S * p.terminal_covariance_trace_km2 * p.terminal_slack_weight
+            prog.AddLinearCost(np.array([weight]), 0.0, np.array([sigma]))
 
         # Every distance row's Q is a Gram matrix (padded with zeros for a slack): positive semidefinite.
         psd = QuadraticConstraint.HessianType.kPositiveSemidefinite
@@ -673,27 +712,35 @@ class InspectionMpcProgram:
                 outside(gram / p.min_distance_km**2, xi[N], _COAST_KEEP_OUT)
         else:
             prog.AddQuadraticConstraint(terminal, np.zeros(3), -np.inf, 1.0, xi[N, :3], psd)
-        for k in range(N):
-            r = xi[k + 1, :3]
-            # Elementwise: numpy matmul on symbolic object arrays warns spuriously.
-            log_v = sym.log(self.model.isotropic_variance(r))
-            for c in range(C):
-                prior = sym.exp(s[k, c]) + w
-                # s' = ln v + ln(lam + w) - ln(lam + w + v): eq. 32 in log form.
-                residual = s[k + 1, c] - (log_v + sym.log(prior) - sym.log(prior + sym.exp(log_v)))
-                prog.AddConstraint(residual, 0.0, 0.0)
-        terminal_trace = sum(m[c] * sym.exp(s[N, c]) for c in range(C))
-        terminal_excess = terminal_trace / p.terminal_covariance_trace_km2
-        if soft:
-            terminal_excess = terminal_excess - self._slacks["terminal_covariance"]
-        prog.AddConstraint(terminal_excess, -np.inf, 1.0)
+        if self.full_blocks:
+            # tr(Gamma_N) / Gamma_f - sigma <= 1, and the cost's traces: linear in the block variables,
+            # with coefficients (the per-solve scales) updated by solve().
+            terminal = self._z[N].reshape(-1)
+            if "terminal_covariance" in self._slacks:
+                terminal = np.append(terminal, self._slacks["terminal_covariance"])
+            self._terminal_row = prog.AddLinearConstraint(np.zeros((1, len(terminal))), [-np.inf], [1.0], terminal)
+            self._trace_cost = prog.AddLinearCost(np.zeros(N * self._z[0].size), 0.0, self._z[1:].reshape(-1))
+        else:
+            for k in range(N):
+                r = xi[k + 1, :3]
+                log_v = sym.log(self.model.isotropic_variance(r))
+                for c in range(C):
+                    prior = sym.exp(s[k, c]) + w
+                    # s' = ln v + ln(lam + w) - ln(lam + w + v): eq. 32 in log form.
+                    residual = s[k + 1, c] - (log_v + sym.log(prior) - sym.log(prior + sym.exp(log_v)))
+                    prog.AddConstraint(residual, 0.0, 0.0)
+            terminal_trace = sum(m[c] * sym.exp(s[N, c]) for c in range(C))
+            terminal_excess = terminal_trace / p.terminal_covariance_trace_km2
+            if "terminal_covariance" in self._slacks:
+                terminal_excess = terminal_excess - self._slacks["terminal_covariance"]
+            prog.AddConstraint(terminal_excess, -np.inf, 1.0)
 
         R = p.control_weight_per_kN2 * N2_PER_KN2
         eq22 = self.objective in ("inspection", "recovery")
         if eq22 and R > 0:
             for k in range(N):
                 prog.AddQuadraticCost(2.0 * self._cost_scale * R * np.eye(3), np.zeros(3), u[k], is_convex=True)
-        if eq22 and S > 0:
+        if eq22 and S > 0 and not self.full_blocks:
             # Eq. 22 weights every tr(Gamma_k), k = 0..N, once; k = 0 is the constant added to J*.
             for k in range(1, N + 1):
                 prog.AddCost(self._cost_scale * S * sum(m[c] * sym.exp(s[k, c]) for c in range(C)))
@@ -723,7 +770,7 @@ class InspectionMpcProgram:
         return self.model.isotropic_variance(np.atleast_2d(positions_km))
 
     # ----------------------------------------------------------------- guess
-    def approach_plan(self, state: np.ndarray, num_eigenvalues: float) -> MpcPlan:
+    def approach_plan(self, state: np.ndarray, num_eigenvalues: float, start_time_s: float = 0.0) -> MpcPlan:
         """A guess that meets every constraint from far away too, for "min_thrust_bound".
 
         The least-norm thrust that brings alpha_N onto the ray through the
@@ -744,27 +791,27 @@ class InspectionMpcProgram:
         distance = np.linalg.norm(state[:3])
         direction = state[:3] / distance if distance > 0 else np.array([1.0, 0.0, 0.0])
         thrust = np.linalg.lstsq(reach, radius * direction - drift, rcond=None)[0].reshape(N, 3)
-        return self.plan_from_thrust(state, thrust)
+        return self.plan_from_thrust(state, thrust, start_time_s)
 
-    def zero_thrust_plan(self, state: np.ndarray) -> MpcPlan:
+    def zero_thrust_plan(self, state: np.ndarray, start_time_s: float = 0.0) -> MpcPlan:
         """The paper's first guess: the current state propagated with zero thrust."""
         N = self.params.horizon_steps
-        return self.plan_from_thrust(np.asarray(state, float), np.zeros((N, 3)))
+        return self.plan_from_thrust(np.asarray(state, float), np.zeros((N, 3)), start_time_s)
 
     def shifted_plan(self, previous: MpcPlan, state: np.ndarray) -> MpcPlan:
-        """Warm start after one step: drop beta_0, append zero thrust, re-propagate from ``state``.
+        """Warm start after one step: drop beta_0, append zero thrust, re-propagate from ``state`` at t + dt.
 
         Re-propagating from the measured state keeps the guess dynamically
         consistent; in the nominal loop it equals the shifted previous states.
         """
         thrust = np.vstack([previous.thrust_N[1:], np.zeros((1, 3))])
-        return self.plan_from_thrust(np.asarray(state, float), thrust)
+        return self.plan_from_thrust(np.asarray(state, float), thrust, previous.start_time_s + self._time_step_s)
 
-    def plan_from_thrust(self, state: np.ndarray, thrust: np.ndarray) -> MpcPlan:
-        """The plan that holds ``thrust`` ((N, 3), N) from ``state`` (km, km/s), by the prediction model."""
+    def plan_from_thrust(self, state: np.ndarray, thrust: np.ndarray, start_time_s: float = 0.0) -> MpcPlan:
+        """The plan that holds ``thrust`` ((N, 3), N) from ``state`` (km, km/s) at t (s), by the prediction model."""
         free, forced = self._propagation
         states = (free @ state + forced @ thrust.reshape(-1)).reshape(-1, 6)
-        return MpcPlan(states=states, thrust_N=thrust.copy())
+        return MpcPlan(states=states, thrust_N=thrust.copy(), start_time_s=float(start_time_s))
 
     def _channel_trajectory(self, states: np.ndarray, initial_variances: np.ndarray) -> np.ndarray:
         # In Python floats: with a channel or few, numpy's per-call overhead would be most of the cost.
@@ -774,23 +821,35 @@ class InspectionMpcProgram:
         return np.array(rows)
 
     # ----------------------------------------------------------------- solve
-    def solve(self, state: np.ndarray, covariance_blocks: np.ndarray, guess: MpcPlan | None = None) -> MpcSolution:
-        """Solves the horizon from ``state`` (km, km/s) and P(t_i) as (a, 3, 3) blocks (km^2)."""
+    def solve(
+        self, state: np.ndarray, covariance_blocks: np.ndarray, guess: MpcPlan | None = None, time_s: float = 0.0
+    ) -> MpcSolution:
+        """Solves the horizon from ``state`` (km, km/s) and P(t_i) as (a, 3, 3) blocks (km^2) at t_i = ``time_s`` (s).
+
+        The time places the sun and the target's pose along the horizon (full blocks only).
+        """
         state = np.asarray(state, dtype=float).reshape(6)
         if not np.isfinite(state).all():
             raise ValueError(f"state must be finite, got {state}")
-        variances, multiplicities = covariance_channels(covariance_blocks, self._num_channels)
+        covariance_blocks = np.asarray(covariance_blocks, dtype=float).reshape(-1, 3, 3)
+        if self.full_blocks:
+            if len(covariance_blocks) != self.model.num_points:
+                raise ValueError(
+                    f"covariance has {len(covariance_blocks)} blocks, the model {self.model.num_points} points"
+                )
+            variances, multiplicities = None, None
+            eigenvalue_count = 3.0 * len(covariance_blocks)
+        else:
+            variances, multiplicities = covariance_channels(covariance_blocks, self._num_channels)
+            eigenvalue_count = float(multiplicities.sum())
         if guess is None:
             guess = (
-                self.approach_plan(state, float(multiplicities.sum()))
+                self.approach_plan(state, eigenvalue_count, time_s)
                 if self.objective == "min_thrust_bound"
-                else self.zero_thrust_plan(state)
+                else self.zero_thrust_plan(state, time_s)
             )
         scaled_state = state / self._state_unit
         self._initial_state.evaluator().set_bounds(scaled_state, scaled_state)
-        log_variances = np.log(variances)
-        self._initial_channels.evaluator().set_bounds(log_variances, log_variances)
-        self._multiplicities.evaluator().set_bounds(multiplicities, multiplicities)
 
         index = self._index
         initial_guess = np.zeros(self._prog.num_vars())
@@ -799,24 +858,39 @@ class InspectionMpcProgram:
         prog = self._prog
         initial_guess[index["xi"]] = (guess_states / self._state_unit).reshape(-1)
         initial_guess[index["u"]] = np.asarray(guess.thrust_N, dtype=float).reshape(-1)
-        guess_channels = self._channel_trajectory(guess_states, variances)
-        initial_guess[index["s"]] = np.log(guess_channels).reshape(-1)
-        initial_guess[index["m"]] = multiplicities
+        p = self.params
+        if self.full_blocks:
+            guess_blocks = self._rows.update(time_s, covariance_blocks, guess_states[:, :3])
+            initial_guess[index["z"]] = guess_blocks.reshape(-1)
+            coefficients = self._rows.trace_coefficients()
+            terminal = coefficients[-1].reshape(1, -1) / p.terminal_covariance_trace_km2
+            if "terminal_covariance" in self._slacks:
+                terminal = np.append(terminal, [[-1.0]], axis=1)
+            self._terminal_row.evaluator().UpdateCoefficients(terminal, [-np.inf], [1.0])
+            S = p.covariance_weight_per_km2
+            self._trace_cost.evaluator().UpdateCoefficients(self._cost_scale * S * coefficients[1:].reshape(-1), 0.0)
+            guess_terminal = float(np.sum(coefficients[-1] * guess_blocks[-1]))
+        else:
+            log_variances = np.log(variances)
+            self._initial_channels.evaluator().set_bounds(log_variances, log_variances)
+            self._multiplicities.evaluator().set_bounds(multiplicities, multiplicities)
+            guess_channels = self._channel_trajectory(guess_states, variances)
+            initial_guess[index["s"]] = np.log(guess_channels).reshape(-1)
+            initial_guess[index["m"]] = multiplicities
+            guess_terminal = float(guess_channels[-1] @ multiplicities)
         if self.objective == "min_thrust_bound":
             bound_guess = max(float(np.abs(guess.thrust_N).max()), self.params.max_thrust_N)
             prog.SetDecisionVariableValueInVector(self._thrust_bound, [bound_guess], initial_guess)
         if self._slacks:
             # Each slack starts at its group's scaled violation along the guess, so the guess is feasible.
-            excess = self.check.scaled_excess(
-                MpcPlan(guess_states, guess.thrust_N), guess_channels[-1] @ multiplicities
-            )
-            coast = np.einsum("jab,b->ja", self._coast, guess_states[-1])
-            squared = np.einsum("ja,ja->j", coast, coast)
-            p = self.params
-            excess["terminal_distance"] = max(
-                excess["terminal_distance"], squared.max() / p.max_terminal_distance_km**2 - 1
-            )
-            excess[_COAST_KEEP_OUT] = 1 - squared.min() / p.min_distance_km**2
+            excess = self.check.scaled_excess(MpcPlan(guess_states, guess.thrust_N, time_s), guess_terminal)
+            if self._coast is not None:
+                coast = np.einsum("jab,b->ja", self._coast, guess_states[-1])
+                squared = np.einsum("ja,ja->j", coast, coast)
+                excess["terminal_distance"] = max(
+                    excess["terminal_distance"], squared.max() / p.max_terminal_distance_km**2 - 1
+                )
+                excess[_COAST_KEEP_OUT] = 1 - squared.min() / p.min_distance_km**2
             for name, slack in self._slacks.items():
                 prog.SetDecisionVariableValueInVector(slack, max(0.0, excess.get(name, 0.0)), initial_guess)
 
@@ -827,14 +901,20 @@ class InspectionMpcProgram:
         solution = result.get_x_val()
         states = solution[index["xi"]].reshape(-1, 6) * self._state_unit
         thrust = solution[index["u"]].reshape(-1, 3)
-        channels = np.exp(solution[index["s"]].reshape(-1, self._num_channels))
-        trace = channels @ multiplicities
+        S = self.params.covariance_weight_per_km2
+        if self.full_blocks:
+            blocks = self._rows.blocks(solution[index["z"]].reshape(self._z.shape))
+            trace = np.trace(blocks, axis1=2, axis2=3).sum(axis=1)
+            initial_trace = float(np.trace(covariance_blocks, axis1=1, axis2=2).sum())
+        else:
+            channels = np.exp(solution[index["s"]].reshape(-1, self._num_channels))
+            trace = channels @ multiplicities
+            initial_trace = float(multiplicities @ variances)
         if self.objective == "min_thrust_bound":
             value = result.GetSolution(self._thrust_bound)[0]
         else:
-            S = self.params.covariance_weight_per_km2
-            value = result.get_optimal_cost() / self._cost_scale + S * float(multiplicities @ variances)
-        plan = MpcPlan(states=states, thrust_N=thrust)
+            value = result.get_optimal_cost() / self._cost_scale + S * initial_trace
+        plan = MpcPlan(states=states, thrust_N=thrust, start_time_s=float(time_s))
         solution_result = result.get_solution_result()
         violations, holds, status = self.check.assess(
             state,
@@ -887,10 +967,11 @@ class ConstraintCheck:
         process_noise_km2: float,
         params: MpcParams,
         safety: SafetyRows | None = None,
+        time_step_s: float = 60.0,
     ):
         self._A, self._B = dynamics
         self.model = MeasurementModel.of(sensor)
-        require_channels_exact(self.model)
+        self._time_step_s = float(time_step_s)
         self._w = float(process_noise_km2)
         self.params = params
         self.safety = safety
@@ -1015,6 +1096,9 @@ class ConstraintCheck:
             "between_samples_distance": p.min_distance_km,
             "passive_safety_distance": p.min_distance_km,
         }
+        if p.soft_terminal:
+            # The soft bound is a penalty, not a constraint (terminal_slack measures it).
+            ignore = tuple(ignore) + ("terminal_covariance",)
         return {name: value <= tolerance * scale[name] for name, value in violations.items() if name not in ignore}
 
     def reported(
@@ -1040,9 +1124,30 @@ class ConstraintCheck:
         p = self.params
         trace = self.covariance_trace(covariance_blocks, plan)
         thrust_cost = p.control_weight_per_kN2 * N2_PER_KN2 * float(np.sum(plan.thrust_N**2))
-        return thrust_cost + p.covariance_weight_per_km2 * float(trace.sum()), trace
+        cost = thrust_cost + p.covariance_weight_per_km2 * float(trace.sum())
+        if p.soft_terminal:
+            # S Gamma_f rho_s sigma, sigma = the slack the plan needs: the soft program's J.
+            slack = terminal_slack(trace[-1], p)
+            cost += p.covariance_weight_per_km2 * p.terminal_covariance_trace_km2 * p.terminal_slack_weight * slack
+        return cost, trace
 
     def covariance_trace(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> np.ndarray:
-        """tr(Gamma_k), k = 0..N, by Kalman propagation of every block along ``plan`` (km^2)."""
+        """tr(Gamma_k), k = 0..N, by Kalman propagation of every block along ``plan`` (km^2).
+
+        Where the channels are exact, the Kalman map with the isotropic v (every point
+        measured); elsewhere :func:`~drake_inspect.full_block.propagate_blocks`, the full
+        blocks with the smooth gates the program predicts with, from ``plan.start_time_s``.
+        """
+        if not self.model.channels_exact:
+            blocks = propagate_blocks(
+                self.model,
+                covariance_blocks,
+                plan.states[1:, :3],
+                plan.start_time_s,
+                self._time_step_s,
+                self._w,
+                self.params.visibility_smoothing,
+            )
+            return np.trace(blocks, axis1=2, axis2=3).sum(axis=1)
         variances = self.model.isotropic_variance(plan.states[1:, :3])
         return covariance_traces(covariance_blocks, self._w, variances)

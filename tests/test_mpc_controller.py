@@ -217,8 +217,8 @@ def test_the_cheaper_of_two_passing_candidates_is_followed(nominal_steps):
     ).solve(state, blocks)
 
     def dearer(solve):
-        def solve_stopped_short(state, blocks, guess):
-            solution = solve(state, blocks, guess)
+        def solve_stopped_short(state, blocks, guess, time_s=0.0):
+            solution = solve(state, blocks, guess, time_s)
             program = dut.program
             violations, holds, _ = program.check.assess(state, blocks, frugal.plan, SolverStatus.ITERATION_LIMIT)
             value, trace = program.check.cost_and_trace(blocks, frugal.plan)

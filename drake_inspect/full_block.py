@@ -1,0 +1,190 @@
+"""Full 3x3 covariance blocks per point for the MPC, where the eigenvalue channels are not exact.
+
+Anisotropic noise, visibility gates and a tumbling target break the channel
+reduction (eigenvectors no longer stay put and points no longer share one
+history), so the program carries every point's block at every stage.  Each
+block is stored by its upper triangle, divided by a scale c_{k,j} (the guess's
+tr(P_{k,j}) / 3, set at every solve), so the variables are O(1) although the
+covariance spans eight orders of magnitude.  The covariance map of stage k,
+
+    P-_{k,j} = A_theta P_{k,j} A_theta^T + W,
+    P_{k+1,j} = P- - gamma_j P- (gamma_j P- + V_j)^-1 P-   (kalman.weighted_update),
+
+with V_j(r_{k+1}) and the smooth gamma_j(r_{k+1}) of the
+:class:`~drake_inspect.measurement_model.MeasurementModel` at t_{k+1}, is one
+Python constraint per stage, with the analytic Jacobian
+dP+ = G^T dP- G - d gamma X^T V X + gamma X^T dV X, X = (gamma P- + V)^-1 P-,
+G = I - gamma X.  The program is built once; each solve updates the scales,
+the target's pose and the sun per stage, and the prior blocks.
+"""
+
+import numpy as np
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.solvers import MathematicalProgram
+
+from drake_inspect.kalman import predict, weighted_update
+from drake_inspect.measurement_model import MeasurementModel
+
+#: Upper-triangle entries (row, column) of a 3x3 block, the order its six variables take.
+UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+_ROWS = np.array([i for i, _ in UPPER])
+_COLUMNS = np.array([j for _, j in UPPER])
+_DIAGONAL = np.array([0, 3, 5])
+#: The symmetric basis E_e: a block's change for a unit change of its entry e.
+_BASIS = np.zeros((6, 3, 3))
+for _e, (_i, _j) in enumerate(UPPER):
+    _BASIS[_e, _i, _j] = _BASIS[_e, _j, _i] = 1.0
+
+
+def to_upper(blocks: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) -> (..., 6), the entries of :data:`UPPER`."""
+    return blocks[..., _ROWS, _COLUMNS]
+
+
+def from_upper(entries: np.ndarray) -> np.ndarray:
+    """(..., 6) -> (..., 3, 3) symmetric."""
+    return np.einsum("...e,eab->...ab", entries, _BASIS)
+
+
+def propagate_blocks(
+    model: MeasurementModel,
+    blocks: np.ndarray,
+    positions_km: np.ndarray,
+    start_time_s: float,
+    time_step_s: float,
+    process_noise_km2: float,
+    smoothing: float,
+) -> np.ndarray:
+    """Gamma_k, k = 0..K, (K+1, a, 3, 3) km^2: P(t_i) propagated along r_1..r_K by the smooth model.
+
+    The numpy reference of the prediction, independent of the program's rows:
+    predict with A_theta (the target's rotation over dt) and W = w I, then
+    :func:`~drake_inspect.kalman.weighted_update` with V_j and gamma_j at r_k, t_i + k dt.
+    """
+    target = model.target
+    rotation = target.step_rotation(time_step_s) if target.tumbling else None
+    history = [np.asarray(blocks, dtype=float).reshape(-1, 3, 3)]
+    for k, r in enumerate(np.asarray(positions_km, dtype=float).reshape(-1, 3), start=1):
+        t = start_time_s + k * time_step_s
+        noise = model.noise_covariance(r, target.points_km(t))
+        weight = model.visibility_weight(r, t, smoothing)
+        history.append(weighted_update(predict(history[-1], process_noise_km2, rotation), noise, weight))
+    return np.array(history)
+
+
+class FullBlockRows:
+    """The covariance rows, cost terms and terminal row of the program on full blocks.
+
+    Args:
+        model: the measurement model (noise, smooth gates, target).
+        process_noise_km2: w, km^2.
+        horizon_steps: N.
+        time_step_s: dt, s.
+        smoothing: delta of the logistic gates.
+    """
+
+    def __init__(
+        self,
+        model: MeasurementModel,
+        process_noise_km2: float,
+        horizon_steps: int,
+        time_step_s: float,
+        smoothing: float,
+    ):
+        self.model = model
+        self._w = float(process_noise_km2)
+        self._N = horizon_steps
+        self._dt = float(time_step_s)
+        self._smoothing = float(smoothing)
+        target = model.target
+        self._rotation = target.step_rotation(time_step_s) if target.tumbling else np.eye(3)
+        a = model.num_points
+        self._a = a
+        self._scale = np.ones((horizon_steps + 1, a))
+        self._geometry = [model.geometry(k * time_step_s) for k in range(horizon_steps + 1)]
+        # Jacobian positions of d residual_{j,e} / d z_k[j, e'] (a, 6, 6) and of d / d z_{k+1}[j, e] (a, 6).
+        point, out, into = np.meshgrid(np.arange(a), np.arange(6), np.arange(6), indexing="ij")
+        self._current_entries = ((6 * point + out).reshape(-1), (3 + 6 * point + into).reshape(-1))
+        entries = np.arange(6 * a)
+        self._following_entries = (entries, 3 + 6 * a + entries)
+
+    def add(self, prog: MathematicalProgram, positions: np.ndarray) -> np.ndarray:
+        """Adds the block variables (N+1, a, 6) and the N stage rows on ``positions`` (N+1, 3 km variables)."""
+        N, a = self._N, self._a
+        z = prog.NewContinuousVariables((N + 1) * a * 6, "P").reshape(N + 1, a, 6)
+        self.variables = z
+        self._prior = prog.AddBoundingBoxConstraint(np.zeros(6 * a), np.zeros(6 * a), z[0].reshape(-1))
+        for k in range(N):
+            prog.AddConstraint(
+                self._stage(k),
+                np.zeros(6 * a),
+                np.zeros(6 * a),
+                np.concatenate([positions[k + 1], z[k].reshape(-1), z[k + 1].reshape(-1)]),
+                description=f"covariance_{k}",
+            )
+        return z
+
+    def update(self, start_time_s: float, blocks: np.ndarray, guess_positions_km: np.ndarray) -> np.ndarray:
+        """Sets the prior, per-stage pose and sun, and the scales from the guess; returns its (N+1, a, 6)."""
+        self._geometry = [self.model.geometry(start_time_s + k * self._dt) for k in range(self._N + 1)]
+        guess = propagate_blocks(
+            self.model, blocks, guess_positions_km[1:], start_time_s, self._dt, self._w, self._smoothing
+        )
+        self._scale = np.trace(guess, axis1=2, axis2=3) / 3.0
+        scaled = to_upper(guess) / self._scale[:, :, None]
+        self._prior.evaluator().set_bounds(scaled[0].reshape(-1), scaled[0].reshape(-1))
+        return scaled
+
+    def trace_coefficients(self) -> np.ndarray:
+        """(N+1, a, 6): tr(Gamma_{k,j}) = coefficients . variables, km^2 per unit of a variable."""
+        coefficients = np.zeros((self._N + 1, self._a, 6))
+        coefficients[:, :, _DIAGONAL] = self._scale[:, :, None]
+        return coefficients
+
+    def blocks(self, values: np.ndarray) -> np.ndarray:
+        """(N+1, a, 3, 3) km^2 from the variables' values (N+1, a, 6)."""
+        return from_upper(values * self._scale[:, :, None])
+
+    def _stage(self, k: int):
+        def residual(x):
+            if x.dtype == object:
+                values, jacobian = self.stage_residual(k, ExtractValue(x).reshape(-1), True)
+                return InitializeAutoDiff(values, jacobian @ ExtractGradient(x)).reshape(-1)
+            return self.stage_residual(k, x, False)[0]
+
+        return residual
+
+    def stage_residual(self, k: int, x: np.ndarray, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """(z_{k+1} - F(z_k, r_{k+1}) / c_{k+1}) for x = [r_{k+1}, z_k, z_{k+1}], and its Jacobian (6a, 3 + 12a)."""
+        a = self._a
+        r = x[:3]
+        current = x[3 : 3 + 6 * a].reshape(a, 6)
+        following = x[3 + 6 * a :].reshape(a, 6)
+        scale, next_scale = self._scale[k], self._scale[k + 1]
+        geometry = self._geometry[k + 1]
+        A = self._rotation
+        prior = A @ (from_upper(current) * scale[:, None, None]) @ A.T + self._w * np.eye(3)
+        noise = self.model.noise_covariance(r, geometry.points)
+        weight, weight_gradient = self.model.visibility_weight_gradient(r, geometry, self._smoothing)
+        X = np.linalg.solve(weight[:, None, None] * prior + noise, prior)
+        posterior = prior - weight[:, None, None] * (prior @ X)
+        residual = (following - to_upper(posterior) / next_scale[:, None]).reshape(-1)
+        if not with_jacobian:
+            return residual, None
+        XT = X.swapaxes(1, 2)
+        T = (np.eye(3) - weight[:, None, None] * X).swapaxes(1, 2) @ A
+        # d F / d z_k[e] = c_k T E_e T^T, d F / d r_i = -d gamma_i X^T V X + gamma X^T dV_i X.
+        by_entry = scale[:, None, None, None] * np.einsum("jab,ebc,jdc->jead", T, _BASIS, T)
+        noise_gradient = self.model.noise_covariance_gradient(r, geometry.points)
+        by_position = -np.einsum("ji,jab->jabi", weight_gradient, XT @ noise @ X) + weight[
+            :, None, None, None
+        ] * np.einsum("jab,jbci,jcd->jadi", XT, noise_gradient, X)
+        by_entry = by_entry[:, :, _ROWS, _COLUMNS]  # (a, e_in, e_out)
+        by_position = by_position[:, _ROWS, _COLUMNS, :]  # (a, e_out, i)
+        jacobian = np.zeros((6 * a, 3 + 12 * a))
+        jacobian[:, :3] = -(by_position / next_scale[:, None, None]).reshape(6 * a, 3)
+        rows, columns = self._current_entries
+        jacobian[rows, columns] = (-by_entry.swapaxes(1, 2) / next_scale[:, None, None]).reshape(-1)
+        rows, columns = self._following_entries
+        jacobian[rows, columns] = 1.0
+        return residual, jacobian
