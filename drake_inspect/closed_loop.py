@@ -21,7 +21,7 @@ from drake_inspect.hcw_plant import discretize_hcw
 from drake_inspect.inspection_loop import BuildInspectionDiagram
 from drake_inspect.kalman import normalized_estimation_error_squared
 from drake_inspect.mpc_controller import PlanSource
-from drake_inspect.mpc_program import CHECK_TOLERANCES, SolverStatus, resolve_solver
+from drake_inspect.mpc_program import CHECK_TOLERANCES, SolverStatus, resolve_solver, terminal_slack
 from drake_inspect.scenario import Scenario
 
 if TYPE_CHECKING:  # animation.py draws runs with dense_trajectory: no import at run time
@@ -31,6 +31,7 @@ if TYPE_CHECKING:  # animation.py draws runs with dense_trajectory: no import at
 TRAJECTORY_COLUMNS = (
     "t_s", "r_x_km", "r_y_km", "r_z_km", "v_x_km_s", "v_y_km_s", "v_z_km_s", "u_x_N", "u_y_N", "u_z_N",
     "meas_var_km2", "cov_trace_km2", "value", "solver_status", "solve_time_s", "plan_source",
+    "terminal_slack", "points_visible",
 )  # fmt: skip
 #: Columns of points.csv, in order: one row per step and point, sorted by time then point.
 POINTS_COLUMNS = (
@@ -85,6 +86,12 @@ class ClosedLoopRun:
     true_points_km: np.ndarray  # (M, 3a) the true point positions theta(t_i), km
     visible: np.ndarray  # (M, a) 1 where the posterior at t_i absorbed a measurement of the point (0 at t_0)
     noise_covariance_km2: np.ndarray  # (M, 9a) the sensor's V_j blocks at t_i, row-major, km^2 (absorbed where visible)
+    # (M,) sigma = max(0, tr(Gamma_N) / Gamma_f - 1) of the plan followed at t_i (0 where the bound holds).
+    terminal_slack: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    # (M, 3) s(t_i), unit, LVLH, where a gate uses the sun (illumination or sun exclusion); else None.
+    sun_directions: np.ndarray | None = None
+    # (M, 3, 3) R(t_i), LVLH from body, where the target tumbles; else None.
+    target_rotations: np.ndarray | None = None
 
     @property
     def estimation_errors_km(self) -> np.ndarray:
@@ -124,6 +131,9 @@ class ClosedLoopRun:
             "non_finite_values": self.non_finite_count(),
             "time_to_within_1pct_of_r_min_s": float(self.times_s[near[0]]) if near.size else None,
             "final_covariance_trace_km2": float(self.covariance_trace_km2[-1]),
+            "points_never_seen": [int(j) for j in np.flatnonzero(self.visible.max(axis=0) == 0)],
+            "max_final_point_trace_km2": float(self.final_point_traces_km2.max()),
+            "max_terminal_slack": float(self.terminal_slack.max()) if self.terminal_slack.size else 0.0,
             "final_measurement_variance_km2": float(self.measurement_variance_km2[-1]),
             "min_distance_at_samples_km": float(distances.min()),
             "min_distance_continuous_km": float(np.linalg.norm(self.dense_positions_km, axis=1).min()),
@@ -139,6 +149,11 @@ class ClosedLoopRun:
             "wall_time_s": self.wall_time_s,
             "build_time_s": self.build_time_s,
         }
+
+    @property
+    def final_point_traces_km2(self) -> np.ndarray:
+        """tr P_j(t_M-1) of each point, (a,) km^2."""
+        return np.trace(self.covariance_km2[-1].reshape(-1, 3, 3), axis1=1, axis2=2)
 
     @property
     def samples_inside_r_min(self) -> int:
@@ -194,7 +209,7 @@ class ClosedLoopRun:
                     + [repr(float(v)) for v in self.thrust_N[i]]
                     + [repr(float(self.measurement_variance_km2[i])), repr(float(self.covariance_trace_km2[i]))]
                     + [repr(float(self.value[i])), int(self.solver_status[i]), repr(float(self.solve_time_s[i]))]
-                    + [self.plan_source[i]]
+                    + [self.plan_source[i], repr(float(self.terminal_slack[i])), int(self.visible[i].sum())]
                 )
 
     def non_finite_count(self) -> int:
@@ -274,6 +289,9 @@ def run_closed_loop(
     # Nothing is absorbed at t_0 (the prior); at t_i the sensor's flags of sample i are the ones absorbed.
     visible = data("visible")[:M].copy()
     visible[0] = 0.0
+    model = loop.sensor.model
+    planned_traces = data("planned_covariance_trace")[1 : M + 1]
+    uses_sun = model.sensor.illumination or model.sensor.sun_exclusion
     return ClosedLoopRun(
         scenario=scenario,
         solver=solver,
@@ -302,6 +320,9 @@ def run_closed_loop(
         true_points_km=data("true_points")[:M],
         visible=visible,
         noise_covariance_km2=data("noise_covariance")[:M],
+        terminal_slack=np.array([terminal_slack(trace[-1], scenario.mpc) for trace in planned_traces]),
+        sun_directions=model.sun_direction(times[:M]) if uses_sun else None,
+        target_rotations=np.array([model.target.rotation(t) for t in times[:M]]) if model.target.tumbling else None,
     )
 
 

@@ -109,7 +109,8 @@ def BuildInspectionDiagram(
     covariance_trace, estimate, noise_covariance (the sensor's V_j(x(t)), 9a),
     visible and true_points (the sensor's), thrust (commanded), applied_thrust
     (the thruster's output, what the plant receives), value, solver_status,
-    solve_time, iterations, planned_states, planned_thrust, plan_source.  A sample at t_i holds the values
+    solve_time, iterations, planned_states, planned_thrust, planned_covariance_trace, plan_source.
+    A sample at t_i holds the values
     before the updates at t_i: the plant state, the navigation state and the
     estimator's posterior at t_i are what the controller used at t_i; the
     controller's outputs are those of its solve at t_{i-1}.
@@ -133,6 +134,7 @@ def BuildInspectionDiagram(
         "solve_time": loop.controller.get_solve_time_output_port(),
         "iterations": loop.controller.get_iterations_output_port(),
         "planned_states": loop.controller.get_planned_states_output_port(),
+        "planned_covariance_trace": loop.controller.get_planned_covariance_trace_output_port(),
         "planned_thrust": loop.controller.get_planned_thrust_output_port(),
         "plan_source": loop.controller.get_plan_source_output_port(),
     }

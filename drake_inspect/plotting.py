@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from drake_inspect.kalman import vector_to_blocks  # noqa: E402
 from drake_inspect.measurement_model import MeasurementModel  # noqa: E402
@@ -165,6 +166,98 @@ def plot_value(run, path: Path) -> None:
     )
 
 
+def _face_normals_seen(run) -> tuple[np.ndarray, np.ndarray]:
+    """The cube's 6 outward normals (body frame) and the share of steps at which a point on each was measured."""
+    model = MeasurementModel.from_scenario(run.scenario)
+    normals = np.vstack([np.eye(3), -np.eye(3)])
+    incident = model.target.body_normals  # (a, F, 3)
+    on_face = np.einsum("jfa,na->jn", incident, normals) > 0.5  # (a, 6): point j lies on face n
+    seen = (run.visible[1:, :, None] * on_face[None]).max(axis=1)  # (M-1, 6)
+    return normals, seen.mean(axis=0)
+
+
+def plot_visibility(run, path: Path) -> None:
+    """Which point the filter absorbed a measurement of at each t_i."""
+    fig, ax = plt.subplots(figsize=(9, 0.4 * run.visible.shape[1] + 1.5))
+    dt = run.scenario.time_step_s
+    extent = (run.times_s[0] - dt / 2, run.times_s[-1] + dt / 2, run.visible.shape[1] - 0.5, -0.5)
+    ax.imshow(run.visible.T, aspect="auto", cmap="Greens", vmin=0, vmax=1, extent=extent, interpolation="nearest")
+    ax.set(xlabel="time [s]", ylabel="point j", title="Visibility timeline: green = measured at t_i")
+    _save(fig, path)
+
+
+def plot_point_traces(run, path: Path) -> None:
+    """tr P_j(t_i) of every point, one line each."""
+    per_point = np.trace(run.covariance_km2.reshape(len(run.times_s), -1, 3, 3), axis1=2, axis2=3)
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for j in range(per_point.shape[1]):
+        ax.semilogy(run.times_s, per_point[:, j], lw=1, label=f"point {j}" if per_point.shape[1] <= 12 else None)
+    gamma_f = run.scenario.mpc.terminal_covariance_trace_km2
+    ax.axhline(gamma_f / per_point.shape[1], color="k", ls=":", label="Gamma_f / a")
+    _finish_time_plot(fig, ax, path, ylabel="tr P_j [km^2]", title="Per-point covariance trace")
+
+
+def plot_geometry(run, path: Path) -> None:
+    """Close-up trajectory, the cube's faces shaded by how often each was seen, and the sun's direction."""
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    limit = 3 * run.scenario.mpc.min_distance_km
+    ax.plot(*run.dense_positions_km.T, color="C0", lw=1, label="agent")
+    normals, share = _face_normals_seen(run)
+    # The cube drawn 20 r_min / d times its size so its faces can be told apart at this scale.
+    half = 0.3 * run.scenario.mpc.min_distance_km
+    cmap = plt.get_cmap("viridis")
+    for normal, fraction in zip(normals, share):
+        axis = int(np.flatnonzero(normal)[0])
+        others = [i for i in range(3) if i != axis]
+        corners = []
+        for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+            corner = np.zeros(3)
+            corner[axis] = normal[axis] * half
+            corner[others[0]], corner[others[1]] = a * half, b * half
+            corners.append(corner)
+        ax.add_collection3d(Poly3DCollection([corners], facecolor=cmap(fraction), edgecolor="k", alpha=0.8))
+    if run.sun_directions is not None:
+        sun = run.sun_directions[0] * limit
+        ax.quiver(0, 0, 0, *sun, color="orange", lw=2, label="sun at t_0")
+        ax.plot(*(run.sun_directions * 0.9 * limit).T, color="orange", ls=":", lw=1, label="sun direction over the run")
+    mappable = plt.cm.ScalarMappable(cmap=cmap, norm=matplotlib.colors.Normalize(0, 1))
+    fig.colorbar(mappable, ax=ax, shrink=0.6, label="share of steps a point on the face was measured")
+    ax.set(xlim=(-limit, limit), ylim=(-limit, limit), zlim=(-limit, limit))
+    ax.set_xlabel("r_x radial [km]")
+    ax.set_ylabel("r_y along-track [km]")
+    ax.set_zlabel("r_z cross-track [km]")
+    ax.set_box_aspect((1, 1, 1))
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title("Trajectory and faces seen (cube not to scale, body frame at t_0)")
+    _save(fig, path)
+
+
+def plot_viewing_directions(run, path: Path) -> None:
+    """Unit directions from each point to the agent at its measurements, in the target's body frame."""
+    model = MeasurementModel.from_scenario(run.scenario)
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 30), np.linspace(0, np.pi, 15))
+    ax.plot_wireframe(np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v), color="0.8", lw=0.4)
+    points = model.target.body_points_km
+    for j in range(points.shape[0]):
+        steps = np.flatnonzero(run.visible[:, j] > 0)
+        if steps.size == 0:
+            continue
+        rotations = np.array([model.target.rotation(t) for t in run.times_s[steps]])
+        # Agent relative to the point, turned back into the body frame: R^T (r - R p).
+        relative = np.einsum("kba,kb->ka", rotations, run.states[steps, :3]) - points[j]
+        directions = relative / np.linalg.norm(relative, axis=1, keepdims=True)
+        ax.scatter(*directions.T, s=8, label=f"point {j}" if points.shape[0] <= 12 else None)
+    ax.set(xlim=(-1, 1), ylim=(-1, 1), zlim=(-1, 1), xlabel="x (body)", ylabel="y (body)", zlabel="z (body)")
+    ax.set_box_aspect((1, 1, 1))
+    if points.shape[0] <= 12:
+        ax.legend(loc="upper left", fontsize=7)
+    ax.set_title("Viewing directions at each measurement (unit sphere, body frame)")
+    _save(fig, path)
+
+
 FIGURES = {
     "trajectory.png": plot_trajectory,
     "thrust.png": plot_thrust,
@@ -172,6 +265,10 @@ FIGURES = {
     "covariance_trace.png": plot_covariance_trace,
     "covariance_ellipsoids.png": plot_covariance_ellipsoids,
     "value.png": plot_value,
+    "visibility.png": plot_visibility,
+    "point_traces.png": plot_point_traces,
+    "geometry.png": plot_geometry,
+    "viewing_directions.png": plot_viewing_directions,
 }
 
 

@@ -1,0 +1,105 @@
+import numpy as np
+import pytest
+from pydrake.solvers import MathematicalProgram
+
+from drake_inspect.closed_loop import run_closed_loop
+from drake_inspect.full_block import FullBlockRows, to_upper
+from drake_inspect.hcw_plant import HcwPlantParams
+from drake_inspect.measurement_model import MeasurementModel, SensorParams
+from drake_inspect.mpc_program import InspectionMpcProgram, MpcParams, SolverStatus
+from drake_inspect.scenario import load_scenario
+from drake_inspect.target import Target, TargetParams
+
+SCENARIOS = "sims/scenarios"
+EVERY_GATE = dict(self_occlusion=True, illumination=True, field_of_view=True, sun_exclusion=True)
+
+
+def camera(**gates):
+    return MeasurementModel(SensorParams(noise_model="range_bearing", self_occlusion=True, **gates))
+
+
+def numpy_propagation(model, blocks, positions, start_time_s, dt, w, delta):
+    """The smooth model's prediction in information form, written out: (P-^-1 + gamma V^-1)^-1."""
+    A = model.target.step_rotation(dt)
+    traces, P = [np.trace(blocks, axis1=1, axis2=2).sum()], blocks
+    for k, r in enumerate(positions, start=1):
+        t = start_time_s + k * dt
+        V = model.noise_covariance(r, model.target.points_km(t))
+        gamma = model.visibility_weight(r, t, delta)
+        prior = np.einsum("ab,jbc,dc->jad", A, P, A) + w * np.eye(3)
+        P = np.linalg.inv(np.linalg.inv(prior) + gamma[:, None, None] * np.linalg.inv(V))
+        traces.append(np.trace(P, axis1=1, axis2=2).sum())
+    return np.array(traces)
+
+
+def test_the_stage_jacobian_matches_finite_differences():
+    model = MeasurementModel(
+        SensorParams(noise_model="range_bearing", **EVERY_GATE), Target(1e-3, TargetParams(spin_rate_deg_s=0.2))
+    )
+    dut = FullBlockRows(model, 1e-6, 3, 60.0, 0.05)
+    prog = MathematicalProgram()
+    dut.add(prog, prog.NewContinuousVariables(4, 3))
+    rng = np.random.default_rng(0)
+    positions = np.array([0.01, 0.004, 0.003]) + rng.normal(0, 1e-3, (4, 3))
+    dut.update(100.0, np.tile(1e-3 * np.eye(3), (8, 1, 1)), positions)
+    B = rng.normal(size=(8, 3, 3))
+    P = B @ B.swapaxes(1, 2) * 1e-4 + 1e-5 * np.eye(3)
+    x = np.concatenate([positions[2], (to_upper(P) / dut.trace_coefficients()[1][:, :1]).ravel(), rng.normal(size=48)])
+    _, jacobian = dut.stage_residual(1, x, True)
+    numeric = np.zeros_like(jacobian)
+    for i in range(len(x)):
+        h = 1e-6 * max(abs(x[i]), 1e-3)
+        up, down = x.copy(), x.copy()
+        up[i] += h
+        down[i] -= h
+        numeric[:, i] = (dut.stage_residual(1, up, False)[0] - dut.stage_residual(1, down, False)[0]) / (2 * h)
+    np.testing.assert_allclose(jacobian, numeric, rtol=1e-4, atol=1e-6 * np.abs(numeric).max())
+
+
+@pytest.mark.parametrize(
+    "model, solver",
+    [
+        (camera(), "snopt"),
+        (camera(illumination=True, field_of_view=True, sun_exclusion=True), "snopt"),
+        (MeasurementModel(SensorParams(self_occlusion=True), Target(1e-3, TargetParams(spin_rate_deg_s=0.2))), "ipopt"),
+    ],
+    ids=["camera", "sunlit", "tumbling_ipopt"],
+)
+def test_every_returned_plan_covariance_is_the_independent_smooth_propagation(model, solver):
+    params = MpcParams(
+        solver=solver,
+        horizon_steps=4,
+        terminal_covariance_bound="soft",
+        keep_out_between_samples=4,
+        max_iterations=1000,
+    )
+    dut = InspectionMpcProgram(HcwPlantParams(), model, 1e-6, params, 60.0)
+    assert dut.full_blocks
+    # On the sunlit side at t = 600 s (s = [0.78, -0.63, 0]): lit faces in view, the sun behind the camera.
+    state = np.array([0.06, -0.05, 0.01, 0.0, 0.0, 0.0])
+    blocks = np.tile(np.diag([2e-5, 1e-5, 3e-5]), (8, 1, 1))
+    solution = dut.solve(state, blocks, time_s=600.0)
+    assert solution.status == SolverStatus.CONVERGED
+    expected = numpy_propagation(model, blocks, solution.plan.states[1:, :3], 600.0, 60.0, 1e-6, 0.05)
+    np.testing.assert_allclose(solution.covariance_trace_km2, expected, rtol=1e-5)
+    np.testing.assert_allclose(dut.check.covariance_trace(blocks, solution.plan), expected, rtol=1e-9)
+    # The soft bound's value: eq. 22 plus S Gamma_f rho_s sigma, as the check re-evaluates it.
+    np.testing.assert_allclose(solution.value, dut.check.cost(blocks, solution.plan), rtol=1e-5)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["occlusion", "camera"])
+def test_closed_loop_sees_every_point_and_stays_safe(name):
+    scenario = load_scenario(f"{SCENARIOS}/{name}.yaml")
+    scenario.duration_orbits = 15 * 60.0 / scenario.plant.orbital_period_s
+    run = run_closed_loop(scenario)
+    assert run.visible.max(axis=0).min() == 1  # every point measured at least once
+    assert run.samples_inside_r_min == 0
+    # Between samples the swing to the hidden side can cut into r_min at K = 4 (every 12 s): that is
+    # reported as a safety failure (exit code 3), never silent.
+    continuous = np.linalg.norm(run.dense_positions_km, axis=1).min()
+    assert bool(run.safety_failures()) == (continuous < scenario.mpc.min_distance_km - 1e-3)
+    assert np.mean(run.solver_status == SolverStatus.CONVERGED) >= 0.6
+    # The filter converges: every point's trace falls by orders of magnitude from P(t_0) = I.
+    blocks = run.covariance_km2[-1].reshape(-1, 3, 3)
+    assert np.trace(blocks, axis1=1, axis2=2).max() < 1e-4
