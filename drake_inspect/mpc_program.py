@@ -423,14 +423,14 @@ def terminal_slack(terminal_trace_km2: float, params: MpcParams) -> float:
     return max(0.0, float(terminal_trace_km2) / params.terminal_covariance_trace_km2 - 1.0)
 
 
-def require_channels_exact(model: MeasurementModel) -> None:
+def require_channels_exact(model: MeasurementModel, what: str) -> None:
     """Raises ValueError unless the eigenvalue channels are exact for ``model`` (isotropic, no gate, fixed target)."""
     if not model.channels_exact:
+        gates = [gate for gate, on in model.sensor.gates.items() if on]
+        spin = model.target.params.spin_rate_deg_s
         raise ValueError(
-            "the MPC's covariance channels are exact only for sensor.noise_model = 'isotropic' with every gate off "
-            "and target.spin_rate_deg_s = 0; this model (noise "
-            f"{model.sensor.noise_model!r}, gates on: {[g for g, on in model.sensor.gates.items() if on]}, spin "
-            f"{model.target.params.spin_rate_deg_s:g} deg/s) needs the full-block prediction, not built yet"
+            f"{what} covers only sensor.noise_model = 'isotropic' with every gate off and "
+            f"target.spin_rate_deg_s = 0; got noise {model.sensor.noise_model!r}, gates on {gates}, spin {spin:g} deg/s"
         )
 
 

@@ -128,7 +128,8 @@ def solve_literal_transcription(
     params = scenario.mpc if params is None else params
     plant, time_step_s = scenario.plant, scenario.time_step_s
     model = MeasurementModel.from_scenario(scenario) if model is None else model
-    require_channels_exact(model)
+    # The paper's diagonal storage vector: the literal full-block transcription is not built yet.
+    require_channels_exact(model, "the literal transcription")
     process_noise_km2 = scenario.estimator.process_noise_km2
     state = np.asarray(state, dtype=float).reshape(6)
     if not np.all(np.isfinite(state)):

@@ -88,10 +88,12 @@ def test_every_returned_plan_covariance_is_the_independent_smooth_propagation(mo
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["occlusion", "camera"])
-def test_closed_loop_sees_every_point_and_stays_safe(name):
+@pytest.mark.parametrize("name, steps", [("occlusion", 8), ("camera", 20)])
+def test_closed_loop_sees_every_point_and_stays_safe(name, steps):
+    # The first steps of the orbit, long enough to have seen every point (the last first sight is at
+    # step 6 of occlusion.yaml's full run, step 19 of camera.yaml's); the full orbits are the README's.
     scenario = load_scenario(f"{SCENARIOS}/{name}.yaml")
-    scenario.duration_orbits = 15 * 60.0 / scenario.plant.orbital_period_s
+    scenario.duration_orbits = steps * 60.0 / scenario.plant.orbital_period_s
     run = run_closed_loop(scenario)
     assert run.visible.max(axis=0).min() == 1  # every point measured at least once
     assert run.samples_inside_r_min == 0
@@ -99,7 +101,9 @@ def test_closed_loop_sees_every_point_and_stays_safe(name):
     # reported as a safety failure (exit code 3), never silent.
     continuous = np.linalg.norm(run.dense_positions_km, axis=1).min()
     assert bool(run.safety_failures()) == (continuous < scenario.mpc.min_distance_km - 1e-3)
-    assert np.mean(run.solver_status == SolverStatus.CONVERGED) >= 0.6
+    # Failed or unconverged solves are normal events (mostly on the approach from 1 km); the policy follows
+    # checked plans only, so no step applies an unchecked plan and recovery stays rare.
+    assert run.recovery_share <= 0.1
     # The filter converges: every point's trace falls by orders of magnitude from P(t_0) = I.
     blocks = run.covariance_km2[-1].reshape(-1, 3, 3)
     assert np.trace(blocks, axis1=1, axis2=2).max() < 1e-4

@@ -101,3 +101,10 @@ def test_iteration_count_is_read_from_the_print_file(paper_horizons, solver):
     np.testing.assert_allclose(
         literal.covariance_trace_km2, program.check.covariance_trace(blocks, literal.plan), rtol=1e-12
     )
+
+
+def test_the_literal_transcription_refuses_a_model_it_cannot_state():
+    scenario = Scenario()
+    scenario.sensor.self_occlusion = True
+    with pytest.raises(ValueError, match="the literal transcription covers only sensor.noise_model = 'isotropic'"):
+        solve_literal_transcription(np.array(scenario.initial_state), np.tile(np.eye(3), (8, 1, 1)), scenario)
