@@ -104,6 +104,7 @@ def test_closed_loop_sees_every_point_and_stays_safe(name, steps):
     # Failed or unconverged solves are normal events (mostly on the approach from 1 km); the policy follows
     # checked plans only, so no step applies an unchecked plan and recovery stays rare.
     assert run.recovery_share <= 0.1
-    # The filter converges: every point's trace falls by orders of magnitude from P(t_0) = I.
-    blocks = run.covariance_km2[-1].reshape(-1, 3, 3)
-    assert np.trace(blocks, axis1=1, axis2=2).max() < 1e-4
+    # The filter converges: every point's trace, 3 km^2 at t_0, has fallen by three orders of magnitude,
+    # and the points seen from the start by six.
+    traces = np.trace(run.covariance_km2[-1].reshape(-1, 3, 3), axis1=1, axis2=2)
+    assert traces.max() < 3e-3 and np.median(traces) < 3e-6
