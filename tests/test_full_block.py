@@ -5,6 +5,7 @@ from pydrake.solvers import MathematicalProgram
 from drake_inspect.closed_loop import run_closed_loop
 from drake_inspect.full_block import FullBlockRows, to_upper
 from drake_inspect.hcw_plant import HcwPlantParams
+from drake_inspect.kalman import joseph_update, weighted_update
 from drake_inspect.measurement_model import MeasurementModel, SensorParams
 from drake_inspect.mpc_program import InspectionMpcProgram, MpcParams, SolverStatus
 from drake_inspect.scenario import load_scenario
@@ -108,3 +109,28 @@ def test_closed_loop_sees_every_point_and_stays_safe(name, steps):
     # and the median by four.
     traces = np.trace(run.covariance_km2[-1].reshape(-1, 3, 3), axis1=1, axis2=2)
     assert traces.max() < 3e-3 and np.median(traces) < 1e-4
+
+
+def test_the_smooth_prediction_tends_to_the_hard_gated_filter_as_delta_shrinks():
+    # A path that passes from the -x side (no corner seen) to the +x side, staying >= 0.017 from every margin.
+    model = MeasurementModel(SensorParams(noise_model="range_bearing", **EVERY_GATE))
+    positions = np.array([[-0.005, 0.0, 0.0], [0.006, 0.002, 0.0], [0.006, 0.002, 0.0], [0.004, 0.0, 0.003]])
+    times = np.array([0.0, 0.0, 0.0, 300.0])
+    blocks = np.tile(np.eye(3) * 1e-4, (8, 1, 1))
+    # The hard-gated Kalman filter (Joseph form), with the model's V_j at each (r_k, t_k).
+    hard, P = [blocks], blocks
+    for r, t in zip(positions, times):
+        prior = P + 1e-6 * np.eye(3)
+        V = model.noise_covariance(r, model.target.points_km(t))
+        posterior = joseph_update(prior, V)[1]
+        P = np.where(model.visible(r, t)[:, None, None], posterior, prior)
+        hard.append(P)
+    errors = []
+    for delta in (0.05, 0.005, 0.0005):
+        smooth, P = [blocks], blocks
+        for r, t in zip(positions, times):
+            weight = model.visibility_weight(r, t, delta)
+            P = weighted_update(P + 1e-6 * np.eye(3), model.noise_covariance(r, model.target.points_km(t)), weight)
+            smooth.append(P)
+        errors.append(np.abs(np.array(smooth) - np.array(hard)).max() / np.abs(np.array(hard)).max())
+    assert errors[0] > errors[1] > errors[2] and errors[2] < 1e-9
