@@ -1,7 +1,11 @@
+import base64
+import re
+
 import numpy as np
 import pytest
 from pydrake.solvers import MathematicalProgram
 
+from drake_inspect.animation import InspectionScene, animation_html
 from drake_inspect.closed_loop import run_closed_loop
 from drake_inspect.full_block import FullBlockRows, to_upper
 from drake_inspect.hcw_plant import HcwPlantParams
@@ -134,3 +138,21 @@ def test_the_smooth_prediction_tends_to_the_hard_gated_filter_as_delta_shrinks()
             smooth.append(P)
         errors.append(np.abs(np.array(smooth) - np.array(hard)).max() / np.abs(np.array(hard)).max())
     assert errors[0] > errors[1] > errors[2] and errors[2] < 1e-9
+
+
+def test_a_sunlit_run_gives_the_animation_its_sun_and_a_tumbling_run_its_attitude():
+    scenario = load_scenario(f"{SCENARIOS}/sunlit.yaml")
+    scenario.duration_orbits = 2 * 60.0 / scenario.plant.orbital_period_s
+    run = run_closed_loop(scenario)
+    model = MeasurementModel.from_scenario(scenario)
+    np.testing.assert_allclose(run.sun_directions, model.sun_direction(run.times_s), rtol=1e-12)
+    assert run.target_rotations is None
+    scene = InspectionScene.from_run(run)
+    assert scene.sun_directions is not None and b"/drake/sun" in animation_commands(animation_html(scene))
+    tumbling = Target(1e-3, TargetParams(spin_rate_deg_s=0.2))
+    np.testing.assert_allclose(tumbling.rotation(120.0), tumbling.step_rotation(60.0) @ tumbling.step_rotation(60.0))
+
+
+def animation_commands(text: str) -> bytes:
+    payloads = re.findall(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)', text)
+    return b"".join(base64.b64decode(payload) for payload in payloads)
