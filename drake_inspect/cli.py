@@ -68,6 +68,16 @@ def add_duration_arguments(parser: argparse.ArgumentParser, what: str = "simulat
     length.add_argument("--orbits", type=float, metavar="K", help=f"{what} in orbital periods")
 
 
+def add_sweep_arguments(parser: argparse.ArgumentParser, default_output_dir: str, what: str) -> None:
+    """A sweep's flags: --workers W | --dask-scheduler ADDRESS, --resume, --output-dir DIR, --no-plots."""
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="W", help="local worker processes (default: all cores)")
+    where.add_argument("--dask-scheduler", metavar="ADDRESS", help="run on this Dask distributed scheduler")
+    parser.add_argument("--resume", action="store_true", help=f"keep the {what} of an interrupted run in DIR")
+    parser.add_argument("--output-dir", type=Path, default=Path(default_output_dir), metavar="DIR")
+    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+
+
 def duration_from_args(args: argparse.Namespace, orbital_period_s: float) -> float | None:
     """t_f in s from --duration or --orbits (None: the scenario's own); raises ValueError for K <= 0."""
     if args.orbits is None:

@@ -43,6 +43,16 @@ def _sphere(ax, radius_km: float, color: str, label: str) -> None:
     ax.plot([], [], color=color, alpha=0.5, lw=6, label=label)
 
 
+def _lvlh_axes(ax, limit_km: float) -> None:
+    """A cube of +-limit_km about the target, labelled in LVLH, with the legend."""
+    ax.set(xlim=(-limit_km, limit_km), ylim=(-limit_km, limit_km), zlim=(-limit_km, limit_km))
+    ax.set_xlabel("r_x radial [km]")
+    ax.set_ylabel("r_y along-track [km]")
+    ax.set_zlabel("r_z cross-track [km]")
+    ax.set_box_aspect((1, 1, 1))
+    ax.legend(loc="upper left", fontsize=8)
+
+
 def plot_trajectory(run, path: Path) -> None:
     positions = run.dense_positions_km
     fig = plt.figure(figsize=(11, 5))
@@ -60,12 +70,8 @@ def plot_trajectory(run, path: Path) -> None:
                 "C7",
                 f"r_max = {run.scenario.mpc.max_terminal_distance_km:g} km",
             )
-        ax.set(xlim=(-limit, limit), ylim=(-limit, limit), zlim=(-limit, limit), title=title)
-        ax.set_xlabel("r_x radial [km]")
-        ax.set_ylabel("r_y along-track [km]")
-        ax.set_zlabel("r_z cross-track [km]")
-        ax.set_box_aspect((1, 1, 1))
-        ax.legend(loc="upper left", fontsize=8)
+        _lvlh_axes(ax, limit)
+        ax.set_title(title)
     fig.suptitle("Agent trajectory in the target's LVLH frame")
     _save(fig, path)
 
@@ -223,12 +229,7 @@ def plot_geometry(run, path: Path) -> None:
         ax.plot(*(run.sun_directions * 0.9 * limit).T, color="orange", ls=":", lw=1, label="sun direction over the run")
     mappable = plt.cm.ScalarMappable(cmap=cmap, norm=matplotlib.colors.Normalize(0, 1))
     fig.colorbar(mappable, ax=ax, shrink=0.6, label="share of steps a point on the face was measured")
-    ax.set(xlim=(-limit, limit), ylim=(-limit, limit), zlim=(-limit, limit))
-    ax.set_xlabel("r_x radial [km]")
-    ax.set_ylabel("r_y along-track [km]")
-    ax.set_zlabel("r_z cross-track [km]")
-    ax.set_box_aspect((1, 1, 1))
-    ax.legend(loc="upper left", fontsize=8)
+    _lvlh_axes(ax, limit)
     ax.set_title("Trajectory and faces seen (cube not to scale, body frame at t_0)")
     _save(fig, path)
 

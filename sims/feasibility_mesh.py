@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from drake_inspect.cli import OneLineErrorParser, run_main
+from drake_inspect.cli import OneLineErrorParser, add_sweep_arguments, run_main
 from drake_inspect.feasibility_mesh import (
     MeshRow,
     make_grid,
@@ -87,12 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--b-points", type=int, default=40, metavar="K", help="b values, ends included")
     parser.add_argument("--phi-range", type=float, nargs=2, metavar=("MIN", "MAX"), default=(0.0, 360.0), help="deg")
     parser.add_argument("--phi-points", type=int, default=37, metavar="K", help="phi values, ends included")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="W", help="local worker processes (default: all cores)")
-    where.add_argument("--dask-scheduler", metavar="ADDRESS", help="run on this Dask distributed scheduler")
-    parser.add_argument("--resume", action="store_true", help="keep the rows of an interrupted run in DIR")
-    parser.add_argument("--output-dir", type=Path, default=Path("output/feasibility_mesh"), metavar="DIR")
-    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    add_sweep_arguments(parser, "output/feasibility_mesh", "rows")
     return run_main(parser, argv, _run, _interrupted)
 
 

@@ -15,7 +15,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from drake_inspect.cli import OneLineErrorParser, add_duration_arguments, duration_from_args, run_main
+from drake_inspect.cli import (
+    OneLineErrorParser,
+    add_duration_arguments,
+    add_sweep_arguments,
+    duration_from_args,
+    run_main,
+)
 from drake_inspect.monte_carlo import MonteCarloResult, run_monte_carlo
 from drake_inspect.progress import ProgressBar
 from drake_inspect.scenario import Scenario, load_scenario
@@ -109,12 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--first-seed", type=int, default=0, metavar="S", help="seeds S .. S+K-1 (default 0)")
     parser.add_argument("--solver", choices=("snopt", "ipopt"), help="override the scenario's solver")
     add_duration_arguments(parser, "simulated time per seed")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="W", help="local worker processes (default: all cores)")
-    where.add_argument("--dask-scheduler", metavar="ADDRESS", help="run on this Dask distributed scheduler")
-    parser.add_argument("--resume", action="store_true", help="keep the seeds of an interrupted run in DIR")
-    parser.add_argument("--output-dir", type=Path, default=Path("output/monte_carlo"), metavar="DIR")
-    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    add_sweep_arguments(parser, "output/monte_carlo", "seeds")
     return run_main(parser, argv, _run, _interrupted)
 
 
