@@ -279,6 +279,7 @@ def reference_accuracy(scenario: Scenario, project_runs: dict, budget: Budget) -
         MeasurementModel.from_scenario(scenario),
         scenario.estimator.process_noise_km2,
         scenario.mpc,
+        time_step_s=scenario.time_step_s,
     )
     differences, reevaluated, thrust_differences, statuses = [], [], [], []
     for i in range(steps):

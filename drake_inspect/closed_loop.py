@@ -92,6 +92,8 @@ class ClosedLoopRun:
     sun_directions: np.ndarray | None = None
     # (M, 3, 3) R(t_i), LVLH from body, where the target tumbles; else None.
     target_rotations: np.ndarray | None = None
+    # Samples t_1.. lost to the dropout fault (from the sensor's draws: a sample every gate hides is not lost).
+    samples_lost: int = 0
 
     @property
     def estimation_errors_km(self) -> np.ndarray:
@@ -126,7 +128,7 @@ class ClosedLoopRun:
             "total_delta_v_m_s": delta_v,
             "total_delta_v_per_axis_sum_m_s": delta_v_axes,
             "applied_delta_v_m_s": applied_delta_v,
-            "samples_lost": int(np.sum(self.visible[1:].max(axis=1) == 0)),
+            "samples_lost": self.samples_lost,
             "max_navigation_error_km": float(np.abs(self.navigation_states[:, :3] - self.states[:, :3]).max()),
             "non_finite_values": self.non_finite_count(),
             "time_to_within_1pct_of_r_min_s": float(self.times_s[near[0]]) if near.size else None,
@@ -323,6 +325,7 @@ def run_closed_loop(
         terminal_slack=np.array([terminal_slack(trace[-1], scenario.mpc) for trace in planned_traces]),
         sun_directions=model.sun_direction(times[:M]) if uses_sun else None,
         target_rotations=np.array([model.target.rotation(t) for t in times[:M]]) if model.target.tumbling else None,
+        samples_lost=int(sum(not loop.sensor.dropout(i).any() for i in range(1, M))),
     )
 
 

@@ -97,7 +97,7 @@ class FullBlockRows:
         self._dt = float(time_step_s)
         self._smoothing = float(smoothing)
         target = model.target
-        self._rotation = target.step_rotation(time_step_s) if target.tumbling else np.eye(3)
+        self._rotation = target.step_rotation(time_step_s) if target.tumbling else None
         a = model.num_points
         self._a = a
         self._scale = np.ones((horizon_steps + 1, a))
@@ -162,8 +162,7 @@ class FullBlockRows:
         following = x[3 + 6 * a :].reshape(a, 6)
         scale, next_scale = self._scale[k], self._scale[k + 1]
         geometry = self._geometry[k + 1]
-        A = self._rotation
-        prior = A @ (from_upper(current) * scale[:, None, None]) @ A.T + self._w * np.eye(3)
+        prior = predict(from_upper(current) * scale[:, None, None], self._w, self._rotation)
         noise = self.model.noise_covariance(r, geometry.points)
         weight, weight_gradient = self.model.visibility_weight_gradient(r, geometry, self._smoothing)
         X = np.linalg.solve(weight[:, None, None] * prior + noise, prior)
@@ -172,7 +171,9 @@ class FullBlockRows:
         if not with_jacobian:
             return residual, None
         XT = X.swapaxes(1, 2)
-        T = (np.eye(3) - weight[:, None, None] * X).swapaxes(1, 2) @ A
+        T = (np.eye(3) - weight[:, None, None] * X).swapaxes(1, 2)
+        if self._rotation is not None:
+            T = T @ self._rotation
         # d F / d z_k[e] = c_k T E_e T^T, d F / d r_i = -d gamma_i X^T V X + gamma X^T dV_i X.
         by_entry = scale[:, None, None, None] * np.einsum("jab,ebc,jdc->jead", T, _BASIS, T)
         noise_gradient = self.model.noise_covariance_gradient(r, geometry.points)

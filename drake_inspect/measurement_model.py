@@ -385,12 +385,3 @@ class MeasurementModel:
     def noise_covariance_gradient(self, position_km, points_km) -> np.ndarray:
         """dV_j/dr_i, (a, 3, 3, 3) km^2/km (last axis i), at agent position r (3,) and points (a, 3)."""
         return self._noise_gradient(self, np.asarray(position_km, float), np.asarray(position_km, float) - points_km)
-
-    # ------------------------------------------------------------ prediction
-    def predicted(self, positions_km, times_s, smoothing: float) -> tuple[np.ndarray, np.ndarray]:
-        """(V, gamma) along a path: V (K, a, 3, 3) km^2 and smooth weights gamma (K, a) at each (r_k, t_k)."""
-        positions = np.asarray(positions_km, dtype=float).reshape(-1, 3)
-        times = np.asarray(times_s, dtype=float).reshape(-1)
-        noise = np.array([self.noise_covariance(r, self.target.points_km(t)) for r, t in zip(positions, times)])
-        weights = np.array([self.visibility_weight(r, t, smoothing) for r, t in zip(positions, times)])
-        return noise, weights

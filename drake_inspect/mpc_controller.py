@@ -142,25 +142,17 @@ class InspectionMpcController(LeafSystem):
     ):
         super().__init__()
         estimator = estimator if estimator is not None else EstimatorParams()
-        model = MeasurementModel.of(sensor)
-        self._program = InspectionMpcProgram(
+        program_args = (
             plant if plant is not None else HcwPlantParams(),
-            model,
+            MeasurementModel.of(sensor),
             estimator.process_noise_km2,
             params if params is not None else MpcParams(),
             time_step_s,
             num_covariance_channels,
         )
+        self._program = InspectionMpcProgram(*program_args)
         # Built once too: it is solved only at steps where no candidate passes.
-        self._recovery = InspectionMpcProgram(
-            plant if plant is not None else HcwPlantParams(),
-            model,
-            estimator.process_noise_km2,
-            params if params is not None else MpcParams(),
-            time_step_s,
-            num_covariance_channels,
-            objective="recovery",
-        )
+        self._recovery = InspectionMpcProgram(*program_args, objective="recovery")
         self._period = float(time_step_s)
         N = self._program.horizon_steps
         self._max_thrust = self._program.params.max_thrust_N
@@ -262,12 +254,18 @@ class InspectionMpcController(LeafSystem):
         if source is None:
             recovery = self._recovery.solve(state, blocks, fallback, time)
             if all(recovery.holds.values()):
-                source, plan = PlanSource.RECOVERY, recovery.plan
+                # Recovery reports eq. 22 re-evaluated at its plan (its own objective is the penalty's).
+                source, plan, value, trace = (
+                    PlanSource.RECOVERY,
+                    recovery.plan,
+                    recovery.value,
+                    recovery.covariance_trace_km2,
+                )
             else:
                 source = PlanSource.LAST_RESORT
                 candidates = [recovery.plan, solution.plan] + ([fallback] if fallback is not None else [])
                 plan = self._least_keep_out_violation(state, candidates + [self._escape_plan(state, time)], time)
-            value, trace = check.cost_and_trace(blocks, plan)
+                value, trace = check.cost_and_trace(blocks, plan)
 
         def put(index, values):
             discrete_state.get_mutable_vector(index).SetFromVector(values.reshape(-1))

@@ -571,9 +571,13 @@ class InspectionMpcProgram:
         self._propagation = _stacked_propagation(self._A, self._B, params.horizon_steps)
         self._num_channels = num_covariance_channels
         self._safety = safety_rows(plant, self.params, time_step_s)
-        coast_step = plant.orbital_period_s / COAST_SAMPLES_PER_ORBIT
-        drift = sub_step_position_maps(plant, coast_step, COAST_SAMPLES_PER_ORBIT)[:, :, :6]
-        self._coast = drift if objective == "recovery" else None
+        self._coast = (
+            sub_step_position_maps(plant, plant.orbital_period_s / COAST_SAMPLES_PER_ORBIT, COAST_SAMPLES_PER_ORBIT)[
+                :, :, :6
+            ]
+            if objective == "recovery"
+            else None
+        )
         self.check = ConstraintCheck(
             (self._A, self._B), self.model, self._w, self.params, self._safety, time_step_s=time_step_s
         )
@@ -967,7 +971,8 @@ class ConstraintCheck:
         process_noise_km2: float,
         params: MpcParams,
         safety: SafetyRows | None = None,
-        time_step_s: float = 60.0,
+        *,
+        time_step_s: float,
     ):
         self._A, self._B = dynamics
         self.model = MeasurementModel.of(sensor)

@@ -178,7 +178,7 @@ def solve_literal_transcription(
         states=np.array(result.GetSolution(alpha)).reshape(N + 1, 6),
         thrust_N=np.array(result.GetSolution(beta)).reshape(N, 3),
     )
-    check = ConstraintCheck((A, B), model, w, params)
+    check = ConstraintCheck((A, B), model, w, params, time_step_s=time_step_s)
     solution_result = result.get_solution_result()
     violations, holds, status = check.assess(state, covariance_blocks, plan, map_solution_result(solution_result))
     value, trace = check.reported(status, covariance_blocks, plan, float(result.get_optimal_cost()), gammas.sum(axis=1))

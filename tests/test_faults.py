@@ -1,6 +1,7 @@
 """Faults as scenario fields: each system alone, then each in the closed loop."""
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -237,3 +238,12 @@ def test_dispersion_draws_the_initial_state_and_estimate():
     draws = sample_generator(4, 0, Stream.INITIAL_STATE).standard_normal(6)
     sigma = np.array([0.01] * 3 + [1e-5] * 3)
     np.testing.assert_allclose(run.states[0] - scenario.initial_state, sigma * draws, rtol=1e-12, atol=1e-18)
+
+
+def test_samples_lost_counts_the_dropout_not_samples_every_gate_hides():
+    """sunlit.yaml starts where no face is both lit and in view: blank samples, none lost."""
+    scenario = load_scenario(Path(__file__).parents[1] / "sims" / "scenarios" / "sunlit.yaml")
+    scenario.duration_orbits = 180.0 / scenario.plant.orbital_period_s
+    run = run_closed_loop(scenario)
+    assert (run.visible[1:].max(axis=1) == 0).any()
+    assert run.summary()["samples_lost"] == 0
