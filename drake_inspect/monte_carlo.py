@@ -124,17 +124,6 @@ def expected_nees(run: ClosedLoopRun) -> np.ndarray:
     return expected
 
 
-class _SeedRunner:
-    """Per-worker state of the sweep: the scenario every seed shares."""
-
-    def __init__(self, scenario: Scenario):
-        self.scenario = scenario
-
-
-def _evaluate_seed(runner: _SeedRunner, seed: int) -> dict:
-    return run_seed(runner.scenario, seed)
-
-
 #: How runs.csv rows are written and read back (the task key is the seed).
 RUNS_TABLE = RowTable.of_dicts(RUN_COLUMNS, key="seed")
 
@@ -284,9 +273,10 @@ def run_monte_carlo(
     output_dir = Path(output_dir)
     sweep = Sweep(
         name="Monte Carlo",
-        setup=_SeedRunner,
+        # Each worker's state is its copy of the scenario; run_seed(scenario, seed) is the evaluation.
+        setup=copy.copy,
         setup_args=(scenario,),
-        evaluate=_evaluate_seed,
+        evaluate=run_seed,
         table=RUNS_TABLE,
         settings=json.dumps({"scenario": dataclasses.asdict(scenario)}, sort_keys=True),
     )

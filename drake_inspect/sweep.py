@@ -312,8 +312,10 @@ class Sweep(Generic[Task, Row]):
     settings: str  # JSON text of everything the rows depend on; a resumed run must match it
 
 
-# The state this process built last, keyed by its setup and arguments (one entry per process).
-_state_cache: dict[tuple, Any] = {}
+# The state this thread built last, keyed by its setup and arguments.  Per thread, not per process:
+# a Dask worker runs tasks on several threads at once, and a state (a built MPC program, whose bounds
+# each solve moves) must not be shared between two tasks in flight.
+_state_cache = threading.local()
 # evaluate and its state in a pool worker, set by the initializer; or the exception setup raised.
 _pool_worker: tuple[Callable, Any] | Exception | None = None
 
@@ -323,10 +325,10 @@ _WATCHDOG_PERIOD_S = 1.0
 
 def _cached_state(setup: Callable[..., Any], setup_args: tuple) -> Any:
     key = (setup.__module__, setup.__qualname__, pickle.dumps(setup_args))
-    if key not in _state_cache:
-        _state_cache.clear()
-        _state_cache[key] = setup(*setup_args)
-    return _state_cache[key]
+    cached = getattr(_state_cache, "entry", None)
+    if cached is None or cached[0] != key:
+        cached = _state_cache.entry = (key, setup(*setup_args))
+    return cached[1]
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -371,6 +373,8 @@ def _evaluate_on_dask(task: Any, setup: Callable, setup_args: tuple, evaluate: C
 
 
 def _run_local(sweep: Sweep, tasks: list, workers: int) -> Iterator[tuple[Any, Any]]:
+    if not tasks:  # a resume with nothing left: no worker state to build
+        return
     if workers == 1:
         state = _cached_state(sweep.setup, sweep.setup_args)
         for task in tasks:

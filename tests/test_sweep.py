@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -253,3 +254,16 @@ def test_mesh_workers_exit_with_their_parent(stop, tmp_path, capsys):
         assert "Traceback" not in stderr, stderr
     rows = read_mesh_csv(out / "mesh.csv")
     assert 1 <= len(rows) < 64
+
+
+def test_worker_state_is_built_once_per_thread_and_never_shared_between_threads():
+    """A Dask worker runs tasks on several threads: each needs its own program, whose bounds a solve moves."""
+    _cached_state = sweep_module._cached_state
+    here = _cached_state(list, ((1, 2),))
+    assert _cached_state(list, ((1, 2),)) is here
+    elsewhere = []
+    thread = threading.Thread(target=lambda: elsewhere.extend([_cached_state(list, ((1, 2),))] * 2))
+    thread.start()
+    thread.join()
+    assert elsewhere[0] is elsewhere[1]
+    assert elsewhere[0] is not here and elsewhere[0] == here
