@@ -64,34 +64,34 @@ def _range_bearing(model: "MeasurementModel", position_km, relative_km) -> np.nd
 
 def _isotropic_gradient(model: "MeasurementModel", position_km, relative_km) -> np.ndarray:
     # d/dr_i of v(r) I, from the model's own v by central differences of its quadratic (exact for eq. 16).
-    step = 1e-3 * max(float(np.sqrt(squared_norm(position_km))), 1e-6)
-    slope = np.array(
-        [
-            (model.isotropic_variance(position_km + step * e) - model.isotropic_variance(position_km - step * e))
-            / (2 * step)
-            for e in np.eye(3)
-        ]
-    )
-    return np.broadcast_to(np.eye(3)[:, :, None] * slope, (len(relative_km), 3, 3, 3)).copy()
+    position = np.asarray(position_km, dtype=float)
+    step = 1e-3 * np.maximum(np.sqrt(squared_norm(position)), 1e-6)[..., None, None]
+    offsets = step * np.eye(3)
+    slope = (
+        model.isotropic_variance(position[..., None, :] + offsets)
+        - model.isotropic_variance(position[..., None, :] - offsets)
+    ) / (2 * step[..., 0])
+    blocks = np.eye(3)[:, :, None] * slope[..., None, None, :]
+    return np.broadcast_to(blocks[..., None, :, :, :], relative_km.shape[:-1] + (3, 3, 3)).copy()
 
 
 def _range_bearing_gradient(model: "MeasurementModel", position_km, relative_km) -> np.ndarray:
     params = model.sensor
     squared = squared_norm(relative_km)
     rho = np.sqrt(squared)
-    u = relative_km / rho[:, None]
-    along = u[:, :, None] * u[:, None, :]
+    u = relative_km / rho[..., None]
+    along = u[..., :, None] * u[..., None, :]
     range_variance = params.range_variance_scale * squared + params.min_variance_km2
     cross_variance = params.cross_range_variance_scale * squared + params.min_variance_km2
     # V = sigma_c^2 I + (sigma_r^2 - sigma_c^2) u u^T; d sigma^2/dr = 2 zeta l; du/dr_i = (e_i - u u_i) / rho.
-    du = (np.eye(3)[None] - u[:, :, None] * u[:, None, :]) / rho[:, None, None]  # (a, 3 component, 3 i)
-    d_along = np.einsum("jai,jb->jabi", du, u) + np.einsum("ja,jbi->jabi", u, du)
+    du = (np.eye(3) - along) / rho[..., None, None]  # (..., a, 3 component, 3 i)
+    d_along = np.einsum("...ai,...b->...abi", du, u) + np.einsum("...a,...bi->...abi", u, du)
     d_range = 2 * params.range_variance_scale * relative_km
     d_cross = 2 * params.cross_range_variance_scale * relative_km
     return (
-        np.eye(3)[None, :, :, None] * d_cross[:, None, None, :]
-        + along[..., None] * (d_range - d_cross)[:, None, None, :]
-        + (range_variance - cross_variance)[:, None, None, None] * d_along
+        np.eye(3)[:, :, None] * d_cross[..., None, None, :]
+        + along[..., None] * (d_range - d_cross)[..., None, None, :]
+        + (range_variance - cross_variance)[..., None, None, None] * d_along
     )
 
 
@@ -284,6 +284,11 @@ class MeasurementModel:
         """The target's points and normals and the sun at t: what the gates need besides r."""
         return Geometry(self.target.points_km(time_s), self.target.normals(time_s), self.sun_direction(time_s))
 
+    def geometries(self, times_s) -> Geometry:
+        """:meth:`geometry` at each of ``times_s`` (T,), stacked: points (T, a, 3), normals (T, a, F, 3), sun (T, 3)."""
+        stages = [self.geometry(float(t)) for t in np.asarray(times_s, dtype=float).reshape(-1)]
+        return Geometry(*(np.stack(field) for field in zip(*stages)))
+
     def margins(self, position_km, time_s: float, geometry: "Geometry | None" = None) -> dict[str, np.ndarray]:
         """Every gate's margin at agent position r (3,) km and time t (s), on or off.
 
@@ -295,29 +300,30 @@ class MeasurementModel:
 
     def _margins(self, position_km, geometry: "Geometry"):
         # The margins and their gradients with respect to r (1/km): the one place the gates are written.
+        # Batched: r (..., 3) with a geometry of leading shape (...) (points (..., a, 3)).
         r = np.asarray(position_km, dtype=float)
-        distance = float(np.sqrt(squared_norm(r)))
-        if not distance > 0:
+        distance = np.sqrt(squared_norm(r))
+        if not np.all(distance > 0):
             raise ValueError("the measurement model's gates are undefined at the target's centre (r = 0)")
-        relative = r - geometry.points
+        relative = r[..., None, :] - geometry.points
         rho = np.sqrt(squared_norm(relative))
-        u = relative / rho[:, None]
-        boresight = -r / distance
+        u = relative / rho[..., None]
+        boresight = -r / distance[..., None]
         # du_j/dr = (I - u_j u_j^T) / rho_j, db/dr = -(I - b b^T) / |r|.
-        du = (np.eye(3) - u[:, :, None] * u[:, None, :]) / rho[:, None, None]
-        db = -(np.eye(3) - np.outer(boresight, boresight)) / distance
+        du = (np.eye(3) - u[..., :, None] * u[..., None, :]) / rho[..., None, None]
+        db = -(np.eye(3) - boresight[..., :, None] * boresight[..., None, :]) / distance[..., None, None]
         normals, sun = geometry.normals, geometry.sun
         margins = {
-            "self_occlusion": np.einsum("jfa,ja->jf", normals, u) - self._cos_view,
-            "illumination": normals @ sun - self._cos_sun,
-            "field_of_view": -(u @ boresight) - self._cos_fov,
-            "sun_exclusion": np.asarray(self._cos_exclusion - boresight @ sun),
+            "self_occlusion": np.einsum("...jfa,...ja->...jf", normals, u) - self._cos_view,
+            "illumination": np.einsum("...jfa,...a->...jf", normals, sun) - self._cos_sun,
+            "field_of_view": -np.einsum("...ja,...a->...j", u, boresight) - self._cos_fov,
+            "sun_exclusion": self._cos_exclusion - np.einsum("...a,...a->...", boresight, sun),
         }
         gradients = {
-            "self_occlusion": np.einsum("jfa,jab->jfb", normals, du),
+            "self_occlusion": np.einsum("...jfa,...jab->...jfb", normals, du),
             "illumination": np.zeros(normals.shape),
-            "field_of_view": -(u @ db) - np.einsum("a,jab->jb", boresight, du),
-            "sun_exclusion": -(sun @ db),
+            "field_of_view": -np.einsum("...ja,...ab->...jb", u, db) - np.einsum("...a,...jab->...jb", boresight, du),
+            "sun_exclusion": -np.einsum("...a,...ab->...b", sun, db),
         }
         return margins, gradients
 
@@ -336,10 +342,14 @@ class MeasurementModel:
     def visibility_weight_gradient(
         self, position_km, geometry: "Geometry", smoothing: float
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(gamma_j, d gamma_j / dr): the smooth weights (a,) and their gradients (a, 3) in 1/km."""
-        a = self.num_points
+        """(gamma_j, d gamma_j / dr): the smooth weights (..., a) and their gradients (..., a, 3) in 1/km.
+
+        Batched like :meth:`margins`: positions (..., 3) with a geometry of the same leading shape
+        (:meth:`geometries`).
+        """
+        shape = np.shape(geometry.points)[:-1]
         if not self.gated:
-            return np.ones(a), np.zeros((a, 3))
+            return np.ones(shape), np.zeros(shape + (3,))
         margins, gradients = self._margins(position_km, geometry)
         gates = self.sensor.gates
         # Each factor's value and gradient; products by the product rule.
@@ -352,19 +362,22 @@ class MeasurementModel:
                 face_gradient = face_gradient * weight[..., None] + face[..., None] * slope
                 face = face * weight
         missed = 1.0 - face
-        missed_all = np.prod(missed, axis=1)
+        missed_all = np.prod(missed, axis=-1)
         # d prod_f (1 - w_f) = - sum_f prod_{g != f} (1 - w_g) dw_f; written without dividing by (1 - w_f).
-        ones = np.ones((a, 1))
-        before = np.cumprod(np.hstack([ones, missed[:, :-1]]), axis=1)
-        after = np.cumprod(np.hstack([ones, missed[:, :0:-1]]), axis=1)[:, ::-1]
+        ones = np.ones(missed.shape[:-1] + (1,))
+        before = np.cumprod(np.concatenate([ones, missed[..., :-1]], axis=-1), axis=-1)
+        after = np.cumprod(np.concatenate([ones, missed[..., :0:-1]], axis=-1), axis=-1)[..., ::-1]
         others = before * after
         seen = 1.0 - missed_all
-        seen_gradient = np.einsum("jf,jfb->jb", others, face_gradient)
-        for name in ("field_of_view", "sun_exclusion"):
+        seen_gradient = np.einsum("...jf,...jfb->...jb", others, face_gradient)
+        for name, per_camera in (("field_of_view", False), ("sun_exclusion", True)):
             if gates[name]:
-                weight = logistic(np.broadcast_to(margins[name], (a,)) / smoothing)
-                slope = (weight * (1 - weight) / smoothing)[:, None] * np.broadcast_to(gradients[name], (a, 3))
-                seen_gradient = seen_gradient * weight[:, None] + seen[:, None] * slope
+                margin, gradient = margins[name], gradients[name]
+                if per_camera:
+                    margin, gradient = margin[..., None], gradient[..., None, :]
+                weight = logistic(margin / smoothing)
+                slope = (weight * (1 - weight) / smoothing)[..., None] * gradient
+                seen_gradient = seen_gradient * weight[..., None] + seen[..., None] * slope
                 seen = seen * weight
         return seen, seen_gradient
 
@@ -375,13 +388,14 @@ class MeasurementModel:
         for name in ("self_occlusion", "illumination"):
             if gates[name]:
                 face = face * weight(margins[name])
-        seen = 1.0 - np.prod(1.0 - face, axis=1)
+        seen = 1.0 - np.prod(1.0 - face, axis=-1)
         if gates["field_of_view"]:
             seen = seen * weight(margins["field_of_view"])
         if gates["sun_exclusion"]:
-            seen = seen * weight(margins["sun_exclusion"])
+            seen = seen * weight(np.asarray(margins["sun_exclusion"])[..., None])
         return np.asarray(seen, dtype=float)
 
     def noise_covariance_gradient(self, position_km, points_km) -> np.ndarray:
-        """dV_j/dr_i, (a, 3, 3, 3) km^2/km (last axis i), at agent position r (3,) and points (a, 3)."""
-        return self._noise_gradient(self, np.asarray(position_km, float), np.asarray(position_km, float) - points_km)
+        """dV_j/dr_i, (..., a, 3, 3, 3) km^2/km (last axis i), at agent positions (..., 3) and points (..., a, 3)."""
+        position = np.asarray(position_km, dtype=float)
+        return self._noise_gradient(self, position, position[..., None, :] - np.asarray(points_km, dtype=float))

@@ -20,6 +20,15 @@ are carried in m/s instead of km/s; distance constraints are divided by the
 bound squared, the terminal covariance constraint by Gamma_f, and the cost by
 S Gamma_f (the covariance cost at the terminal bound).  None of this changes
 the optimum; J* is reported unscaled and includes the constant S tr(Gamma_0).
+
+Where the channels are not exact (anisotropic noise, visibility gates, a
+tumbling target: ``MeasurementModel.channels_exact`` is False) the program
+carries no covariance variables at all.  Given P(t_i), Gamma_1..Gamma_N are a
+function of the planned positions alone, so the covariance cost and the
+terminal row are evaluated by :class:`~drake_inspect.horizon_covariance.HorizonCovariance`
+(every point's 3x3 block, the smooth gates, one adjoint pass for the
+Jacobian).  That program's positions are carried in m: the gates turn over
+metres at the keep-out radius, and in km the reduced Hessian is badly scaled.
 """
 
 import dataclasses
@@ -32,6 +41,7 @@ import time
 
 import numpy as np
 import pydrake.symbolic as sym
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import (
     CommonSolverOption,
     IpoptSolver,
@@ -42,8 +52,9 @@ from pydrake.solvers import (
     SolverOptions,
 )
 
-from drake_inspect.full_block import FullBlockRows, propagate_blocks
+from drake_inspect.full_block import propagate_blocks
 from drake_inspect.hcw_plant import HcwPlantParams, discretize_hcw
+from drake_inspect.horizon_covariance import HorizonCovariance
 from drake_inspect.kalman import covariance_traces, is_diagonal, variance_step
 from drake_inspect.measurement_model import MeasurementModel, SensorParams
 from drake_inspect.validation import (
@@ -95,6 +106,10 @@ CHECK_TOLERANCES = 10.0
 #: hold.  A dense one costs O(n^2) and more per iteration; past ~400 variables that outweighs
 #: the iterations it saves (measured on the paper run: benchmarks/mpc_solve.py).
 SNOPT_FULL_MEMORY_MAX_VARIABLES = 400
+#: Decision variables of the full-block program hold positions in this unit (m).
+_FULL_BLOCK_POSITION_UNIT_KM = 1e-3
+#: SNOPT "Superbasics limit" (and so reduced Hessian dimension) of the full-block program.
+_FULL_BLOCK_SUPERBASICS_LIMIT = 500
 #: Eigenvalues closer than this (relative) share a channel.
 _CHANNEL_RELATIVE_TOLERANCE = 1e-9
 
@@ -559,6 +574,7 @@ class InspectionMpcProgram:
         self.model = MeasurementModel.of(sensor)
         # The eigenvalue channels where they are exact; full 3x3 blocks per point elsewhere.
         self.full_blocks = not self.model.channels_exact
+        self._position_unit_km = _FULL_BLOCK_POSITION_UNIT_KM if self.full_blocks else 1.0
         require_non_negative("estimator.process_noise_km2", process_noise_km2)
         params.validate()
         require_positive("time_step_s", time_step_s)
@@ -587,13 +603,17 @@ class InspectionMpcProgram:
         # writes guesses and reads solutions by index rather than by Variable lookup.
         self._index = {
             name: np.array(self._prog.FindDecisionVariableIndices(variables.reshape(-1)))
-            for name, variables in (("xi", self._xi), ("u", self._u), ("s", self._s), ("m", self._m), ("z", self._z))
+            for name, variables in (("xi", self._xi), ("u", self._u), ("s", self._s), ("m", self._m))
             if variables is not None
         }
         self._solver = SnoptSolver() if self.solver_name == "snopt" else IpoptSolver()
         self._workdir = tempfile.TemporaryDirectory(prefix="drake_inspect_")
         self._print_file = SolverPrintFile(os.path.join(self._workdir.name, "solver.out"), self.solver_name)
         self._options = solver_options(self.params, self.solver_name, self._print_file.path, self._prog.num_vars())
+        if self.full_blocks and self.solver_name == "snopt":
+            # SNOPT's default reduced Hessian is capped at the nonlinear variables + 1; uncapped it takes
+            # about a third fewer major iterations on the gated problems (benchmarks/mpc_solve.py, geometry).
+            self._options.SetOption(SnoptSolver.id(), "Superbasics limit", _FULL_BLOCK_SUPERBASICS_LIMIT)
         if objective == "min_thrust_bound" and self.solver_name == "snopt":
             # With the thrust bound free, SNOPT's first quasi-Newton steps are
             # huge and leave the covariance constraint's region of validity
@@ -605,7 +625,7 @@ class InspectionMpcProgram:
         p = self.params
         N, C = p.horizon_steps, self._num_channels
         # Program state = plant state / this, entry by entry (velocity in m/s).
-        self._state_unit = np.array([1, 1, 1] + [_VELOCITY_SCALE_KM_S] * 3)
+        self._state_unit = np.array([self._position_unit_km] * 3 + [_VELOCITY_SCALE_KM_S] * 3)
         D = np.diag(self._state_unit)
         A_scaled = np.linalg.solve(D, self._A @ D)
         B_scaled = np.linalg.solve(D, self._B)
@@ -616,12 +636,11 @@ class InspectionMpcProgram:
         prog = MathematicalProgram()
         xi = prog.NewContinuousVariables(N + 1, 6, "xi")
         u = prog.NewContinuousVariables(N, 3, "u")
-        self._xi, self._u, self._z = xi, u, None
+        self._xi, self._u = xi, u
         self._initial_state = prog.AddBoundingBoxConstraint(np.zeros(6), np.zeros(6), xi[0])
         if self.full_blocks:
             self._s = self._m = None
-            self._rows = FullBlockRows(self.model, w, N, self._time_step_s, p.visibility_smoothing)
-            self._z = self._rows.add(prog, xi[:, :3])
+            self._horizon = HorizonCovariance(self.model, w, N, self._time_step_s, p.visibility_smoothing)
         else:
             s = prog.NewContinuousVariables(N + 1, C, "s")
             m = prog.NewContinuousVariables(C, "m")
@@ -679,7 +698,7 @@ class InspectionMpcProgram:
         # row that stalls interior-point solvers when x(t_i) sits on the sphere.
         # It is enforced by ConstraintCheck, which sees all k = 0..N.
         for k in range(1, N + 1):
-            outside(2.0 * np.eye(3) / p.min_distance_km**2, xi[k, :3], "min_distance")
+            outside(2.0 * np.eye(3) * self._position_unit_km**2 / p.min_distance_km**2, xi[k, :3], "min_distance")
         if self._safety is not None:
             # The same rows on the program's variables: [xi_k; u_k] = blockdiag(D^-1, I) [alpha_k; beta_k].
             unscale = np.diag(np.concatenate([self._state_unit, np.ones(3)]))
@@ -691,7 +710,7 @@ class InspectionMpcProgram:
                 Q = 2.0 * (M @ D).T @ (M @ D) / p.min_distance_km**2
                 for k in range(1, N + 1):
                     outside(Q, xi[k], "passive_safety_distance")
-        terminal = 2.0 * np.eye(3) / p.max_terminal_distance_km**2
+        terminal = 2.0 * np.eye(3) * self._position_unit_km**2 / p.max_terminal_distance_km**2
         if soft:
             # |r_N|^2 / r_max^2 - slack <= 1.
             slack = self._slacks["terminal_distance"]
@@ -717,13 +736,17 @@ class InspectionMpcProgram:
         else:
             prog.AddQuadraticConstraint(terminal, np.zeros(3), -np.inf, 1.0, xi[N, :3], psd)
         if self.full_blocks:
-            # tr(Gamma_N) / Gamma_f - sigma <= 1, and the cost's traces: linear in the block variables,
-            # with coefficients (the per-solve scales) updated by solve().
-            terminal = self._z[N].reshape(-1)
-            if "terminal_covariance" in self._slacks:
-                terminal = np.append(terminal, self._slacks["terminal_covariance"])
-            self._terminal_row = prog.AddLinearConstraint(np.zeros((1, len(terminal))), [-np.inf], [1.0], terminal)
-            self._trace_cost = prog.AddLinearCost(np.zeros(N * self._z[0].size), 0.0, self._z[1:].reshape(-1))
+            # tr(Gamma_N) / Gamma_f - sigma <= 1 on r_1..r_N (and sigma), by HorizonCovariance.
+            positions = xi[1:, :3].reshape(-1)
+            soft_terminal = "terminal_covariance" in self._slacks
+            variables = np.append(positions, self._slacks["terminal_covariance"]) if soft_terminal else positions
+            prog.AddConstraint(
+                self._terminal_covariance_row(soft_terminal),
+                [-np.inf],
+                [1.0],
+                variables,
+                description="terminal_covariance",
+            )
         else:
             for k in range(N):
                 r = xi[k + 1, :3]
@@ -744,11 +767,42 @@ class InspectionMpcProgram:
         if eq22 and R > 0:
             for k in range(N):
                 prog.AddQuadraticCost(2.0 * self._cost_scale * R * np.eye(3), np.zeros(3), u[k], is_convex=True)
+        if eq22 and S > 0 and self.full_blocks:
+            prog.AddCost(self._covariance_cost, xi[1:, :3].reshape(-1), description="covariance_cost")
         if eq22 and S > 0 and not self.full_blocks:
             # Eq. 22 weights every tr(Gamma_k), k = 0..N, once; k = 0 is the constant added to J*.
             for k in range(1, N + 1):
                 prog.AddCost(self._cost_scale * S * sum(m[c] * sym.exp(s[k, c]) for c in range(C)))
         self._prog = prog
+
+    def _covariance_cost(self, x: np.ndarray):
+        # S sum_{k=1..N} tr(Gamma_k) / (S Gamma_f) on r_1..r_N; Drake passes AutoDiffXd where it needs the gradient.
+        weight = self._cost_scale * self.params.covariance_weight_per_km2
+        unit = self._position_unit_km
+        if x.dtype != object:
+            return weight * self._horizon.evaluate(unit * x).traces[1:].sum()
+        evaluation = self._horizon.evaluate(unit * ExtractValue(x))
+        value = weight * evaluation.traces[1:].sum()
+        gradient = weight * unit * evaluation.trace_jacobian.sum(axis=0).reshape(1, -1)
+        return InitializeAutoDiff([value], gradient @ ExtractGradient(x))[0, 0]
+
+    def _terminal_covariance_row(self, soft: bool):
+        bound = self.params.terminal_covariance_trace_km2
+        size = 3 * self.params.horizon_steps
+
+        def row(x: np.ndarray):
+            autodiff = x.dtype == object
+            values = ExtractValue(x).reshape(-1) if autodiff else x
+            evaluation = self._horizon.evaluate(self._position_unit_km * values[:size])
+            value = evaluation.traces[-1] / bound - (values[size] if soft else 0.0)
+            if not autodiff:
+                return np.array([value])
+            gradient = evaluation.trace_jacobian[-1].reshape(-1) * (self._position_unit_km / bound)
+            if soft:
+                gradient = np.append(gradient, -1.0)
+            return InitializeAutoDiff([value], gradient.reshape(1, -1) @ ExtractGradient(x)).reshape(-1)
+
+        return row
 
     # ------------------------------------------------------------- accessors
     @property
@@ -864,16 +918,9 @@ class InspectionMpcProgram:
         initial_guess[index["u"]] = np.asarray(guess.thrust_N, dtype=float).reshape(-1)
         p = self.params
         if self.full_blocks:
-            guess_blocks = self._rows.update(time_s, covariance_blocks, guess_states[:, :3])
-            initial_guess[index["z"]] = guess_blocks.reshape(-1)
-            coefficients = self._rows.trace_coefficients()
-            terminal = coefficients[-1].reshape(1, -1) / p.terminal_covariance_trace_km2
-            if "terminal_covariance" in self._slacks:
-                terminal = np.append(terminal, [[-1.0]], axis=1)
-            self._terminal_row.evaluator().UpdateCoefficients(terminal, [-np.inf], [1.0])
-            S = p.covariance_weight_per_km2
-            self._trace_cost.evaluator().UpdateCoefficients(self._cost_scale * S * coefficients[1:].reshape(-1), 0.0)
-            guess_terminal = float(np.sum(coefficients[-1] * guess_blocks[-1]))
+            self._horizon.set_start(time_s, covariance_blocks)
+            guess_traces = self._horizon.evaluate(guess_states[1:, :3]).traces
+            guess_terminal = float(guess_traces[-1])
         else:
             log_variances = np.log(variances)
             self._initial_channels.evaluator().set_bounds(log_variances, log_variances)
@@ -907,8 +954,7 @@ class InspectionMpcProgram:
         thrust = solution[index["u"]].reshape(-1, 3)
         S = self.params.covariance_weight_per_km2
         if self.full_blocks:
-            blocks = self._rows.blocks(solution[index["z"]].reshape(self._z.shape))
-            trace = np.trace(blocks, axis1=2, axis2=3).sum(axis=1)
+            trace = self._horizon.evaluate(states[1:, :3]).traces
             initial_trace = float(np.trace(covariance_blocks, axis1=1, axis2=2).sum())
         else:
             channels = np.exp(solution[index["s"]].reshape(-1, self._num_channels))

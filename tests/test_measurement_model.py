@@ -210,3 +210,36 @@ def test_bad_target_fields_are_rejected():
         TargetParams(points="edges").validate()
     with pytest.raises(ValueError, match="target.spin_axis must be a non-zero vector"):
         TargetParams(spin_axis=[0.0, 0.0, 0.0]).validate()
+
+
+@pytest.mark.parametrize("noise_model", ["isotropic", "range_bearing"])
+def test_batched_calls_equal_one_position_at_a_time(noise_model):
+    # The MPC's horizon evaluates every stage at once: positions (N, 3) with a geometry per stage.
+    dut = MeasurementModel(
+        SensorParams(
+            noise_model=noise_model,
+            self_occlusion=True,
+            illumination=True,
+            field_of_view=True,
+            sun_exclusion=True,
+            sun_initial_angle_deg=30.0,
+            sun_elevation_deg=20.0,
+        ),
+        Target(1e-3, TargetParams(spin_rate_deg_s=0.3)),
+    )
+    rng = np.random.default_rng(3)
+    times = np.array([0.0, 200.0, 450.0, 900.0])
+    positions = rng.normal(0.0, 0.05, (len(times), 3))
+    geometry = dut.geometries(times)
+    weights, gradients = dut.visibility_weight_gradient(positions, geometry, 0.1)
+    noise = dut.noise_covariance(positions, geometry.points)
+    noise_gradient = dut.noise_covariance_gradient(positions, geometry.points)
+    for k, (r, t) in enumerate(zip(positions, times)):
+        one = dut.geometry(t)
+        weight, gradient = dut.visibility_weight_gradient(r, one, 0.1)
+        np.testing.assert_allclose(weights[k], weight, rtol=1e-14)
+        np.testing.assert_allclose(gradients[k], gradient, rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(weights[k], dut.visibility_weight(r, t, 0.1), rtol=1e-14)
+        np.testing.assert_allclose(noise[k], dut.noise_covariance(r, one.points), rtol=1e-14)
+        np.testing.assert_allclose(noise_gradient[k], dut.noise_covariance_gradient(r, one.points), rtol=1e-14)
+    assert 0 < weights.min() and weights.max() < 1

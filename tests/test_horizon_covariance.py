@@ -1,0 +1,83 @@
+import numpy as np
+import pytest
+
+from drake_inspect.full_block import propagate_blocks
+from drake_inspect.horizon_covariance import HorizonCovariance
+from drake_inspect.measurement_model import MeasurementModel, SensorParams
+from drake_inspect.target import Target, TargetParams
+
+EVERY_GATE = dict(self_occlusion=True, illumination=True, field_of_view=True, sun_exclusion=True)
+DT, W, DELTA = 60.0, 1e-6, 0.05
+
+
+def sunlit_tumbling_model() -> MeasurementModel:
+    return MeasurementModel(
+        SensorParams(noise_model="range_bearing", sun_initial_angle_deg=20.0, sun_elevation_deg=10.0, **EVERY_GATE),
+        Target(1e-3, TargetParams(spin_rate_deg_s=0.2)),
+    )
+
+
+def positions_near_gate_edges(N: int) -> np.ndarray:
+    # On the sunlit side, sweeping across the faces' 60 deg emission limits, so every gate's weight is
+    # strictly inside (0, 1) somewhere and the Jacobian has every kind of term.
+    angles = np.linspace(-0.9, 0.3, N)
+    return 0.06 * np.stack([np.cos(angles), np.sin(angles), 0.3 * np.sin(2 * angles)], axis=1)
+
+
+def prior_blocks(a: int, seed: int = 0) -> np.ndarray:
+    B = np.random.default_rng(seed).normal(size=(a, 3, 3))
+    return B @ B.swapaxes(1, 2) * 1e-5 + 1e-6 * np.eye(3)
+
+
+def test_the_blocks_are_the_independent_smooth_propagation():
+    model = sunlit_tumbling_model()
+    dut = HorizonCovariance(model, W, 6, DT, DELTA)
+    blocks = prior_blocks(model.num_points)
+    positions = positions_near_gate_edges(6)
+    dut.set_start(300.0, blocks)
+    evaluation = dut.evaluate(positions)
+    expected = propagate_blocks(model, blocks, positions, 300.0, DT, W, DELTA)
+    np.testing.assert_allclose(evaluation.blocks, expected, rtol=1e-10, atol=1e-16)
+    np.testing.assert_allclose(evaluation.traces, np.trace(expected, axis1=2, axis2=3).sum(axis=1), rtol=1e-10)
+    weights = model.visibility_weight(positions[2], 300.0 + 3 * DT, DELTA)
+    assert 0.01 < weights.max() < 0.99, "the path should cross a gate's edge, where the gradient is largest"
+
+
+def test_the_trace_jacobian_matches_finite_differences():
+    model = sunlit_tumbling_model()
+    N = 5
+    dut = HorizonCovariance(model, W, N, DT, DELTA)
+    dut.set_start(300.0, prior_blocks(model.num_points, seed=1))
+    positions = positions_near_gate_edges(N)
+    jacobian = dut.evaluate(positions).trace_jacobian
+    numeric = np.zeros_like(jacobian)
+    step = 1e-7
+    for m in range(N):
+        for i in range(3):
+            up, down = positions.copy(), positions.copy()
+            up[m, i] += step
+            down[m, i] -= step
+            numeric[:, m, i] = (dut.evaluate(up).traces[1:] - dut.evaluate(down).traces[1:]) / (2 * step)
+    np.testing.assert_allclose(jacobian, numeric, rtol=1e-5, atol=1e-7 * np.abs(numeric).max())
+    # Causality: tr(Gamma_k) does not depend on where the agent is after t_k.
+    assert np.all(jacobian[np.triu_indices(N, 1)] == 0)
+    assert np.abs(np.diagonal(jacobian, axis1=0, axis2=1)).min() > 0
+
+
+def test_the_last_evaluation_is_cached_until_the_start_changes():
+    model = sunlit_tumbling_model()
+    dut = HorizonCovariance(model, W, 4, DT, DELTA)
+    positions = positions_near_gate_edges(4)
+    dut.set_start(0.0, prior_blocks(model.num_points))
+    first = dut.evaluate(positions)
+    assert dut.evaluate(positions.copy()) is first
+    dut.set_start(0.0, 2 * prior_blocks(model.num_points))
+    again = dut.evaluate(positions)
+    assert again is not first
+    assert again.traces[0] == pytest.approx(2 * first.traces[0])
+
+
+def test_a_prior_of_the_wrong_size_is_refused():
+    dut = HorizonCovariance(sunlit_tumbling_model(), W, 4, DT, DELTA)
+    with pytest.raises(ValueError, match="3 blocks, the model 8 points"):
+        dut.set_start(0.0, np.tile(np.eye(3), (3, 1, 1)))
