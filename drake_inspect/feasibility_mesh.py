@@ -99,7 +99,7 @@ class MeshRow:
 
 
 #: How mesh rows are stored; the CSV's columns are MeshRow's fields, booleans written 1 (holds) or 0 (violated).
-MESH_TABLE = RowTable.of_dataclass(MeshRow, key=("b_km", "phi_deg"))
+MESH_TABLE = RowTable.of(MeshRow, key=("b_km", "phi_deg"))
 MESH_COLUMNS = MESH_TABLE.columns
 
 

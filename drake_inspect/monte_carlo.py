@@ -125,7 +125,7 @@ def expected_nees(run: ClosedLoopRun) -> np.ndarray:
 
 
 #: How runs.csv rows are written and read back (the task key is the seed).
-RUNS_TABLE = RowTable.of_dicts(RUN_COLUMNS, key="seed")
+RUNS_TABLE = RowTable.of(RUN_COLUMNS, key="seed")
 
 
 def nees_band(terms: int, probability: float = BAND_PROBABILITY) -> tuple[float, float]:

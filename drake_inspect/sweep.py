@@ -37,7 +37,7 @@ Example (a Monte Carlo over seeds)::
         setup=SeedSimulator,  # SeedSimulator(scenario), built once per worker
         setup_args=(scenario,),
         evaluate=run_seed,
-        table=RowTable.of_dataclass(RunRow, key="seed"),
+        table=RowTable.of(RunRow, key="seed"),
         settings=json.dumps(dataclasses.asdict(scenario), sort_keys=True),
     )
     rows = run_sweep(sweep, range(100), output_dir / "runs.csv", workers=2, resume=args.resume)
@@ -130,33 +130,33 @@ class RowTable(Generic[Task, Row]):
     from_csv: Callable[[dict[str, str]], Row]  # inverse of to_csv; raises ValueError/KeyError if malformed
 
     @classmethod
-    def of_dataclass(cls, row_type: type, key: str | Sequence[str]) -> RowTable:
-        """Every field of ``row_type`` is a column; ``key`` names the field (or fields, a tuple key) of the task."""
-        hints = typing.get_type_hints(row_type)
-        names = tuple(field.name for field in dataclasses.fields(row_type))
-        formats = {name: _formatter(hints[name]) for name in names}
+    def of(cls, rows: type | dict[str, type], key: str | Sequence[str]) -> RowTable:
+        """The table of dataclass rows (``rows`` the dataclass: every field a column, in order) or of
+        dict rows (``rows`` maps column name -> type, in CSV order; a row has exactly these keys).
 
-        def to_csv(row: Any) -> list[str]:
-            return [formats[name][0](getattr(row, name)) for name in names]
-
-        def from_csv(record: dict[str, str]) -> Any:
-            return row_type(**{name: formats[name][1](record[name]) for name in names})
-
-        return cls(names, _key_columns(key), _key_getter(key, getattr), to_csv, from_csv)
-
-    @classmethod
-    def of_dicts(cls, columns: dict[str, type], key: str | Sequence[str]) -> RowTable:
-        """Rows are dicts with exactly the keys of ``columns`` (column name -> type), in CSV order."""
+        ``key`` names the column (or columns, a tuple key) that holds a row's task.
+        """
+        if isinstance(rows, dict):
+            columns, get, make = dict(rows), dict.__getitem__, dict
+        elif dataclasses.is_dataclass(rows) and isinstance(rows, type):
+            hints = typing.get_type_hints(rows)
+            columns = {field.name: hints[field.name] for field in dataclasses.fields(rows)}
+            get, make = getattr, lambda values: rows(**values)
+        else:
+            raise TypeError(f"rows must be a dataclass or a dict of column types, got {rows!r}")
         names = tuple(columns)
+        missing = [name for name in _key_columns(key) if name not in columns]
+        if missing:
+            raise ValueError(f"key column(s) {missing} are not among the columns {list(names)}")
         formats = {name: _formatter(kind) for name, kind in columns.items()}
 
-        def to_csv(row: dict) -> list[str]:
-            return [formats[name][0](row[name]) for name in names]
+        def to_csv(row: Any) -> list[str]:
+            return [formats[name][0](get(row, name)) for name in names]
 
-        def from_csv(record: dict[str, str]) -> dict:
-            return {name: formats[name][1](record[name]) for name in names}
+        def from_csv(record: dict[str, str]) -> Any:
+            return make({name: formats[name][1](record[name]) for name in names})
 
-        return cls(names, _key_columns(key), _key_getter(key, dict.__getitem__), to_csv, from_csv)
+        return cls(names, _key_columns(key), _key_getter(key, get), to_csv, from_csv)
 
 
 def _key_columns(key: str | Sequence[str]) -> tuple[str, ...]:

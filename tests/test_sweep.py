@@ -59,7 +59,7 @@ def wrong_key_evaluate(state: ToyState, task: int) -> ToyRow:
     return toy_evaluate(state, task + 1)
 
 
-TOY_TABLE = RowTable.of_dataclass(ToyRow, key="task")
+TOY_TABLE = RowTable.of(ToyRow, key="task")
 
 
 def toy_sweep(offset: float = 0.5, fail_on: int | None = None, evaluate=toy_evaluate) -> Sweep:
@@ -89,9 +89,13 @@ def test_rows_round_trip_exactly_and_a_cut_last_line_is_dropped(tmp_path):
     path.write_text("".join(lines))
     with pytest.raises(ValueError, match="line 3: malformed row"):
         read_rows(path, TOY_TABLE)
-    table = RowTable.of_dicts({"seed": int, "trace_km2": float}, key="seed")
+    table = RowTable.of({"seed": int, "trace_km2": float}, key="seed")
     assert table.from_csv(dict(zip(table.columns, table.to_csv({"seed": 7, "trace_km2": 0.1})))) == {
         "seed": 7, "trace_km2": 0.1}  # fmt: skip
+    with pytest.raises(ValueError, match=r"key column\(s\) \['seed'\] are not among the columns \['task'"):
+        RowTable.of(ToyRow, key="seed")
+    with pytest.raises(TypeError, match="a dataclass or a dict of column types"):
+        RowTable.of([("seed", int)], key="seed")
 
 
 def test_resume_keeps_rows_and_refuses_to_drop_them_or_mix_settings(tmp_path):
