@@ -3,7 +3,8 @@
 Exit codes of every sim: 0 done, 3 (sims/inspection_diagram.py) an unsafe
 run (ClosedLoopRun.safety_failures; every output written), 2 an input error (one line on stderr: a
 bad flag, scenario file or output directory, or an output directory in use),
-130 interrupted by Ctrl-C (SIGINT), 143 stopped by SIGTERM (handled like
+4 a sweep's worker process died abruptly (one line on stderr naming the task; the finished rows
+are kept, --resume computes the rest), 130 interrupted by Ctrl-C (SIGINT), 143 stopped by SIGTERM (handled like
 Ctrl-C: the run stops cleanly and keeps what it has written).
 """
 
@@ -17,6 +18,11 @@ import tempfile
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
+
+from drake_inspect.sweep import WorkerDiedError
+
+#: A sweep's worker process died abruptly (sweep.WorkerDiedError).
+WORKER_DIED_EXIT_CODE = 4
 
 
 class OneLineErrorParser(argparse.ArgumentParser):
@@ -132,6 +138,9 @@ def run_main(
         except ValueError as error:
             print("error: " + " ".join(str(error).split()), file=sys.stderr)
             return 2
+        except WorkerDiedError as error:
+            print("error: " + " ".join(str(error).split()), file=sys.stderr)
+            return WORKER_DIED_EXIT_CODE
         except KeyboardInterrupt as error:
             print("interrupted" if args is None or interrupted is None else interrupted(args), file=sys.stderr)
             return interrupt_exit_code(error)

@@ -60,7 +60,11 @@ What :func:`run_sweep` guarantees:
 * local workers die with their parent (SIGINT, SIGTERM or kill -9): on
   Linux through ``prctl(PR_SET_PDEATHSIG)``, elsewhere through a parent-pid
   watchdog; on an exception or interrupt in the parent the workers are
-  terminated at once.  Workers ignore SIGINT, which the parent handles.
+  terminated at once.  Workers ignore SIGINT, which the parent handles;
+* a local worker that dies abruptly (killed by the out-of-memory killer,
+  a crash) ends the run with :class:`WorkerDiedError`, whose one-line message
+  names the worker, how it ended and the task it was running; every row
+  returned before is kept (written), so a resume computes only the rest.
 """
 
 from __future__ import annotations
@@ -318,6 +322,8 @@ class Sweep(Generic[Task, Row]):
 _state_cache = threading.local()
 # evaluate and its state in a pool worker, set by the initializer; or the exception setup raised.
 _pool_worker: tuple[Callable, Any] | Exception | None = None
+# Shared with the parent: entry k holds the pid of the pool worker that started the run's task k (0: none).
+_started_by: Any = None
 
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 _WATCHDOG_PERIOD_S = 1.0
@@ -350,9 +356,10 @@ def _die_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="parent watchdog", daemon=True).start()
 
 
-def _init_pool_worker(setup: Callable, setup_args: tuple, evaluate: Callable, parent_pid: int) -> None:
-    global _pool_worker
+def _init_pool_worker(setup: Callable, setup_args: tuple, evaluate: Callable, parent_pid: int, started_by: Any) -> None:
+    global _pool_worker, _started_by
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _started_by = started_by
     _die_with_parent(parent_pid)
     try:
         _pool_worker = (evaluate, _cached_state(setup, setup_args))
@@ -361,7 +368,8 @@ def _init_pool_worker(setup: Callable, setup_args: tuple, evaluate: Callable, pa
         _pool_worker = error
 
 
-def _evaluate_in_pool(task: Any) -> Any:
+def _evaluate_in_pool(position: int, task: Any) -> Any:
+    _started_by[position] = os.getpid()
     if isinstance(_pool_worker, Exception):
         raise _pool_worker
     evaluate, state = _pool_worker
@@ -370,6 +378,35 @@ def _evaluate_in_pool(task: Any) -> Any:
 
 def _evaluate_on_dask(task: Any, setup: Callable, setup_args: tuple, evaluate: Callable) -> Any:
     return evaluate(_cached_state(setup, setup_args), task)
+
+
+class WorkerDiedError(RuntimeError):
+    """A local worker process ended abruptly (killed, e.g. by the out-of-memory killer, or crashed).
+
+    The rows finished before it are kept on disk; a resumed run computes the others.
+    """
+
+
+def _exit_description(exitcode: int | None) -> str:
+    if exitcode is not None and exitcode < 0:
+        name = signal.Signals(-exitcode).name if -exitcode in signal.valid_signals() else f"signal {-exitcode}"
+        hint = ", as the out-of-memory killer does" if -exitcode == signal.SIGKILL else ""
+        return f"killed by {name}{hint}"
+    return f"exit code {exitcode}"
+
+
+def _worker_death(sweep: Sweep, tasks: list, processes: list, started_by: Any, finished: set[int]) -> WorkerDiedError:
+    """Which worker died and on which task, from the workers' exit codes and the tasks they started."""
+    in_flight = {started_by[k]: k for k in range(len(tasks)) if started_by[k] and k not in finished}
+    # The executor terminates the survivors (SIGTERM) once it sees a worker gone.
+    for process in processes:
+        if process.exitcode not in (None, -signal.SIGTERM) and process.pid in in_flight:
+            return WorkerDiedError(
+                f"{sweep.name}: worker process {process.pid} died abruptly while running task "
+                f"{tasks[in_flight[process.pid]]!r} ({_exit_description(process.exitcode)})"
+            )
+    lost = ", ".join(repr(tasks[k]) for k in sorted(in_flight.values())) or "none"
+    return WorkerDiedError(f"{sweep.name}: a worker process died abruptly; tasks in flight: {lost}")
 
 
 def _run_local(sweep: Sweep, tasks: list, workers: int) -> Iterator[tuple[Any, Any]]:
@@ -381,22 +418,38 @@ def _run_local(sweep: Sweep, tasks: list, workers: int) -> Iterator[tuple[Any, A
             yield task, sweep.evaluate(state, task)
         return
     # Drake is not fork-safe (its threads and solver state); spawned workers import it afresh.
+    context = multiprocessing.get_context("spawn")
+    started_by = context.RawArray("q", len(tasks))
     pool = concurrent.futures.ProcessPoolExecutor(
         max_workers=workers,
-        mp_context=multiprocessing.get_context("spawn"),
+        mp_context=context,
         initializer=_init_pool_worker,
-        initargs=(sweep.setup, sweep.setup_args, sweep.evaluate, os.getpid()),
+        initargs=(sweep.setup, sweep.setup_args, sweep.evaluate, os.getpid(), started_by),
     )
     finished = False
+    processes = []
     try:
-        futures = {pool.submit(_evaluate_in_pool, task): task for task in tasks}
+        futures = {pool.submit(_evaluate_in_pool, position, task): position for position, task in enumerate(tasks)}
+        # The executor has no public way to reach its processes (multiprocessing.Process); it forgets
+        # them at shutdown, and a broken pool shuts down by itself.
+        processes = list((pool._processes or {}).values())
+        done: set[int] = set()
+        broken = False
         for future in concurrent.futures.as_completed(futures):
-            yield futures[future], future.result()
+            try:
+                row = future.result()
+            except concurrent.futures.process.BrokenProcessPool:
+                # Every task not yet returned fails at once; the rows that did return still count.
+                broken = True
+                continue
+            done.add(futures[future])
+            yield tasks[futures[future]], row
+        if broken:
+            pool.shutdown(wait=True)
+            raise _worker_death(sweep, tasks, processes, started_by, done)
         finished = True
     finally:
         if not finished:
-            # The executor has no public way to stop running tasks; its processes are multiprocessing.Process.
-            processes = list((pool._processes or {}).values())
             pool.shutdown(wait=False, cancel_futures=True)
             for process in processes:
                 process.terminate()
@@ -520,6 +573,11 @@ def run_sweep(
                     on_row(row)
                 if on_progress is not None:
                     on_progress(count, len(todo))
+        except WorkerDiedError as error:
+            kept = f"the {len(done)} finished rows are in {csv_path}" if done else "no row is finished"
+            raise WorkerDiedError(
+                f"{error}; {kept}; rerun with --resume to compute the other {len(tasks) - len(done)}"
+            ) from None
         finally:
             stream.close()
             if output is not None:

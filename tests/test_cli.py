@@ -12,6 +12,7 @@ import inspection_diagram as diagram_sim
 import pytest
 
 from drake_inspect.cli import OneLineErrorParser, Terminated, require_output_dir, run_main
+from drake_inspect.sweep import WorkerDiedError
 
 
 def _parser() -> OneLineErrorParser:
@@ -32,9 +33,16 @@ def test_run_main_exit_codes_and_one_line_errors(tmp_path, capsys):
 
         return run
 
+    def worker_died(args) -> int:
+        raise WorkerDiedError("toy sweep: worker process 7 died abruptly while running task 3; rerun with --resume")
+
     before = signal.getsignal(signal.SIGTERM)
     assert run_main(_parser(), [], fail) == 2
     assert capsys.readouterr().err == "error: first line second line\n"
+    assert run_main(_parser(), [], worker_died) == 4
+    assert capsys.readouterr().err == (
+        "error: toy sweep: worker process 7 died abruptly while running task 3; rerun with --resume\n"
+    )
     for signum, code in ((signal.SIGTERM, 143), (signal.SIGINT, 130)):
         assert run_main(_parser(), [], signal_self(signum), lambda args: "stopped; rows kept") == code
         assert capsys.readouterr().err == "stopped; rows kept\n"

@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -19,6 +20,7 @@ from drake_inspect.sweep import (
     OutputDirLockedError,
     RowTable,
     Sweep,
+    WorkerDiedError,
     lock_output_dir,
     read_rows,
     run_sweep,
@@ -49,6 +51,27 @@ def toy_evaluate(state: ToyState, task: int) -> ToyRow:
     if task == state.fail_on:
         raise ArithmeticError(f"task {task} failed")
     return ToyRow(task, task**2 + state.offset, task % 2 == 0, f"t,{task}", (task / 3, -0.1, 1e-300))
+
+
+class KillerState(ToyState):
+    """Dies on ``fail_on`` as the out-of-memory killer kills, once every other row is on disk."""
+
+    def __init__(self, offset: float, fail_on: int, csv_path: str, rows_before: int):
+        super().__init__(offset, fail_on)
+        self.csv_path = Path(csv_path)
+        self.rows_before = rows_before
+
+
+def killing_evaluate(state: KillerState, task: int) -> ToyRow:
+    if task == state.fail_on:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            lines = state.csv_path.read_text().count("\n") if state.csv_path.exists() else 0
+            if lines == 1 + state.rows_before:  # the header and the other workers' rows
+                break
+            time.sleep(0.05)
+        os.kill(os.getpid(), signal.SIGKILL)
+    return toy_evaluate(ToyState(state.offset), task)
 
 
 def failing_setup(message: str) -> None:
@@ -145,6 +168,28 @@ def test_pool_workers_give_the_same_rows_and_report_errors_as_raised(tmp_path):
     with pytest.raises(ValueError, match="no solver here"):
         run_sweep(broken, range(6), tmp_path / "d.csv", workers=2)
     assert not (tmp_path / "d.csv").exists()
+
+
+def test_a_worker_killed_abruptly_ends_the_run_in_one_line_keeping_every_finished_row(tmp_path):
+    path = tmp_path / "runs.csv"
+    killer = dataclasses.replace(
+        toy_sweep(), setup=KillerState, setup_args=(0.5, 0, str(path), 5), evaluate=killing_evaluate
+    )
+    with pytest.raises(WorkerDiedError) as raised:
+        run_sweep(killer, range(6), path, workers=2)
+    message = str(raised.value)
+    assert "\n" not in message
+    assert re.fullmatch(
+        r"toy sweep: worker process \d+ died abruptly while running task 0 \(killed by SIGKILL, as the "
+        rf"out-of-memory killer does\); the 5 finished rows are in {re.escape(str(path))}; rerun with "
+        r"--resume to compute the other 1",
+        message,
+    ), message
+    assert sorted(row.task for row in read_rows(path, TOY_TABLE)) == [1, 2, 3, 4, 5]
+    computed = []
+    resumed = run_sweep(toy_sweep(), range(6), path, workers=2, resume=True, on_row=lambda r: computed.append(r.task))
+    assert computed == [0]
+    assert resumed == run_sweep(toy_sweep(), range(6), tmp_path / "fresh.csv", workers=1)
 
 
 def test_lock_is_reentrant_exclusive_and_taken_over_when_stale(tmp_path, capsys):
