@@ -29,7 +29,6 @@ import numpy as np
 from drake_inspect.hcw_plant import natural_motion_circumnavigation
 from drake_inspect.measurement_model import MeasurementModel
 from drake_inspect.mpc_program import InspectionMpcProgram, SolverStatus, channels_needed
-from drake_inspect.progress import ProgressBar
 from drake_inspect.scenario import Scenario
 from drake_inspect.sweep import RowTable, Sweep, read_rows, run_sweep
 from drake_inspect.validation import require_positive, require_positive_int
@@ -193,8 +192,8 @@ def run_mesh(
     workers: int | None = None,
     dask_scheduler: str | None = None,
     resume: bool = False,
-    progress: bool = True,
     on_row: Callable[[MeshRow], None] | None = None,
+    on_progress: Callable[[int, int], None] | None = None,
 ) -> list[MeshRow]:
     """Evaluates every grid point and returns the rows sorted by (b, phi).
 
@@ -214,8 +213,8 @@ def run_mesh(
             ``dask_scheduler``.
         dask_scheduler: address of a Dask distributed scheduler to run on.
         resume: keep the rows of an earlier run of the same settings.
-        progress: show a progress bar on stderr.
         on_row: called with every newly computed row (after it is written).
+        on_progress: called with (points computed, points to compute), first with (0, total).
     """
     scenario.validate()
     sweep = Sweep(
@@ -226,29 +225,16 @@ def run_mesh(
         table=MESH_TABLE,
         settings=_settings_key(scenario, solver),
     )
-    bar: list[ProgressBar] = []
-
-    def show(done: int, total: int) -> None:
-        if not bar and total:
-            bar.append(ProgressBar(total, sweep.name))
-        elif bar:
-            bar[0].update(done - bar[0].done)
-
-    try:
-        return run_sweep(
-            sweep,
-            grid.points(),
-            csv_path,
-            workers=workers,
-            dask_scheduler=dask_scheduler,
-            resume=resume,
-            on_row=on_row,
-            on_progress=show if progress else None,
-        )
-    finally:
-        # A run that stops before its first row (an input error) prints only its error.
-        if bar and bar[0].done:
-            bar[0].close()
+    return run_sweep(
+        sweep,
+        grid.points(),
+        csv_path,
+        workers=workers,
+        dask_scheduler=dask_scheduler,
+        resume=resume,
+        on_row=on_row,
+        on_progress=on_progress,
+    )
 
 
 # ------------------------------------------------------------------ summary

@@ -42,3 +42,40 @@ class ProgressBar:
         self._closed = True
         self._stream.write(("\r" if self._interactive else "") + self._line() + "\n")
         self._stream.flush()
+
+
+class CountProgress:
+    """An ``on_progress(done, total)`` callback that draws a :class:`ProgressBar`: the scripts' one
+    adapter from a library's progress reports to the terminal.
+
+    The bar is made at the first report and drawn from the first unit done, and :meth:`close`
+    prints its final line only if a unit was done: a run that fails or is stopped before
+    (an unreachable scheduler, a bad input) prints its one error line alone.
+
+    Args:
+        label: what is being counted.
+        stream: where the bar goes (stderr by default).
+    """
+
+    def __init__(self, label: str, stream=None):
+        self.label = label
+        self._stream = stream
+        self.bar: ProgressBar | None = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.bar is None:
+            if total <= 0:
+                return
+            self.bar = ProgressBar(total, self.label, self._stream)
+        if done > self.bar.done:
+            self.bar.update(done - self.bar.done)
+
+    def close(self) -> None:
+        if self.bar is not None and self.bar.done:
+            self.bar.close()
+
+    def __enter__(self) -> CountProgress:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()

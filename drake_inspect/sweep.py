@@ -458,30 +458,35 @@ def _run_local(sweep: Sweep, tasks: list, workers: int) -> Iterator[tuple[Any, A
         pool.shutdown(wait=True)
 
 
-def _run_dask(sweep: Sweep, tasks: list, address: str) -> Iterator[tuple[Any, Any]]:
+def _dask_client(address: str) -> Any:
+    """A distributed.Client connected to the scheduler at ``address``; ValueError (one line) if it cannot be."""
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError:
         raise ValueError("--dask-scheduler needs dask[distributed]: pip install 'drake_inspect[cluster]'") from None
     try:
-        client = Client(address, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
+        return Client(address, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
     except (OSError, TimeoutError) as error:
         raise ValueError(f"cannot reach the Dask scheduler at {address!r}: {error}") from None
-    with client:
-        futures = client.map(
-            _evaluate_on_dask,
-            tasks,
-            setup=sweep.setup,
-            setup_args=sweep.setup_args,
-            evaluate=sweep.evaluate,
-            pure=False,
-        )
-        task_of = {future.key: task for future, task in zip(futures, tasks)}
-        try:
-            for future in as_completed(futures):
-                yield task_of[future.key], future.result()
-        finally:
-            client.cancel(futures)
+
+
+def _run_dask(sweep: Sweep, tasks: list, client: Any) -> Iterator[tuple[Any, Any]]:
+    from distributed import as_completed
+
+    futures = client.map(
+        _evaluate_on_dask,
+        tasks,
+        setup=sweep.setup,
+        setup_args=sweep.setup_args,
+        evaluate=sweep.evaluate,
+        pure=False,
+    )
+    task_of = {future.key: task for future, task in zip(futures, tasks)}
+    try:
+        for future in as_completed(futures):
+            yield task_of[future.key], future.result()
+    finally:
+        client.cancel(futures)
 
 
 # -------------------------------------------------------------------- sweep
@@ -518,7 +523,8 @@ def run_sweep(
         dask_scheduler: address of a Dask distributed scheduler to run on.
         resume: keep the rows of an earlier run of the same settings.
         on_row: called with every newly computed row, after it is written.
-        on_progress: called with (rows computed, rows to compute), first with (0, total).
+        on_progress: called with (rows computed, rows to compute), first with (0, total)
+            once the work can start (a Dask scheduler reached).
     """
     tasks = list(tasks)
     if len(set(tasks)) != len(tasks):
@@ -552,14 +558,16 @@ def run_sweep(
                 )
             done = {sweep.table.key(row): row for row in finished}
         todo = [task for task in tasks if task not in done]
-        if on_progress is not None:
-            on_progress(0, len(todo))
-        if dask_scheduler is not None:
-            stream = _run_dask(sweep, todo, dask_scheduler)
+        connection = contextlib.ExitStack()
+        if dask_scheduler is not None and todo:
+            # Connected before any progress is reported: an unreachable scheduler fails with its error alone.
+            stream = _run_dask(sweep, todo, connection.enter_context(_dask_client(dask_scheduler)))
         else:
             stream = _run_local(sweep, todo, min(workers, max(1, len(todo))))
         output = None
         try:
+            if on_progress is not None:
+                on_progress(0, len(todo))
             for count, (task, row) in enumerate(stream, start=1):
                 if sweep.table.key(row) != task:
                     raise RuntimeError(f"{sweep.name}: the row of task {task!r} has key {sweep.table.key(row)!r}")
@@ -580,6 +588,7 @@ def run_sweep(
             ) from None
         finally:
             stream.close()
+            connection.close()
             if output is not None:
                 output.close()
         rows = [done[task] for task in tasks]

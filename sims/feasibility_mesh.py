@@ -25,6 +25,7 @@ from drake_inspect.feasibility_mesh import (
     summarize,
     write_mesh_figures,
 )
+from drake_inspect.progress import CountProgress
 from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.sweep import lock_output_dir
 
@@ -60,7 +61,7 @@ def simulate(
     output_dir = Path(output_dir)
     csv_path = output_dir / "mesh.csv"
     start = time.perf_counter()
-    with lock_output_dir(output_dir):
+    with lock_output_dir(output_dir), CountProgress("feasibility mesh") as bar:
         rows = run_mesh(
             scenario,
             grid,
@@ -69,8 +70,9 @@ def simulate(
             workers=workers,
             dask_scheduler=dask_scheduler,
             resume=resume,
-            progress=progress,
+            on_progress=bar if progress else None,
         )
+        bar.close()  # the final line before the summary and the figures
         summary = summarize(rows, scenario.mpc.max_thrust_N)
         summary["wall_time_s"] = time.perf_counter() - start
         paths = [csv_path]

@@ -34,7 +34,7 @@ from drake_inspect.animation import (
 from drake_inspect.cli import OneLineErrorParser, add_duration_arguments, duration_from_args, run_main
 from drake_inspect.closed_loop import ClosedLoopRun, run_closed_loop
 from drake_inspect.plotting import write_figures
-from drake_inspect.progress import ProgressBar
+from drake_inspect.progress import CountProgress
 from drake_inspect.scenario import Scenario, load_scenario
 
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
@@ -55,20 +55,15 @@ def simulate(
     scenario = (scenario if scenario is not None else Scenario()).with_overrides(solver, duration_s)
     if not progress:
         return run_closed_loop(scenario, meshcat=meshcat, animation_params=animation_params)
-    bar = ProgressBar(scenario.num_steps, "closed loop")
-    last = [0]
+    steps = scenario.num_steps
+    with CountProgress("closed loop") as bar:
 
-    def monitor(time_s: float) -> None:
-        done = min(scenario.num_steps, int(time_s / scenario.time_step_s + 1e-9))
-        bar.update(done - last[0])
-        last[0] = done
+        def monitor(time_s: float) -> None:
+            bar(min(steps, int(time_s / scenario.time_step_s + 1e-9)), steps)
 
-    try:
         run = run_closed_loop(scenario, monitor, meshcat, animation_params)
-        bar.update(bar.total - bar.done)
+        bar(steps, steps)
         return run
-    finally:
-        bar.close()
 
 
 def write_outputs(

@@ -23,7 +23,7 @@ from drake_inspect.cli import (
     run_main,
 )
 from drake_inspect.monte_carlo import MonteCarloResult, run_monte_carlo
-from drake_inspect.progress import ProgressBar
+from drake_inspect.progress import CountProgress
 from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.validation import require_positive_int
 
@@ -48,16 +48,7 @@ def simulate(
     if isinstance(first_seed, bool) or not isinstance(first_seed, int) or first_seed < 0:
         raise ValueError(f"first seed must be an integer >= 0, got {first_seed!r}")
     scenario = (scenario if scenario is not None else Scenario()).with_overrides(solver, duration_s)
-    bar: list[ProgressBar] = []
-
-    def on_progress(done: int, total: int) -> None:
-        if not progress or total == 0:
-            return
-        if not bar:
-            bar.append(ProgressBar(total, "Monte Carlo seeds"))
-        bar[0].update(done - bar[0].done)
-
-    try:
+    with CountProgress("Monte Carlo seeds") as bar:
         return run_monte_carlo(
             scenario,
             range(first_seed, first_seed + seeds),
@@ -66,11 +57,8 @@ def simulate(
             dask_scheduler=dask_scheduler,
             resume=resume,
             plots=plots,
-            on_progress=on_progress,
+            on_progress=bar if progress else None,
         )
-    finally:
-        if bar:
-            bar[0].close()
 
 
 def print_summary(result: MonteCarloResult, stream=None) -> None:

@@ -45,7 +45,7 @@ def dut():
 @pytest.fixture(scope="module")
 def small_mesh(tmp_path_factory):
     path = tmp_path_factory.mktemp("mesh") / "mesh.csv"
-    rows = run_mesh(Scenario(), small_grid(), path, workers=1, progress=False)
+    rows = run_mesh(Scenario(), small_grid(), path, workers=1)
     return {(row.b_km, row.phi_deg): row for row in rows}, path
 
 
@@ -156,7 +156,7 @@ def test_min_thrust_is_the_smallest_workable_bound(dut):
 
 def test_results_do_not_depend_on_the_number_of_workers(small_mesh, tmp_path):
     rows, _ = small_mesh
-    parallel = run_mesh(Scenario(), small_grid(), tmp_path / "mesh.csv", workers=2, progress=False)
+    parallel = run_mesh(Scenario(), small_grid(), tmp_path / "mesh.csv", workers=2)
     assert comparable(parallel) == comparable(sorted(rows.values(), key=lambda r: r.key))
 
 
@@ -180,22 +180,20 @@ def test_resume_skips_completed_rows_after_an_interruption(small_mesh, tmp_path)
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_mesh(Scenario(), small_grid(), path, workers=1, progress=False, on_row=interrupt_after_four)
+        run_mesh(Scenario(), small_grid(), path, workers=1, on_row=interrupt_after_four)
     assert [row.key for row in read_mesh_csv(path)] == seen
     with open(path, "a") as stream:
         stream.write("10.0,90.0,10.19")  # a row cut short by the kill
 
     resumed = []
-    final = run_mesh(
-        Scenario(), small_grid(), path, workers=1, progress=False, resume=True, on_row=lambda r: resumed.append(r.key)
-    )
+    final = run_mesh(Scenario(), small_grid(), path, workers=1, resume=True, on_row=lambda r: resumed.append(r.key))
     assert sorted(resumed) == sorted(set(small_grid().points()) - set(seen))
     assert comparable(final) == comparable(sorted(rows.values(), key=lambda r: r.key))
     assert comparable(read_mesh_csv(path)) == comparable(final)
 
     other = dataclasses.replace(Scenario(), mpc=dataclasses.replace(Scenario().mpc, max_thrust_N=2.0))
     with pytest.raises(ValueError, match="other settings"):
-        run_mesh(other, small_grid(), path, workers=1, progress=False, resume=True)
+        run_mesh(other, small_grid(), path, workers=1, resume=True)
 
 
 def test_cli_writes_csv_figures_and_summary(tmp_path, capsys, monkeypatch):

@@ -9,6 +9,7 @@ import monte_carlo as monte_carlo_sim
 import numpy as np
 import pytest
 
+import drake_inspect.sweep as sweep_module
 from drake_inspect.chi_square import chi_square_quantile
 from drake_inspect.closed_loop import run_closed_loop
 from drake_inspect.monte_carlo import (
@@ -156,6 +157,15 @@ def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, message):
     assert monte_carlo_sim.main(args + ["--output-dir", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+def test_an_unreachable_dask_scheduler_fails_with_its_one_line_before_any_progress_bar(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(sweep_module, "DASK_CONNECT_TIMEOUT_S", 0.5)
+    argv = ["--seeds", "3", "--duration", "120", "--dask-scheduler", "tcp://127.0.0.1:1", "--output-dir", str(tmp_path)]
+    assert monte_carlo_sim.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: cannot reach the Dask scheduler at 'tcp://127.0.0.1:1'"), err
+    assert not (tmp_path / "runs.csv").exists()
 
 
 def test_a_seed_whose_dispersion_enters_the_keep_out_sphere_stops_before_any_run(tmp_path):

@@ -147,9 +147,17 @@ def test_results_are_untouched_until_the_first_new_row(tmp_path, monkeypatch):
         run_sweep(toy_sweep(offset=2.0, fail_on=0), range(4), path, workers=1)
     assert snapshot(path) == before
     monkeypatch.setattr(sweep_module, "DASK_CONNECT_TIMEOUT_S", 0.5)
+    progress = []
     with pytest.raises(ValueError, match="cannot reach the Dask scheduler"):
-        run_sweep(toy_sweep(offset=2.0), range(4), path, dask_scheduler="tcp://127.0.0.1:1")
+        run_sweep(
+            toy_sweep(offset=2.0),
+            range(4),
+            path,
+            dask_scheduler="tcp://127.0.0.1:1",
+            on_progress=lambda *a: progress.append(a),
+        )
     assert snapshot(path) == before
+    assert progress == []  # the work never started: no (0, total) report either
     # A new run replaces the results from its first row on, with its own settings.
     with pytest.raises(ArithmeticError, match="task 2 failed"):
         run_sweep(toy_sweep(offset=2.0, fail_on=2), range(4), path, workers=1)
