@@ -1,7 +1,8 @@
 """The camera that sees the target's points: measurements, their noise covariance and visibility flags."""
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_inspect.kalman import blocks_to_vector
 from drake_inspect.measurement_model import MeasurementModel, SensorParams
@@ -42,7 +43,10 @@ class TargetPointSensor(LeafSystem):
     sample i is lost, every point at once, drawn from (dropout_seed, i) on
     its own stream).  ``noise_covariance`` holds V_j (9a, km^2, each block
     row-major), for every point, visible or not.  ``true_points`` holds
-    theta(t_i) (3a, km), the truth an estimate is compared with.
+    theta(t_i) (3a, km), the truth an estimate is compared with.  theta(t_i)
+    and V_j are computed once per sample into two cache entries of the
+    Context (theta on time alone, V_j on theta and the agent's state), which
+    every output reads.
 
     Args:
         model: the measurement model (noise, gates, sun, target), or the
@@ -72,15 +76,39 @@ class TargetPointSensor(LeafSystem):
         # function of (noise_seed, i), extended on demand, so it needs no Context state.
         self._walk = [np.zeros(3 * a)]
         self._agent_state_port = self.DeclareVectorInputPort(name="agent_state", size=6)
+        # theta(t_i) depends on time alone, so true_points needs no agent state (no feedthrough).
+        self._true_points_cache = self.DeclareCacheEntry(
+            "true points theta(t_i), (3a,) km",
+            ValueProducer(allocate=AbstractValue.Make(np.zeros(3 * a)).Clone, calc=self._calc_true_points_cache),
+            {self.time_ticket()},
+        )
+        self._noise_blocks_cache = self.DeclareCacheEntry(
+            "noise covariance blocks V_j(x, t_i), (a, 3, 3) km^2",
+            ValueProducer(allocate=AbstractValue.Make(np.zeros((a, 3, 3))).Clone, calc=self._calc_noise_blocks_cache),
+            {self._true_points_cache.ticket(), self.input_port_ticket(self._agent_state_port.get_index())},
+        )
         self._measurement_port = self.DeclareVectorOutputPort(
-            name="measurement", size=3 * a, calc=self._calc_measurement
+            name="measurement",
+            size=3 * a,
+            calc=self._calc_measurement,
+            prerequisites_of_calc={
+                self.time_ticket(),
+                self._true_points_cache.ticket(),
+                self._noise_blocks_cache.ticket(),
+            },
         )
         self._noise_covariance_port = self.DeclareVectorOutputPort(
-            name="noise_covariance", size=9 * a, calc=self._calc_noise_covariance
+            name="noise_covariance",
+            size=9 * a,
+            calc=self._calc_noise_covariance,
+            prerequisites_of_calc={self._noise_blocks_cache.ticket()},
         )
         self._visible_port = self.DeclareVectorOutputPort(name="visible", size=a, calc=self._calc_visible)
         self._true_points_port = self.DeclareVectorOutputPort(
-            name="true_points", size=3 * a, calc=self._calc_true_points, prerequisites_of_calc={self.time_ticket()}
+            name="true_points",
+            size=3 * a,
+            calc=self._calc_true_points,
+            prerequisites_of_calc={self._true_points_cache.ticket()},
         )
 
     @property
@@ -152,20 +180,26 @@ class TargetPointSensor(LeafSystem):
     def _position(self, context) -> np.ndarray:
         return self._agent_state_port.Eval(context)[:3]
 
+    def _calc_true_points_cache(self, context, value) -> None:
+        value.set_value(self.true_points(self.sample_index(context.get_time())))
+
+    def _calc_noise_blocks_cache(self, context, value) -> None:
+        points_km = self._true_points_cache.Eval(context).reshape(-1, 3)
+        value.set_value(self._model.noise_covariance(self._position(context), points_km))
+
     def _calc_noise_covariance(self, context, output):
-        index = self.sample_index(context.get_time())
-        output.SetFromVector(blocks_to_vector(self.noise_covariance(index, self._position(context))))
+        output.SetFromVector(blocks_to_vector(self._noise_blocks_cache.Eval(context)))
 
     def _calc_measurement(self, context, output):
         index = self.sample_index(context.get_time())
-        blocks = self.noise_covariance(index, self._position(context))
+        blocks = self._noise_blocks_cache.Eval(context)
         if self._model.isotropic:
             # V_j = v I: L_j = sqrt(v) I, without the factorization.
             noise = np.sqrt(blocks[:, 0, 0]).repeat(3) * self.noise_sample(index)
         else:
             noise = np.einsum("jab,jb->ja", np.linalg.cholesky(blocks), self.noise_sample(index).reshape(-1, 3))
             noise = noise.reshape(-1)
-        output.SetFromVector(self.true_points(index) + noise)
+        output.SetFromVector(self._true_points_cache.Eval(context) + noise)
 
     def _calc_visible(self, context, output):
         # Ungated, the flags depend on time alone (no agent state needed).
@@ -173,4 +207,4 @@ class TargetPointSensor(LeafSystem):
         output.SetFromVector(self.visible(self.sample_index(context.get_time()), position))
 
     def _calc_true_points(self, context, output):
-        output.SetFromVector(self.true_points(self.sample_index(context.get_time())))
+        output.SetFromVector(self._true_points_cache.Eval(context))

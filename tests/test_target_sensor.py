@@ -71,3 +71,45 @@ def test_noise_is_reproducible_held_and_has_the_model_statistics():
 def test_bad_parameters_are_rejected(field, value, message):
     with pytest.raises(ValueError, match=message):
         TargetPointSensor(SensorParams(**{field: value}))
+
+
+@pytest.mark.parametrize("noise_model", ["isotropic", "range_bearing"])
+def test_truth_and_noise_are_computed_once_per_sample_for_every_output(monkeypatch, noise_model):
+    params = SensorParams(noise_model=noise_model, noise_seed=3, point_random_walk_km2=1e-8)
+    dut = TargetPointSensor(params, sample_period_s=60.0)
+    calls = {"true_points": 0, "noise_covariance": 0}
+
+    def counted(name, function):
+        def wrapper(*args):
+            calls[name] += 1
+            return function(*args)
+
+        return wrapper
+
+    reference = TargetPointSensor(params, sample_period_s=60.0)  # uncounted, for the expected values
+    monkeypatch.setattr(dut, "true_points", counted("true_points", dut.true_points))
+    monkeypatch.setattr(dut.model, "noise_covariance", counted("noise_covariance", dut.model.noise_covariance))
+    context = dut.CreateDefaultContext()
+    ports = [dut.get_output_port(i) for i in range(dut.num_output_ports())]
+
+    def evaluate_all(state, time_s):
+        dut.get_agent_state_input_port().FixValue(context, state)
+        if time_s != context.get_time():  # SetTime invalidates whatever depends on time, even to the same value
+            context.SetTime(time_s)
+        values = [port.Eval(context).copy() for port in ports + ports[::-1]]
+        index = reference.sample_index(time_s)
+        truth = reference.true_points(index)
+        blocks = reference.noise_covariance(index, state[:3])
+        noise = np.einsum("jab,jb->ja", np.linalg.cholesky(blocks), reference.noise_sample(index).reshape(-1, 3))
+        np.testing.assert_allclose(values[0], truth + noise.reshape(-1), rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(values[1], blocks.reshape(-1))
+        np.testing.assert_array_equal(values[3], truth)
+        return values
+
+    state = np.array([0.03, 0.04, 0.0, 0.0, 1e-4, 0.0])
+    evaluate_all(state, 120.0)
+    assert calls == {"true_points": 1, "noise_covariance": 1}
+    evaluate_all(state + [0.01, 0, 0, 0, 0, 0], 120.0)  # the agent moved: new V_j, same truth
+    assert calls == {"true_points": 1, "noise_covariance": 2}
+    evaluate_all(state, 180.0)  # the next sample
+    assert calls == {"true_points": 2, "noise_covariance": 3}
