@@ -234,9 +234,19 @@ def plot_geometry(run, path: Path) -> None:
     _save(fig, path)
 
 
+def _target_rotations(run, model: MeasurementModel) -> np.ndarray:
+    """R(t_i), LVLH from body, at every step, (M, 3, 3): the run's where it holds them (a tumbling
+    target's), else the target model's (the identity for a fixed one)."""
+    rotations = getattr(run, "target_rotations", None)
+    if rotations is not None:
+        return np.asarray(rotations)
+    return np.array([model.target.rotation(t) for t in run.times_s])
+
+
 def plot_viewing_directions(run, path: Path) -> None:
     """Unit directions from each point to the agent at its measurements, in the target's body frame."""
     model = MeasurementModel.from_scenario(run.scenario)
+    all_rotations = _target_rotations(run, model)
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 30), np.linspace(0, np.pi, 15))
@@ -246,7 +256,7 @@ def plot_viewing_directions(run, path: Path) -> None:
         steps = np.flatnonzero(run.visible[:, j] > 0)
         if steps.size == 0:
             continue
-        rotations = np.array([model.target.rotation(t) for t in run.times_s[steps]])
+        rotations = all_rotations[steps]
         # Agent relative to the point, turned back into the body frame: R^T (r - R p).
         relative = np.einsum("kba,kb->ka", rotations, run.states[steps, :3]) - points[j]
         directions = relative / np.linalg.norm(relative, axis=1, keepdims=True)
