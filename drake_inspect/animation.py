@@ -550,10 +550,16 @@ def legend_html(scene: InspectionScene, params: AnimationParams) -> str:
     return f'<div id="drake-inspect-legend" style="{_LEGEND_STYLE}">{lines}{bar}</div>\n'
 
 
-def animation_html(scene: InspectionScene, params: AnimationParams | None = None) -> str:
-    """The whole page: Meshcat's StaticHtml (meshcat.js and the scene inlined) plus a legend."""
+def animation_html(
+    scene: InspectionScene, params: AnimationParams | None = None, meshcat: Meshcat | None = None
+) -> str:
+    """The whole page: Meshcat's StaticHtml (meshcat.js and the scene inlined) plus a legend.
+
+    The scene is recorded into ``meshcat`` (e.g. the live view, which then replays the run: one
+    recording serves both) or, if None, into an offline Meshcat.
+    """
     params = params or AnimationParams()
-    meshcat = offline_meshcat()
+    meshcat = meshcat if meshcat is not None else offline_meshcat()
     record_animation(meshcat, scene, params)
     page = meshcat.StaticHtml()
     legend = legend_html(scene, params)
@@ -563,13 +569,16 @@ def animation_html(scene: InspectionScene, params: AnimationParams | None = None
     return page[: body_end[-1]] + legend + page[body_end[-1] :]
 
 
-def write_animation_html(run_or_scene, path: str | Path, params: AnimationParams | None = None) -> Path:
+def write_animation_html(
+    run_or_scene, path: str | Path, params: AnimationParams | None = None, meshcat: Meshcat | None = None
+) -> Path:
     """Writes the self-contained page of a run (a ClosedLoopRun or an InspectionScene); returns its path.
 
-    The page opens from disk in a browser with no server and no network.
+    The page opens from disk in a browser with no server and no network.  With a ``meshcat`` the
+    recording is made in it (see :func:`animation_html`).
     """
     scene = run_or_scene if isinstance(run_or_scene, InspectionScene) else InspectionScene.from_run(run_or_scene)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(animation_html(scene, params), encoding="utf-8")
+    path.write_text(animation_html(scene, params, meshcat), encoding="utf-8")
     return path

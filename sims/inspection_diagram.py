@@ -67,9 +67,19 @@ def simulate(
 
 
 def write_outputs(
-    run: ClosedLoopRun, output_dir: Path, plots: bool = True, animation_params: AnimationParams | None = None
+    run: ClosedLoopRun,
+    output_dir: Path,
+    plots: bool = True,
+    animation_params: AnimationParams | None = None,
+    *,
+    scene: InspectionScene | None = None,
+    meshcat: Meshcat | None = None,
 ) -> list[Path]:
-    """Writes the CSV, the summary, the figures and, given ``animation_params``, animation.html."""
+    """Writes the CSV, the summary, the figures and, given ``animation_params``, animation.html.
+
+    The page draws ``scene`` (InspectionScene.from_run(run) if None), recorded into ``meshcat``
+    if given (a live view, which then replays the run) or into an offline Meshcat.
+    """
     output_dir.mkdir(parents=True, exist_ok=True)
     paths = [output_dir / "trajectory.csv", output_dir / "summary.json", output_dir / "points.csv"]
     run.write_csv(paths[0])
@@ -80,7 +90,8 @@ def write_outputs(
     if animation_params is not None:
         start = time.perf_counter()
         try:
-            paths.append(write_animation_html(run, output_dir / "animation.html", animation_params))
+            page = output_dir / "animation.html"
+            paths.append(write_animation_html(run if scene is None else scene, page, animation_params, meshcat))
         except RuntimeError as error:  # e.g. Meshcat disabled by DRAKE_ALLOW_NETWORK
             raise ValueError(f"--meshcat: cannot record the animation: {error}") from None
         size_mb = paths[-1].stat().st_size / 1e6
@@ -152,11 +163,14 @@ def _run(args) -> int:
     duration = duration_from_args(args, scenario.plant.orbital_period_s)
     live = _live_meshcat() if args.meshcat_live else None
     run = simulate(scenario, args.solver, duration, progress=True, meshcat=live, animation_params=animation_params)
-    paths = write_outputs(run, args.output_dir, not args.no_plots, animation_params if args.meshcat else None)
+    # One scene and one recording serve the page and the live replay.
+    scene = InspectionScene.from_run(run) if args.meshcat or live is not None else None
+    page_params = animation_params if args.meshcat else None
+    paths = write_outputs(run, args.output_dir, not args.no_plots, page_params, scene=scene, meshcat=live)
     print_summary(run, paths)
     if live is not None:
-        scene = InspectionScene.from_run(run)
-        record_animation(live, scene, animation_params)
+        if not args.meshcat:  # else the page's recording, made in the live Meshcat, is the replay
+            record_animation(live, scene, animation_params)
         print(f"Meshcat: the recorded run replays at {live.web_url()}")
         print("\n".join(scene_legend_lines(scene, animation_params)))
         if sys.stdin.isatty():

@@ -14,6 +14,7 @@ import pytest
 from PIL import Image
 from pydrake.geometry import Meshcat, MeshcatParams
 
+import drake_inspect.animation as animation_module
 from drake_inspect.animation import (
     AnimationParams,
     InspectionScene,
@@ -210,6 +211,33 @@ def test_cli_writes_the_page_and_serves_the_run_live(tmp_path, capsys):
     out = capsys.readouterr().out
     assert re.search(r"drawn live at http://\S+:\d+", out) and re.search(r"replays at http://\S+:\d+", out)
     assert "simulation time / 180" in out
+
+
+def test_page_and_live_replay_share_one_scene_and_one_recording(tmp_path, capsys, monkeypatch):
+    from_run = InspectionScene.from_run.__func__
+    record = animation_module.record_animation
+    scenes, recordings = [], []
+
+    def counted_from_run(cls, run):
+        scenes.append(from_run(cls, run))
+        return scenes[-1]
+
+    def counted_record(meshcat, scene, params=None):
+        recordings.append(meshcat)
+        return record(meshcat, scene, params)
+
+    monkeypatch.setattr(InspectionScene, "from_run", classmethod(counted_from_run))
+    monkeypatch.setattr(animation_module, "record_animation", counted_record)
+    monkeypatch.setattr(inspection_diagram, "record_animation", counted_record)
+    argv = ["--duration", "120", "--no-plots", "--meshcat", "--meshcat-live", "--output-dir", str(tmp_path)]
+    assert inspection_diagram.main(argv) == 0
+    assert len(scenes) == 1 and len(recordings) == 1
+    assert "replays at" in capsys.readouterr().out
+    # The page, taken from the live Meshcat, is the offline page of that scene (object uuids aside).
+    uuid = rb"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}"
+    written = _embedded_commands((tmp_path / "animation.html").read_text(encoding="utf-8"))
+    offline = _embedded_commands(animation_html(scenes[0]))
+    assert re.sub(uuid, b"uuid", written) == re.sub(uuid, b"uuid", offline)
 
 
 def test_cli_says_why_when_meshcat_is_disabled(tmp_path, capsys, monkeypatch):
