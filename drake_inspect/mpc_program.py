@@ -736,14 +736,18 @@ class InspectionMpcProgram:
         else:
             prog.AddQuadraticConstraint(terminal, np.zeros(3), -np.inf, 1.0, xi[N, :3], psd)
         if self.full_blocks:
-            # tr(Gamma_N) / Gamma_f - sigma <= 1 on r_1..r_N (and sigma), by HorizonCovariance.
+            # tr(Gamma_N) <= Gamma_f (1 + sigma) on r_1..r_N (and sigma), by HorizonCovariance, in log form:
+            # ln(tr(Gamma_N) / Gamma_f) - ln(1 + sigma) <= 0, the same set.  A point barely in sight at r_N
+            # contributes its prior times a logistic tail, so tr(Gamma_N) is close to exponential in r; its
+            # logarithm is close to linear, so SNOPT's linearized row holds over a step.  On sunlit.yaml's
+            # approach this took the iteration-limit steps to convergence (benchmarks/mpc_solve.py, geometry).
             positions = xi[1:, :3].reshape(-1)
             soft_terminal = "terminal_covariance" in self._slacks
             variables = np.append(positions, self._slacks["terminal_covariance"]) if soft_terminal else positions
             prog.AddConstraint(
                 self._terminal_covariance_row(soft_terminal),
                 [-np.inf],
-                [1.0],
+                [0.0],
                 variables,
                 description="terminal_covariance",
             )
@@ -794,12 +798,14 @@ class InspectionMpcProgram:
             autodiff = x.dtype == object
             values = ExtractValue(x).reshape(-1) if autodiff else x
             evaluation = self._horizon.evaluate(self._position_unit_km * values[:size])
-            value = evaluation.traces[-1] / bound - (values[size] if soft else 0.0)
+            terminal = evaluation.traces[-1]
+            allowed = 1.0 + values[size] if soft else 1.0
+            value = np.log(terminal / bound) - np.log(allowed)
             if not autodiff:
                 return np.array([value])
-            gradient = evaluation.trace_jacobian[-1].reshape(-1) * (self._position_unit_km / bound)
+            gradient = evaluation.trace_jacobian[-1].reshape(-1) * (self._position_unit_km / terminal)
             if soft:
-                gradient = np.append(gradient, -1.0)
+                gradient = np.append(gradient, -1.0 / allowed)
             return InitializeAutoDiff([value], gradient.reshape(1, -1) @ ExtractGradient(x)).reshape(-1)
 
         return row

@@ -102,7 +102,7 @@ def test_closed_loop_sees_every_point_and_stays_safe(name, steps):
     run = run_closed_loop(scenario)
     assert run.visible.max(axis=0).min() == 1  # every point measured at least once
     assert run.samples_inside_r_min == 0
-    # Between samples the swing to the hidden side can cut into r_min at K = 4 (every 12 s): that is
+    # Between the K sub-samples the swing to the hidden side could still cut into r_min: that would be
     # reported as a safety failure (exit code 3), never silent.
     continuous = np.linalg.norm(run.dense_positions_km, axis=1).min()
     assert bool(run.safety_failures()) == (continuous < scenario.mpc.min_distance_km - 1e-3)
