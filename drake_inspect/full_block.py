@@ -22,8 +22,9 @@ import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import MathematicalProgram
 
-from drake_inspect.kalman import predict, weighted_update
+from drake_inspect.kalman import SMOOTH_UPDATES, predict
 from drake_inspect.measurement_model import MeasurementModel
+from drake_inspect.validation import require_choice
 
 #: Upper-triangle entries (row, column) of a 3x3 block, the order its six variables take.
 UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
@@ -54,13 +55,17 @@ def propagate_blocks(
     time_step_s: float,
     process_noise_km2: float,
     smoothing: float,
+    update: str = "weighted",
 ) -> np.ndarray:
     """Gamma_k, k = 0..K, (K+1, a, 3, 3) km^2: P(t_i) propagated along r_1..r_K by the smooth model.
 
     The numpy reference of the prediction, independent of the program's rows:
-    predict with A_theta (the target's rotation over dt) and W = w I, then
-    :func:`~drake_inspect.kalman.weighted_update` with V_j and gamma_j at r_k, t_i + k dt.
+    predict with A_theta (the target's rotation over dt) and W = w I, then the smooth update
+    ``update`` (:data:`~drake_inspect.kalman.SMOOTH_UPDATES`: weighted_update by default) with
+    V_j and gamma_j at r_k, t_i + k dt.
     """
+    require_choice("update", update, list(SMOOTH_UPDATES))
+    smooth_update = SMOOTH_UPDATES[update]
     target = model.target
     rotation = target.step_rotation(time_step_s) if target.tumbling else None
     history = [np.asarray(blocks, dtype=float).reshape(-1, 3, 3)]
@@ -68,7 +73,7 @@ def propagate_blocks(
         t = start_time_s + k * time_step_s
         noise = model.noise_covariance(r, target.points_km(t))
         weight = model.visibility_weight(r, t, smoothing)
-        history.append(weighted_update(predict(history[-1], process_noise_km2, rotation), noise, weight))
+        history.append(smooth_update(predict(history[-1], process_noise_km2, rotation), noise, weight))
     return np.array(history)
 
 

@@ -29,8 +29,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from drake_inspect.kalman import predict
+from drake_inspect.kalman import SMOOTH_UPDATES, predict
 from drake_inspect.measurement_model import MeasurementModel
+from drake_inspect.validation import require_choice
 
 _IDENTITY = np.eye(3)
 
@@ -53,6 +54,8 @@ class HorizonCovariance:
         horizon_steps: N.
         time_step_s: dt, s.
         smoothing: delta of the logistic gates.
+        update: "weighted" (:func:`~drake_inspect.kalman.weighted_update`, the default) or "expected"
+            (:func:`~drake_inspect.kalman.expected_update`, the conservative variant).
     """
 
     def __init__(
@@ -62,7 +65,10 @@ class HorizonCovariance:
         horizon_steps: int,
         time_step_s: float,
         smoothing: float,
+        update: str = "weighted",
     ):
+        require_choice("update", update, list(SMOOTH_UPDATES))
+        self._expected = update == "expected"
         self.model = model
         self._w = float(process_noise_km2)
         self._N = int(horizon_steps)
@@ -97,22 +103,33 @@ class HorizonCovariance:
         dV = model.noise_covariance_gradient(r, geometry.points)  # (N, a, 3, 3, 3)
         gamma, dgamma = model.visibility_weight_gradient(r, geometry, self._smoothing)  # (N, a), (N, a, 3)
         blocks = [self._prior]
-        gains, maps = [], []
+        gains, sensitivities, maps = [], [], []
+        rotation = _IDENTITY if self._rotation is None else self._rotation
         for k in range(N):
             P_prior = predict(blocks[-1], self._w, self._rotation)
             g = gamma[k][:, None, None]
-            X = np.linalg.solve(g * P_prior + V[k], P_prior)
+            if self._expected:
+                # P+ = P- - gamma P- X, X = (P- + V)^-1 P-: d P+ = (1 - gamma) d P- + gamma G^T d P- G
+                # - d gamma P- X + gamma X^T dV X, G = I - X.
+                X = np.linalg.solve(P_prior + V[k], P_prior)
+                sensitivity = P_prior @ X
+                maps.append((_IDENTITY - X).swapaxes(1, 2) @ rotation)
+            else:
+                # P+ = P- - gamma P- X, X = (gamma P- + V)^-1 P-: d P+ = G^T d P- G - d gamma X^T V X
+                # + gamma X^T dV X, G = I - gamma X.
+                X = np.linalg.solve(g * P_prior + V[k], P_prior)
+                sensitivity = X.swapaxes(1, 2) @ V[k] @ X
+                maps.append((_IDENTITY - g * X).swapaxes(1, 2) @ rotation)
             P = P_prior - g * (P_prior @ X)
             blocks.append(0.5 * (P + P.swapaxes(1, 2)))
-            L = (_IDENTITY - g * X).swapaxes(1, 2)
-            maps.append(L if self._rotation is None else L @ self._rotation)
             gains.append(X)
+            sensitivities.append(sensitivity)
         X = np.array(gains)
         XT = X.swapaxes(-1, -2)
         # d Gamma_{k+1} / d r_{k+1, i}: (N, a, 3, 3, 3), the last axis i.
-        noise_term = (XT @ V @ X)[..., None] * dgamma[:, :, None, None, :]
+        by_weight = np.array(sensitivities)[..., None] * dgamma[:, :, None, None, :]
         by_noise = XT[:, :, None] @ np.moveaxis(dV, -1, 2) @ X[:, :, None]  # (N, a, i, 3, 3)
-        by_position = gamma[..., None, None, None] * np.moveaxis(by_noise, 2, -1) - noise_term
+        by_position = gamma[..., None, None, None] * np.moveaxis(by_noise, 2, -1) - by_weight
         by_position = by_position.reshape(N, -1, 3)  # (N, 9a, 3)
         # The adjoints of tr(Gamma_c), c = 1..N, from k = N down: adjoint[c - 1] is zero until k = c.
         adjoint = np.zeros((N, model.num_points, 3, 3))
@@ -120,8 +137,12 @@ class HorizonCovariance:
         for k in range(N, 0, -1):
             adjoint[k - 1] += _IDENTITY
             jacobian[k - 1 :, k - 1] = adjoint[k - 1 :].reshape(N - k + 1, -1) @ by_position[k - 1]
-            L = maps[k - 1]
-            adjoint[k - 1 :] = L.swapaxes(1, 2) @ adjoint[k - 1 :] @ L
+            L, following = maps[k - 1], adjoint[k - 1 :]
+            updated = L.swapaxes(1, 2) @ following @ L
+            if self._expected:
+                w = gamma[k - 1][:, None, None]
+                updated = w * updated + (1 - w) * (rotation.T @ following @ rotation)
+            adjoint[k - 1 :] = updated
         blocks = np.array(blocks)
         traces = np.trace(blocks, axis1=2, axis2=3).sum(axis=1)
         return HorizonEvaluation(blocks, traces, jacobian)

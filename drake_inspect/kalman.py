@@ -112,6 +112,25 @@ def weighted_update(P_prior: np.ndarray, measurement_noise_km2, weight) -> np.nd
     return 0.5 * (P_post + P_post.swapaxes(-1, -2))
 
 
+def expected_update(P_prior: np.ndarray, measurement_noise_km2, weight) -> np.ndarray:
+    """The conservative smooth update P+ = P- - gamma P- (P- + V)^-1 P-, blocks (..., 3, 3), gamma (...,) in [0, 1].
+
+    The expected posterior covariance of a measurement taken with probability gamma (the
+    intermittent-observation Kalman filter, Sinopoli et al., IEEE TAC 2004): (1 - gamma) P- +
+    gamma P_KF, the chord of the convex map gamma -> (P-^-1 + gamma V^-1)^-1 that
+    :func:`weighted_update` follows, so never below it; both equal the Kalman update at gamma = 1
+    and no update at gamma = 0.
+    """
+    gamma = np.asarray(weight, dtype=float)[..., None, None]
+    V = _noise_matrix(_as_noise(measurement_noise_km2))
+    P_post = P_prior - gamma * (P_prior @ np.linalg.solve(P_prior + V, P_prior))
+    return 0.5 * (P_post + P_post.swapaxes(-1, -2))
+
+
+#: mpc.visibility_update -> the MPC's smooth update with the visibility weight gamma.
+SMOOTH_UPDATES = {"weighted": weighted_update, "expected": expected_update}
+
+
 def simple_update(P_prior: np.ndarray, measurement_variance_km2: float) -> np.ndarray:
     """The textbook form P+ = (I - K) P-, equal to Joseph's for the optimal gain."""
     return (_IDENTITY - kalman_gain(P_prior, measurement_variance_km2)) @ P_prior

@@ -55,7 +55,7 @@ from pydrake.solvers import (
 from drake_inspect.full_block import propagate_blocks
 from drake_inspect.hcw_plant import HcwPlantParams, discretize_hcw
 from drake_inspect.horizon_covariance import HorizonCovariance
-from drake_inspect.kalman import covariance_traces, is_diagonal, variance_step
+from drake_inspect.kalman import SMOOTH_UPDATES, covariance_traces, is_diagonal, variance_step
 from drake_inspect.measurement_model import MeasurementModel, SensorParams
 from drake_inspect.validation import (
     require_choice,
@@ -172,6 +172,11 @@ class MpcParams:
     # delta: each visibility gate's margin m becomes the weight sig(m / delta) in the prediction
     # (the full-block program only; the channel program has no gates).
     visibility_smoothing: float = 0.05
+    # The prediction's update with the smooth weight gamma_j (full-block program only):
+    # "weighted", P+ = P- - gamma P- (gamma P- + V)^-1 P- (the Kalman update with V / gamma); or
+    # "expected", the conservative variant P+ = P- - gamma P- (P- + V)^-1 P-, the expected posterior
+    # of a measurement taken with probability gamma (Sinopoli et al. 2004), never below "weighted".
+    visibility_update: str = "weighted"
     # "hard": tr(Gamma_N) <= Gamma_f (eq. 33, the paper); "soft": <= Gamma_f (1 + sigma), sigma >= 0,
     # with S Gamma_f rho_s sigma added to J (where the hidden side cannot be reached within N dt).
     terminal_covariance_bound: str = "hard"
@@ -207,6 +212,7 @@ class MpcParams:
             self.max_terminal_distance_km,
         )
         require_positive(f"{prefix}.visibility_smoothing", self.visibility_smoothing)
+        require_choice(f"{prefix}.visibility_update", self.visibility_update, list(SMOOTH_UPDATES))
         require_choice(f"{prefix}.terminal_covariance_bound", self.terminal_covariance_bound, ("hard", "soft"))
         require_positive(f"{prefix}.terminal_slack_weight", self.terminal_slack_weight)
 
@@ -640,7 +646,9 @@ class InspectionMpcProgram:
         self._initial_state = prog.AddBoundingBoxConstraint(np.zeros(6), np.zeros(6), xi[0])
         if self.full_blocks:
             self._s = self._m = None
-            self._horizon = HorizonCovariance(self.model, w, N, self._time_step_s, p.visibility_smoothing)
+            self._horizon = HorizonCovariance(
+                self.model, w, N, self._time_step_s, p.visibility_smoothing, p.visibility_update
+            )
         else:
             s = prog.NewContinuousVariables(N + 1, C, "s")
             m = prog.NewContinuousVariables(C, "m")
@@ -1204,6 +1212,7 @@ class ConstraintCheck:
                 self._time_step_s,
                 self._w,
                 self.params.visibility_smoothing,
+                self.params.visibility_update,
             )
             return np.trace(blocks, axis1=2, axis2=3).sum(axis=1)
         variances = self.model.isotropic_variance(plan.states[1:, :3])

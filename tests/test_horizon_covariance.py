@@ -2,8 +2,10 @@ import numpy as np
 import pytest
 
 from drake_inspect.full_block import propagate_blocks
+from drake_inspect.hcw_plant import HcwPlantParams
 from drake_inspect.horizon_covariance import HorizonCovariance
 from drake_inspect.measurement_model import MeasurementModel, SensorParams
+from drake_inspect.mpc_program import InspectionMpcProgram, MpcParams, SolverStatus
 from drake_inspect.target import Target, TargetParams
 
 EVERY_GATE = dict(self_occlusion=True, illumination=True, field_of_view=True, sun_exclusion=True)
@@ -29,24 +31,26 @@ def prior_blocks(a: int, seed: int = 0) -> np.ndarray:
     return B @ B.swapaxes(1, 2) * 1e-5 + 1e-6 * np.eye(3)
 
 
-def test_the_blocks_are_the_independent_smooth_propagation():
+@pytest.mark.parametrize("update", ["weighted", "expected"])
+def test_the_blocks_are_the_independent_smooth_propagation(update):
     model = sunlit_tumbling_model()
-    dut = HorizonCovariance(model, W, 6, DT, DELTA)
+    dut = HorizonCovariance(model, W, 6, DT, DELTA, update)
     blocks = prior_blocks(model.num_points)
     positions = positions_near_gate_edges(6)
     dut.set_start(300.0, blocks)
     evaluation = dut.evaluate(positions)
-    expected = propagate_blocks(model, blocks, positions, 300.0, DT, W, DELTA)
+    expected = propagate_blocks(model, blocks, positions, 300.0, DT, W, DELTA, update)
     np.testing.assert_allclose(evaluation.blocks, expected, rtol=1e-10, atol=1e-16)
     np.testing.assert_allclose(evaluation.traces, np.trace(expected, axis1=2, axis2=3).sum(axis=1), rtol=1e-10)
     weights = model.visibility_weight(positions[2], 300.0 + 3 * DT, DELTA)
     assert 0.01 < weights.max() < 0.99, "the path should cross a gate's edge, where the gradient is largest"
 
 
-def test_the_trace_jacobian_matches_finite_differences():
+@pytest.mark.parametrize("update", ["weighted", "expected"])
+def test_the_trace_jacobian_matches_finite_differences(update):
     model = sunlit_tumbling_model()
     N = 5
-    dut = HorizonCovariance(model, W, N, DT, DELTA)
+    dut = HorizonCovariance(model, W, N, DT, DELTA, update)
     dut.set_start(300.0, prior_blocks(model.num_points, seed=1))
     positions = positions_near_gate_edges(N)
     jacobian = dut.evaluate(positions).trace_jacobian
@@ -81,3 +85,21 @@ def test_a_prior_of_the_wrong_size_is_refused():
     dut = HorizonCovariance(sunlit_tumbling_model(), W, 4, DT, DELTA)
     with pytest.raises(ValueError, match="3 blocks, the model 8 points"):
         dut.set_start(0.0, np.tile(np.eye(3), (3, 1, 1)))
+
+
+def test_the_program_predicts_with_the_conservative_update_when_asked():
+    model = MeasurementModel(SensorParams(noise_model="range_bearing", **EVERY_GATE))
+    params = MpcParams(
+        horizon_steps=4, terminal_covariance_bound="soft", keep_out_between_samples=4, visibility_update="expected"
+    )
+    dut = InspectionMpcProgram(HcwPlantParams(), model, W, params, DT)
+    # On the sunlit side at t = 600 s: lit faces in view, the sun behind the camera.
+    state = np.array([0.06, -0.05, 0.01, 0.0, 0.0, 0.0])
+    blocks = np.tile(np.diag([2e-5, 1e-5, 3e-5]), (8, 1, 1))
+    solution = dut.solve(state, blocks, time_s=600.0)
+    assert solution.status == SolverStatus.CONVERGED
+    positions = solution.plan.states[1:, :3]
+    expected = propagate_blocks(model, blocks, positions, 600.0, DT, W, DELTA, "expected")
+    np.testing.assert_allclose(solution.covariance_trace_km2, np.trace(expected, axis1=2, axis2=3).sum(axis=1))
+    weighted = propagate_blocks(model, blocks, positions, 600.0, DT, W, DELTA)
+    assert np.all(np.trace(expected - weighted, axis1=2, axis2=3)[1:] > 0)

@@ -167,13 +167,14 @@ def test_paper_run_with_keep_out_between_samples_stays_outside_between_samples()
 
 
 #: The gated optimum swings round the target at up to ~6 m/s: sub-samples every 12 s (K = 4) let its
-#: chords cut 8-9 m into the sphere on occlusion.yaml and sunlit.yaml; every 6 s holds.
+#: chords cut 8-9 m into the sphere on occlusion.yaml and sunlit.yaml, every 6 s (K = 9) still 4 m on
+#: sunlit.yaml; every 4 s holds.
 GEOMETRY_SCENARIOS = ("occlusion.yaml", "camera.yaml", "sunlit.yaml", "tumbling.yaml")
 
 
 def test_every_new_scenario_keeps_out_between_samples():
     for path in SCENARIOS.glob("*.yaml"):
-        expected = 0 if path.name == "paper.yaml" else 9 if path.name in GEOMETRY_SCENARIOS else 4
+        expected = 0 if path.name == "paper.yaml" else 14 if path.name in GEOMETRY_SCENARIOS else 4
         assert load_scenario(path).mpc.keep_out_between_samples == expected, path.name
 
 

@@ -5,12 +5,14 @@ from drake_inspect.kalman import (
     blocks_to_vector,
     covariance_step,
     covariance_traces,
+    expected_update,
     is_diagonal,
     joseph_update,
     predict,
     simple_update,
     variance_step,
     vector_to_blocks,
+    weighted_update,
 )
 from drake_inspect.mpc_program import InspectionMpcProgram, SolverStatus
 from drake_inspect.scenario import Scenario
@@ -138,3 +140,21 @@ def test_range_independent_sensor_closed_loop_coasts_at_the_fixed_covariance():
             traces.append((traces[-1] + w) * eps / (traces[-1] + w + eps))
         expected = scenario.mpc.covariance_weight_per_km2 * 24 * sum(traces)
         np.testing.assert_allclose(run.value[step], expected, rtol=1e-6, err_msg=f"step {step}")
+
+
+def test_the_expected_update_is_never_below_the_weighted_one():
+    rng = np.random.default_rng(5)
+    B = rng.normal(size=(200, 3, 3))
+    P_prior = B @ B.swapaxes(1, 2) + 1e-3 * np.eye(3)
+    C = rng.normal(size=(200, 3, 3))
+    V = C @ C.swapaxes(1, 2) + 1e-3 * np.eye(3)
+    gamma = rng.uniform(0, 1, 200)
+    gap = expected_update(P_prior, V, gamma) - weighted_update(P_prior, V, gamma)
+    assert np.linalg.eigvalsh(gap).min() >= -1e-12 * np.abs(P_prior).max()
+    assert np.linalg.eigvalsh(gap).max() > 1e-3  # strictly above in between
+    for ends in (np.zeros(200), np.ones(200)):
+        np.testing.assert_allclose(expected_update(P_prior, V, ends), weighted_update(P_prior, V, ends), atol=1e-10)
+    # gamma = 1 is the Kalman update, and the expected one is linear in gamma between its ends.
+    np.testing.assert_allclose(expected_update(P_prior, V, np.ones(200)), joseph_update(P_prior, V)[1], atol=1e-10)
+    halfway = 0.5 * (P_prior + joseph_update(P_prior, V)[1])
+    np.testing.assert_allclose(expected_update(P_prior, V, np.full(200, 0.5)), halfway, atol=1e-10)

@@ -284,6 +284,7 @@ def test_passive_safety_solution_keeps_its_drift_outside_r_min():
         ("passive_safety_horizon_s", float("nan"), "mpc.passive_safety_horizon_s must be finite"),
         ("keep_out_margin_km", -1e-3, "mpc.keep_out_margin_km must be >= 0"),
         ("keep_out_margin_km", 1.5, r"mpc.min_distance_km \+ mpc.keep_out_margin_km must be < mpc.max_terminal"),
+        ("visibility_update", "optimistic", r"mpc.visibility_update must be one of \['weighted', 'expected'\]"),
     ],
 )
 def test_safety_fields_are_validated(field, value, message):

@@ -9,4 +9,4 @@ mpc:
   terminal_covariance_bound: soft    # tr(Gamma_N) <= Gamma_f (1 + sigma), S Gamma_f rho_s sigma in J
   terminal_slack_weight: 1000.0      # rho_s [-]
   visibility_smoothing: 0.05         # delta [-]: each gate sig(m / delta) in the prediction
-  keep_out_between_samples: 9        # K: r_min at 9 sub-samples per dt too (every 6 s)
+  keep_out_between_samples: 14       # K: r_min at 14 sub-samples per dt too (every 4 s)

@@ -20,4 +20,4 @@ mpc:
   terminal_covariance_bound: soft
   terminal_slack_weight: 1000.0      # rho_s [-]
   visibility_smoothing: 0.05         # delta [-]
-  keep_out_between_samples: 9        # K
+  keep_out_between_samples: 14       # K
