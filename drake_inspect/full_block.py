@@ -30,7 +30,8 @@ from drake_inspect.validation import require_choice
 UPPER = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 _ROWS = np.array([i for i, _ in UPPER])
 _COLUMNS = np.array([j for _, j in UPPER])
-_DIAGONAL = np.array([0, 3, 5])
+#: Positions of the diagonal entries (0,0), (1,1), (2,2) in :data:`UPPER`.
+DIAGONAL = np.array([0, 3, 5])
 #: The symmetric basis E_e: a block's change for a unit change of its entry e.
 _BASIS = np.zeros((6, 3, 3))
 for _e, (_i, _j) in enumerate(UPPER):
@@ -79,6 +80,11 @@ def propagate_blocks(
 
 class FullBlockRows:
     """The covariance rows, cost terms and terminal row of the program on full blocks.
+
+    The scales c_{k,j} are 1 until :meth:`update` sets them: the variables are
+    then the blocks' entries in km^2, unscaled, as the literal transcription
+    (:mod:`~drake_inspect.reference_mpc`) uses them (:meth:`place` and
+    :meth:`fix_prior` instead of :meth:`update`).
 
     Args:
         model: the measurement model (noise, smooth gates, target).
@@ -129,21 +135,29 @@ class FullBlockRows:
             )
         return z
 
+    def place(self, start_time_s: float) -> None:
+        """The target's pose and the sun of every stage, at t_i + k dt, t_i = ``start_time_s`` (s)."""
+        self._geometry = [self.model.geometry(start_time_s + k * self._dt) for k in range(self._N + 1)]
+
+    def fix_prior(self, blocks: np.ndarray) -> None:
+        """Gamma_0 = P(t_i), (a, 3, 3) km^2, in the variables' scale (the current scales c_{0,j})."""
+        first = (to_upper(np.asarray(blocks, dtype=float).reshape(-1, 3, 3)) / self._scale[0][:, None]).reshape(-1)
+        self._prior.evaluator().set_bounds(first, first)
+
     def update(self, start_time_s: float, blocks: np.ndarray, guess_positions_km: np.ndarray) -> np.ndarray:
         """Sets the prior, per-stage pose and sun, and the scales from the guess; returns its (N+1, a, 6)."""
-        self._geometry = [self.model.geometry(start_time_s + k * self._dt) for k in range(self._N + 1)]
+        self.place(start_time_s)
         guess = propagate_blocks(
             self.model, blocks, guess_positions_km[1:], start_time_s, self._dt, self._w, self._smoothing
         )
         self._scale = np.trace(guess, axis1=2, axis2=3) / 3.0
-        scaled = to_upper(guess) / self._scale[:, :, None]
-        self._prior.evaluator().set_bounds(scaled[0].reshape(-1), scaled[0].reshape(-1))
-        return scaled
+        self.fix_prior(blocks)
+        return to_upper(guess) / self._scale[:, :, None]
 
     def trace_coefficients(self) -> np.ndarray:
         """(N+1, a, 6): tr(Gamma_{k,j}) = coefficients . variables, km^2 per unit of a variable."""
         coefficients = np.zeros((self._N + 1, self._a, 6))
-        coefficients[:, :, _DIAGONAL] = self._scale[:, :, None]
+        coefficients[:, :, DIAGONAL] = self._scale[:, :, None]
         return coefficients
 
     def blocks(self, values: np.ndarray) -> np.ndarray:

@@ -4,6 +4,7 @@ import re
 import numpy as np
 import pytest
 from pydrake.solvers import MathematicalProgram
+from smooth_propagation import numpy_propagation
 
 from drake_inspect.animation import InspectionScene, animation_html
 from drake_inspect.closed_loop import run_closed_loop
@@ -23,21 +24,8 @@ def camera(**gates):
     return MeasurementModel(SensorParams(noise_model="range_bearing", self_occlusion=True, **gates))
 
 
-def numpy_propagation(model, blocks, positions, start_time_s, dt, w, delta):
-    """The smooth model's prediction in information form, written out: (P-^-1 + gamma V^-1)^-1."""
-    A = model.target.step_rotation(dt)
-    traces, P = [np.trace(blocks, axis1=1, axis2=2).sum()], blocks
-    for k, r in enumerate(positions, start=1):
-        t = start_time_s + k * dt
-        V = model.noise_covariance(r, model.target.points_km(t))
-        gamma = model.visibility_weight(r, t, delta)
-        prior = np.einsum("ab,jbc,dc->jad", A, P, A) + w * np.eye(3)
-        P = np.linalg.inv(np.linalg.inv(prior) + gamma[:, None, None] * np.linalg.inv(V))
-        traces.append(np.trace(P, axis1=1, axis2=2).sum())
-    return np.array(traces)
-
-
-def test_the_stage_jacobian_matches_finite_differences():
+@pytest.mark.parametrize("scaled", [True, False], ids=["scaled", "unit_scales_literal"])
+def test_the_stage_jacobian_matches_finite_differences(scaled):
     model = MeasurementModel(
         SensorParams(noise_model="range_bearing", **EVERY_GATE), Target(1e-3, TargetParams(spin_rate_deg_s=0.2))
     )
@@ -46,7 +34,11 @@ def test_the_stage_jacobian_matches_finite_differences():
     dut.add(prog, prog.NewContinuousVariables(4, 3))
     rng = np.random.default_rng(0)
     positions = np.array([0.01, 0.004, 0.003]) + rng.normal(0, 1e-3, (4, 3))
-    dut.update(100.0, np.tile(1e-3 * np.eye(3), (8, 1, 1)), positions)
+    if scaled:
+        dut.update(100.0, np.tile(1e-3 * np.eye(3), (8, 1, 1)), positions)
+    else:
+        # The literal transcription's rows: the variables are the entries in km^2.
+        dut.place(100.0)
     B = rng.normal(size=(8, 3, 3))
     P = B @ B.swapaxes(1, 2) * 1e-4 + 1e-5 * np.eye(3)
     x = np.concatenate([positions[2], (to_upper(P) / dut.trace_coefficients()[1][:, :1]).ravel(), rng.normal(size=48)])

@@ -1,12 +1,14 @@
-"""The literal transcription of eqs. 22-33 against the project's formulation, on the paper's first horizons."""
+"""The literal transcription of eqs. 22-33 against the project's formulation: the paper's horizons, full blocks."""
 
 import dataclasses
 
 import numpy as np
 import pytest
+from smooth_propagation import numpy_propagation
 
 from drake_inspect.kalman import covariance_step
-from drake_inspect.mpc_program import InspectionMpcProgram, SolverStatus
+from drake_inspect.measurement_model import MeasurementModel, SensorParams
+from drake_inspect.mpc_program import InspectionMpcProgram, MpcParams, SolverStatus
 from drake_inspect.reference_mpc import diagonal_storage_vector, solve_literal_transcription
 from drake_inspect.scenario import Scenario
 from drake_inspect.target_sensor import cube_face_points
@@ -103,8 +105,85 @@ def test_iteration_count_is_read_from_the_print_file(paper_horizons, solver):
     )
 
 
-def test_the_literal_transcription_refuses_a_model_it_cannot_state():
+def test_the_literal_transcription_refuses_inputs_it_cannot_state():
     scenario = Scenario()
     scenario.sensor.self_occlusion = True
-    with pytest.raises(ValueError, match="the literal transcription covers only sensor.noise_model = 'isotropic'"):
-        solve_literal_transcription(np.array(scenario.initial_state), np.tile(np.eye(3), (8, 1, 1)), scenario)
+    state = np.array(scenario.initial_state)
+    with pytest.raises(ValueError, match="covariance has 7 blocks, the model 8 points"):
+        solve_literal_transcription(state, np.tile(np.eye(3), (7, 1, 1)), scenario)
+    with pytest.raises(ValueError, match="time_s must be finite"):
+        solve_literal_transcription(state, np.tile(np.eye(3), (8, 1, 1)), scenario, time_s=np.nan)
+
+
+# ------------------------------------------------------------------- full blocks
+#: Sunlit side at t = 600 s (s = [0.78, -0.63, 0]): lit faces in view, the sun behind the camera.
+_GEOMETRY_STATE = np.array([0.06, -0.05, 0.01, 0.0, 0.0, 0.0])
+_GEOMETRY_TIME_S = 600.0
+_GEOMETRY_BLOCKS = np.tile(1e-6 * np.diag([2.0, 1.0, 3.0]), (8, 1, 1))
+_SUNLIT_GATES = dict(illumination=True, field_of_view=True, sun_exclusion=True)
+
+
+def geometry_scenario(name: str, solver: str) -> Scenario:
+    """camera.yaml's or sunlit.yaml's sensor with N = 4, the soft bound and the literal's eqs. 23-33 only (K = 0)."""
+    scenario = Scenario()
+    gates = _SUNLIT_GATES if name == "sunlit" else {}
+    scenario.sensor = SensorParams(noise_model="range_bearing", self_occlusion=True, **gates)
+    # Sunlit's literal IPOPT takes ~350 iterations here; the test is about the optimum, not the count.
+    scenario.mpc = MpcParams(
+        horizon_steps=4, terminal_covariance_bound="soft", solver=solver, max_iterations=_LITERAL_MAX_ITERATIONS
+    )
+    return scenario
+
+
+@pytest.fixture(scope="module")
+def literal_geometry():
+    """(scenario, model, literal solution) per (name, solver), each solved once."""
+    cache = {}
+
+    def solve(name: str, solver: str):
+        if (name, solver) not in cache:
+            scenario = geometry_scenario(name, solver)
+            literal = solve_literal_transcription(_GEOMETRY_STATE, _GEOMETRY_BLOCKS, scenario, time_s=_GEOMETRY_TIME_S)
+            cache[name, solver] = scenario, MeasurementModel.from_scenario(scenario), literal
+        return cache[name, solver]
+
+    return solve
+
+
+@pytest.mark.parametrize(
+    "name, solver",
+    [
+        ("camera", "snopt"),
+        ("camera", "ipopt"),
+        ("sunlit", "snopt"),
+        pytest.param("sunlit", "ipopt", marks=pytest.mark.slow),
+    ],
+)
+def test_the_literal_full_block_plan_covariance_is_the_independent_propagation(literal_geometry, name, solver):
+    scenario, model, dut = literal_geometry(name, solver)
+    assert dut.status == SolverStatus.CONVERGED and dut.solver == solver
+    assert dut.plan.start_time_s == _GEOMETRY_TIME_S
+    expected = numpy_propagation(model, _GEOMETRY_BLOCKS, dut.plan.states[1:, :3], _GEOMETRY_TIME_S, 60.0, 1e-6, 0.05)
+    # The literal's raw km^2 rows meet their equality to the solver's tolerance on the unscaled rows:
+    # 4e-8 relative at worst (SNOPT), 1e-11 (IPOPT).
+    np.testing.assert_allclose(dut.covariance_trace_km2, expected, rtol=1e-6)
+    program = InspectionMpcProgram(scenario.plant, model, 1e-6, scenario.mpc, 60.0)
+    # J* is eq. 22 plus the soft bound's S Gamma_f rho_s sigma at its own plan.
+    np.testing.assert_allclose(dut.value, program.check.cost(_GEOMETRY_BLOCKS, dut.plan), rtol=1e-6)
+    violations = program.check.violations(_GEOMETRY_STATE, _GEOMETRY_BLOCKS, dut.plan)
+    assert max(v for group, v in violations.items() if group != "terminal_covariance") < 1e-6, violations
+
+
+def test_the_literal_full_block_and_the_project_reach_the_same_optimum(literal_geometry):
+    # The gates make the problem non-convex: from the same zero-thrust guess the two formulations
+    # reach different local optima at some inputs (here the project's SNOPT one is 0.5% cheaper,
+    # and on sunlit the literal SNOPT stops 3.8e-5 short of a point the project's SNOPT finds from
+    # it), so J* is compared where both reach one: camera, IPOPT, where the two agree to ~4e-12.
+    scenario, model, literal = literal_geometry("camera", "ipopt")
+    for solver, guess in (("ipopt", None), ("snopt", literal.plan)):
+        params = dataclasses.replace(scenario.mpc, solver=solver)
+        program = InspectionMpcProgram(scenario.plant, model, 1e-6, params, 60.0)
+        dut = program.solve(_GEOMETRY_STATE, _GEOMETRY_BLOCKS, guess, time_s=_GEOMETRY_TIME_S)
+        assert dut.status == literal.status == SolverStatus.CONVERGED
+        assert abs(dut.value - literal.value) <= 1e-8 * abs(literal.value), solver
+        np.testing.assert_allclose(dut.plan.thrust_N[0], literal.plan.thrust_N[0], atol=_THRUST_TOLERANCE_N)
