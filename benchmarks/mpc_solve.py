@@ -43,7 +43,7 @@ from drake_inspect.measurement_model import MeasurementModel
 from drake_inspect.mpc_program import ConstraintCheck, InspectionMpcProgram, MpcPlan, MpcSolution, SolverStatus
 from drake_inspect.progress import ProgressBar
 from drake_inspect.reference_mpc import solve_literal_transcription
-from drake_inspect.scenario import Scenario
+from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.target import cube_face_points
 
 SOLVERS = ("snopt", "ipopt")
@@ -65,6 +65,17 @@ SAFETY_VARIANTS = {
     "between_samples_4": {"keep_out_between_samples": 4},
     "between_samples_4_passive_300s": {"keep_out_between_samples": 4, "passive_safety_horizon_s": 300.0},
 }
+#: The geometry section (issue 9): its scenarios, the point counts of its growth series (8: the cube's
+#: corners; more: cube_face_points) and its targets.
+SCENARIOS = Path(__file__).resolve().parents[1] / "sims" / "scenarios"
+GEOMETRY_SCENARIOS = ("camera", "sunlit")
+GEOMETRY_POINT_COUNTS = (8, 26, 98)
+MIN_GEOMETRY_CONVERGED_SHARE = 0.98
+MAX_GEOMETRY_MEDIAN_SOLVE_MS = 25.0
+MIN_GEOMETRY_SPEEDUP = 40.0
+MAX_GEOMETRY_POINT_RATIO = 12.0
+#: Sections of the benchmark: "paper" (Table 1's scenario, the sections above) and "geometry".
+SECTIONS = ("paper", "geometry")
 #: End of the paper run's approach, s: from here on the agent holds station near r_min, where
 #: the zero-thrust guess is itself close to the optimum (the optimal thrust is ~0.01 N).
 APPROACH_END_S = 600.0
@@ -82,12 +93,22 @@ class Budget:
     closed_loop_repeats: int  # runs of each project closed loop (the machine is noisy)
     horizons: tuple[int, ...] = HORIZONS
     point_counts: tuple[int, ...] = POINT_COUNTS
+    # The geometry section: closed-loop steps of camera.yaml and sunlit.yaml (None: their one orbit),
+    # states of the project's SNOPT loop the literal solves, and the point-growth runs.
+    geometry_steps: int | None = None
+    geometry_literal_steps: int = 8
+    geometry_point_steps: int = 10
+    geometry_point_counts: tuple[int, ...] = GEOMETRY_POINT_COUNTS
 
 
 # The literal program at 512 points (12k variables) did not finish one IPOPT solve in six minutes; its
 # solve time grows faster than linearly in N, so N = 64 is left out too.
 FULL = Budget(None, 10, 1, (8, 64), (8, 16, 32), 5)
-QUICK = Budget(6, 4, 1, (8, 64), (8, 16), 2)
+# 98 face points are left to the full run: with the full-block program one solve took minutes.
+QUICK = Budget(
+    6, 4, 1, (8, 64), (8, 16), 2, geometry_steps=4, geometry_literal_steps=2, geometry_point_steps=2,
+    geometry_point_counts=(8, 26),
+)  # fmt: skip
 
 
 def cpu_name() -> str:
@@ -543,8 +564,185 @@ def point_scaling(scenario: Scenario, budget: Budget) -> dict:
     return {name: growth_summary(series, "points", call_time[name]) for name, series in out.items()}
 
 
+# ------------------------------------------------------------------- geometry
+def geometry_scenario(name: str, steps: int | None) -> Scenario:
+    """sims/scenarios/NAME.yaml, cut to ``steps`` MPC steps (None: as written, one orbit)."""
+    scenario = load_scenario(SCENARIOS / f"{name}.yaml")
+    if steps is not None:
+        scenario.duration_orbits = steps * scenario.time_step_s / scenario.plant.orbital_period_s
+    return scenario
+
+
+def spread_steps(count: int, steps: int) -> list[int]:
+    """``count`` step indices spread over ``steps``: the middle of each of ``count`` equal parts."""
+    return sorted({int((i + 0.5) * steps / count) for i in range(min(count, steps))})
+
+
+def geometry_closed_loop(scenario: Scenario, solver: str):
+    """The project's closed loop (run_closed_loop) with ``solver``: (report row, run)."""
+    run = run_closed_loop(dataclasses.replace(scenario, mpc=dataclasses.replace(scenario.mpc, solver=solver)))
+    summary = run.summary()
+    row = stats(run.solve_time_s, run.iterations)
+    converged = int(np.count_nonzero(run.solver_status == SolverStatus.CONVERGED))
+    row.update(
+        status_counts=status_counts(run.solver_status),
+        converged_share=converged / len(run.solver_status),
+        samples_inside_r_min=run.samples_inside_r_min,
+        min_distance_at_samples_km=summary["min_distance_at_samples_km"],
+        plan_source_counts=summary["plan_source_counts"],
+        points_never_seen=summary["points_never_seen"],
+        closed_loop_wall_s=run.wall_time_s,
+    )
+    return row, run
+
+
+def comparison_summary(differences: list[float]) -> dict:
+    return {
+        "steps_both_converged": len(differences),
+        "max_relative_difference": float(max(differences, default=np.nan)),
+        "median_relative_difference": float(np.median(differences)) if differences else float("nan"),
+    }
+
+
+def geometry_literal(scenario: Scenario, run, budget: Budget) -> dict:
+    """The literal full-block transcription at states of the project's SNOPT closed loop ``run``.
+
+    At ``budget.geometry_literal_steps`` of its steps, spread over the run, the
+    literal solves (x, P, t_i) as the controller saw them, with each solver;
+    timed per step with its build (the program is new at every call) and
+    solve alone.  J*: the literal states eqs. 22-33 only, so it is compared
+    with the project's program on that same problem (no between-sample or
+    passive-safety rows), solved with SNOPT on the same inputs, from the same
+    zero-thrust guess ("cold") and from the literal's own plan: the gates make
+    the problem non-convex, so from one guess the two can reach different
+    local optima, and from the literal's plan the comparison is of one optimum.
+    """
+    steps = spread_steps(budget.geometry_literal_steps, len(run.times_s))
+    paper_problem = {"keep_out_between_samples": 0, "passive_safety_horizon_s": 0.0}
+    project = make_program(scenario, "snopt", **paper_problem)
+    inputs = [(run.navigation_states[i], vector_to_blocks(run.covariance_km2[i]), float(run.times_s[i])) for i in steps]
+    cold = [project.solve(state, blocks, time_s=t) for state, blocks, t in inputs]
+    out = {
+        "steps": steps,
+        "project_snopt_loop_median_ms_at_these_steps": 1e3 * float(np.median(run.solve_time_s[steps])),
+    }
+    for solver in SOLVERS:
+        params = dataclasses.replace(scenario.mpc, solver=solver, **paper_problem)
+        solutions, calls, differences, same_optimum = [], [], [], []
+        for (state, blocks, t), project_cold in zip(inputs, cold):
+            start = time.perf_counter()
+            literal = solve_literal_transcription(state, blocks, scenario, params, time_s=t)
+            calls.append(time.perf_counter() - start)
+            solutions.append(literal)
+            if literal.status != SolverStatus.CONVERGED:
+                continue
+            if project_cold.status == SolverStatus.CONVERGED:
+                differences.append(relative_difference(literal.value, project_cold.value))
+            from_literal = project.solve(state, blocks, literal.plan, time_s=t)
+            if from_literal.status == SolverStatus.CONVERGED:
+                same_optimum.append(relative_difference(literal.value, from_literal.value))
+        row = stats([s.solve_time_s for s in solutions], [s.iterations for s in solutions])
+        row.update(
+            per_step_with_build=stats(calls, [s.iterations for s in solutions]),
+            status_counts=status_counts([s.status for s in solutions]),
+            value_comparison={
+                "project_snopt_cold": comparison_summary(differences),
+                "project_snopt_from_literal_plan": comparison_summary(same_optimum),
+            },
+        )
+        out[solver] = row
+    out["project_snopt_cold_status_counts"] = status_counts([s.status for s in cold])
+    return out
+
+
+def point_target(scenario: Scenario, count: int) -> Scenario:
+    """``scenario`` on the cube's corners (count 8) or ``count`` face points, with Gamma_f and R scaled by a/8.
+
+    As in :func:`point_scaling`: the terminal bound and the thrust weight per point stay Table 1's.
+    """
+    target = dataclasses.replace(
+        scenario.target, points="corners" if count == 8 else "face_points", num_face_points=count
+    )
+    mpc = dataclasses.replace(
+        scenario.mpc,
+        solver="snopt",
+        terminal_covariance_trace_km2=scenario.mpc.terminal_covariance_trace_km2 * count / 8,
+        control_weight_per_kN2=scenario.mpc.control_weight_per_kN2 * count / 8,
+    )
+    return dataclasses.replace(scenario, target=target, mpc=mpc)
+
+
+def geometry_point_growth(budget: Budget, bar: ProgressBar) -> dict:
+    """The project's SNOPT closed loop on camera.yaml, ``budget.geometry_point_steps`` steps, per point count."""
+    base = geometry_scenario("camera", budget.geometry_point_steps)
+    rows = []
+    for count in budget.geometry_point_counts:
+        row, _ = geometry_closed_loop(point_target(base, count), "snopt")
+        row["points"] = count
+        rows.append(row)
+        bar.update()
+    out = growth_summary(rows, "points")
+    times = {row["points"]: row["median_ms"] for row in rows}
+    out["median_ratio_98_to_8"] = times[98] / times[8] if {8, 98} <= set(times) else float("nan")
+    return out
+
+
+def geometry_section(budget: Budget, bar: ProgressBar) -> dict:
+    """camera.yaml and sunlit.yaml: the project's closed loops, the literal at their states, point growth."""
+    out = {}
+    for name in GEOMETRY_SCENARIOS:
+        scenario = geometry_scenario(name, budget.geometry_steps)
+        project, runs = {}, {}
+        for solver in SOLVERS:
+            project[solver], runs[solver] = geometry_closed_loop(scenario, solver)
+            bar.update()
+        out[name] = {"project": project, "literal": geometry_literal(scenario, runs["snopt"], budget)}
+        bar.update()
+    out["point_growth"] = geometry_point_growth(budget, bar)
+    return out
+
+
+def geometry_progress_units(budget: Budget) -> int:
+    return len(GEOMETRY_SCENARIOS) * (len(SOLVERS) + 1) + len(budget.geometry_point_counts)
+
+
 # --------------------------------------------------------------------- report
 def targets(report: dict) -> dict:
+    """Each target's value and bound, and in "held" whether it holds (None: not measured in this run)."""
+    out = {"held": {}}
+    for present, section_targets in (("closed_loop", paper_targets), ("geometry", geometry_targets)):
+        if present in report:
+            found = section_targets(report)
+            out["held"].update(found.pop("held"))
+            out.update(found)
+    return out
+
+
+def geometry_targets(report: dict) -> dict:
+    geometry, out, held = report["geometry"], {}, {}
+    for name in GEOMETRY_SCENARIOS:
+        project = geometry[name]["project"]["snopt"]
+        speedup = geometry[name]["literal"]["ipopt"]["median_ms"] / project["median_ms"]
+        checks = {
+            "converged_share_snopt": (project["converged_share"], f">= {MIN_GEOMETRY_CONVERGED_SHARE}"),
+            "samples_inside_r_min_snopt": (project["samples_inside_r_min"], "== 0"),
+            "median_solve_ms_snopt": (project["median_ms"], f"<= {MAX_GEOMETRY_MEDIAN_SOLVE_MS}"),
+            "speedup_project_snopt_vs_literal_ipopt": (speedup, f">= {MIN_GEOMETRY_SPEEDUP}"),
+        }
+        for key, (value, target) in checks.items():
+            out[f"geometry_{name}_{key}"] = {"value": value, "target": target}
+        held[f"geometry_{name}_converged_share"] = project["converged_share"] >= MIN_GEOMETRY_CONVERGED_SHARE
+        held[f"geometry_{name}_none_inside_r_min"] = project["samples_inside_r_min"] == 0
+        held[f"geometry_{name}_median_solve"] = project["median_ms"] <= MAX_GEOMETRY_MEDIAN_SOLVE_MS
+        held[f"geometry_{name}_speedup"] = speedup >= MIN_GEOMETRY_SPEEDUP
+    ratio = geometry["point_growth"]["median_ratio_98_to_8"]
+    out["geometry_point_ratio_98_to_8_snopt"] = {"value": ratio, "target": f"<= {MAX_GEOMETRY_POINT_RATIO}"}
+    held["geometry_point_ratio_98_to_8"] = None if np.isnan(ratio) else bool(ratio <= MAX_GEOMETRY_POINT_RATIO)
+    out["held"] = held
+    return out
+
+
+def paper_targets(report: dict) -> dict:
     project, literal = report["closed_loop"]["project"], report["closed_loop"]["literal"]
     comparison = literal["ipopt"]["value_comparison"]["project_snopt"]
     accuracy = report["reference_accuracy"]
@@ -605,6 +803,58 @@ def targets(report: dict) -> dict:
 def print_table(report: dict) -> None:
     m = report["machine"]
     print(f"\nCPU: {m['cpu']} ({m['cpus']} cpus), load average {m['load_average_start']} -> {m['load_average_end']}")
+    if "closed_loop" in report:
+        print_paper(report)
+    if "geometry" in report:
+        print_geometry(report["geometry"])
+    for name, t in report["targets"].items():
+        if name != "held":
+            print(f"  {name}: {t['value']:.3g} (target {t['target']})")
+    words = {True: "held", False: "MISSED", None: "not measured"}
+    print("targets: " + ", ".join(f"{k} {words[v]}" for k, v in report["targets"]["held"].items()))
+
+
+def print_geometry(geometry: dict) -> None:
+    header = (
+        f"{'geometry closed loop':<24}{'median ms':>10}{'p90 ms':>10}{'max ms':>10}{'its':>6}  status 1   inside r_min"
+    )
+    print("\n" + header + "\n" + "-" * len(header))
+    for name in GEOMETRY_SCENARIOS:
+        for solver, r in geometry[name]["project"].items():
+            print(
+                f"{name + ' project ' + solver:<24}{r['median_ms']:>10.1f}{r['p90_ms']:>10.1f}{r['max_ms']:>10.1f}"
+                f"{r['median_iterations']:>6.0f}  {r['converged_share']:>6.0%} of {r['steps']:<3}"
+                f" {r['samples_inside_r_min']}"
+            )
+    for name in GEOMETRY_SCENARIOS:
+        literal = geometry[name]["literal"]
+        print(
+            f"{name} literal at {len(literal['steps'])} steps {literal['steps']} of the project snopt loop "
+            f"(its median there {literal['project_snopt_loop_median_ms_at_these_steps']:.1f} ms):"
+        )
+        for solver in SOLVERS:
+            r, built = literal[solver], literal[solver]["per_step_with_build"]
+            cold = r["value_comparison"]["project_snopt_cold"]
+            warm = r["value_comparison"]["project_snopt_from_literal_plan"]
+            print(
+                f"  {solver}: solve median / p90 / max {r['median_ms']:.0f} / {r['p90_ms']:.0f} / {r['max_ms']:.0f}"
+                " ms, "
+                f"build + solve {built['median_ms']:.0f} / {built['p90_ms']:.0f} / {built['max_ms']:.0f} ms, "
+                f"{r['median_iterations']:.0f} its, status 1 at {r['status_counts']['CONVERGED']}/{r['steps']}; "
+                f"J* vs project snopt cold: max rel {cold['max_relative_difference']:.1e} "
+                f"(median {cold['median_relative_difference']:.1e}) over {cold['steps_both_converged']}; "
+                f"from the literal's plan: max rel {warm['max_relative_difference']:.1e} "
+                f"over {warm['steps_both_converged']}"
+            )
+    growth = geometry["point_growth"]
+    cells = ", ".join(
+        f"a={row['points']}: {row['median_ms']:.0f} ms ({row['converged_share']:.0%} status 1)"
+        for row in growth["rows"]
+    )
+    print(f"points, camera project snopt, median solve per step: {cells}; 98/8 x{growth['median_ratio_98_to_8']:.1f}")
+
+
+def print_paper(report: dict) -> None:
     header = f"{'closed loop':<22}{'median ms':>10}{'p90 ms':>9}{'max ms':>9}{'its':>6}{'wall s':>8}  converged/steps"
     print(header + "\n" + "-" * len(header))
     for formulation in ("project", "literal"):
@@ -688,14 +938,16 @@ def print_table(report: dict) -> None:
             f"{1e3 * r['min_distance_continuous_km']:.2f} m; "
             f"delta-v {r['total_delta_v_m_s']:.2f} m/s; status {r['status_counts']}; plans {r['plan_source_counts']}"
         )
-    for name, t in report["targets"].items():
-        if name != "held":
-            print(f"  {name}: {t['value']:.3g} (target {t['target']})")
-    print("targets: " + ", ".join(f"{k} {'held' if v else 'MISSED'}" for k, v in report["targets"]["held"].items()))
 
 
-def run_benchmark(scenario: Scenario, budget: Budget) -> dict:
-    """Every measurement of the module docstring, and the targets; JSON-ready (times in ms, s)."""
+def run_benchmark(scenario: Scenario, budget: Budget, sections: tuple[str, ...] = SECTIONS) -> dict:
+    """Every measurement of the module docstring in ``sections``, and the targets; JSON-ready (times in ms, s).
+
+    ``scenario`` is the paper section's; the geometry section reads its own from sims/scenarios.
+    """
+    unknown = set(sections) - set(SECTIONS)
+    if unknown or not sections:
+        raise ValueError(f"sections must be a non-empty subset of {SECTIONS}, got {sections}")
     report = {
         "machine": {
             "cpu": cpu_name(),
@@ -705,27 +957,32 @@ def run_benchmark(scenario: Scenario, budget: Budget) -> dict:
             "drake": version("drake"),
         },
         "budget": dataclasses.asdict(budget),
+        "sections": list(sections),
     }
     start = time.perf_counter()
-    report["scenario_min_distance_km"] = scenario.mpc.min_distance_km
-    bar = ProgressBar(7, "benchmark sections")
-    project = project_closed_loops(scenario, budget)
-    bar.update()
-    report["closed_loop"] = {"project": project, "literal": literal_closed_loops(scenario, budget)}
-    bar.update()
-    report["reference_accuracy"] = reference_accuracy(scenario, project, budget)
-    bar.update()
-    report["cold_versus_warm"] = cold_versus_warm(scenario, project)
-    bar.update()
-    report["horizon_scaling"] = horizon_scaling(scenario, budget, project)
-    bar.update()
-    report["point_scaling"] = point_scaling(scenario, budget)
-    bar.update()
-    report["safety"] = safety_features(scenario, budget)
-    bar.update()
+    paper = "paper" in sections
+    bar = ProgressBar(7 * paper + geometry_progress_units(budget) * ("geometry" in sections), "benchmark sections")
+    if paper:
+        report["scenario_min_distance_km"] = scenario.mpc.min_distance_km
+        project = project_closed_loops(scenario, budget)
+        bar.update()
+        report["closed_loop"] = {"project": project, "literal": literal_closed_loops(scenario, budget)}
+        bar.update()
+        report["reference_accuracy"] = reference_accuracy(scenario, project, budget)
+        bar.update()
+        report["cold_versus_warm"] = cold_versus_warm(scenario, project)
+        bar.update()
+        report["horizon_scaling"] = horizon_scaling(scenario, budget, project)
+        bar.update()
+        report["point_scaling"] = point_scaling(scenario, budget)
+        bar.update()
+        report["safety"] = safety_features(scenario, budget)
+        bar.update()
+        for r in project.values():
+            del r["_run"]
+    if "geometry" in sections:
+        report["geometry"] = geometry_section(budget, bar)
     bar.close()
-    for r in project.values():
-        del r["_run"]
     report["targets"] = targets(report)
     report["machine"]["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
     report["benchmark_wall_s"] = time.perf_counter() - start
@@ -736,11 +993,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--output-dir", type=Path, default=Path("output/benchmarks"))
     parser.add_argument("--quick", action="store_true", help="smoke run: fewer steps, smaller literal problems")
+    parser.add_argument(
+        "--sections", nargs="+", choices=SECTIONS, default=list(SECTIONS), help="which sections to run (default all)"
+    )
     args = parser.parse_args(argv)
     # IPOPT's iteration-limit warning would print hundreds of times (long horizons, literal steps);
     # every limit is counted in the report's status_counts instead.
     logging.getLogger("drake").setLevel(logging.ERROR)
-    report = run_benchmark(Scenario(), QUICK if args.quick else FULL)
+    report = run_benchmark(Scenario(), QUICK if args.quick else FULL, tuple(args.sections))
     report["quick"] = args.quick
     args.output_dir.mkdir(parents=True, exist_ok=True)
     path = args.output_dir / "bench.json"
