@@ -15,11 +15,19 @@ One run, one machine, so every target is a ratio measured in the same run:
   from station keeping) and with the number of points;
 * the safety features on the paper run: keep-out between samples (K = 4)
   and passive safety against the paper's samples-only problem (K = 0), and
-  the cost of re-checking the fallback at every step.
+  the cost of re-checking the fallback at every step;
+* geometry (issue 9): camera.yaml and sunlit.yaml (8 corners, N = 8), the
+  project's closed loop with SNOPT and IPOPT; the literal full-block
+  transcription with both solvers at states of the project's SNOPT loop
+  (spread over the run), its J* against the project's program on the same
+  problem; growth of the project's SNOPT loop with 8 corners, 26 and 98 face
+  points on camera.yaml.
 
-Writes ``bench.json`` into ``--output-dir`` and prints a table; about five
-minutes on two cores.  ``--quick`` is a smoke run (six literal steps, four
-steps per horizon and point count, the literal program up to N = 16).
+Writes ``bench.json`` into ``--output-dir`` and prints a table.  The paper
+sections take about five minutes on two cores; ``--sections`` picks paper,
+geometry or both.  ``--quick`` is a smoke run (six literal steps, four
+steps per horizon and point count, the literal program up to N = 16; four
+geometry steps, the literal at two of them, 8 and 26 points over two steps).
 """
 
 import argparse
@@ -99,6 +107,7 @@ class Budget:
     geometry_literal_steps: int = 8
     geometry_point_steps: int = 10
     geometry_point_counts: tuple[int, ...] = GEOMETRY_POINT_COUNTS
+    geometry_solvers: tuple[str, ...] = SOLVERS  # of the closed loops and the literal (SNOPT's loop is always run)
 
 
 # The literal program at 512 points (12k variables) did not finish one IPOPT solve in six minutes; its
@@ -574,8 +583,9 @@ def geometry_scenario(name: str, steps: int | None) -> Scenario:
 
 
 def spread_steps(count: int, steps: int) -> list[int]:
-    """``count`` step indices spread over ``steps``: the middle of each of ``count`` equal parts."""
-    return sorted({int((i + 0.5) * steps / count) for i in range(min(count, steps))})
+    """``count`` step indices spread over ``steps``: the middle of each of ``count`` equal parts (all, if fewer)."""
+    count = min(count, steps)
+    return [int((i + 0.5) * steps / count) for i in range(count)]
 
 
 def geometry_closed_loop(scenario: Scenario, solver: str):
@@ -626,7 +636,7 @@ def geometry_literal(scenario: Scenario, run, budget: Budget) -> dict:
         "steps": steps,
         "project_snopt_loop_median_ms_at_these_steps": 1e3 * float(np.median(run.solve_time_s[steps])),
     }
-    for solver in SOLVERS:
+    for solver in budget.geometry_solvers:
         params = dataclasses.replace(scenario.mpc, solver=solver, **paper_problem)
         solutions, calls, differences, same_optimum = [], [], [], []
         for (state, blocks, t), project_cold in zip(inputs, cold):
@@ -693,7 +703,7 @@ def geometry_section(budget: Budget, bar: ProgressBar) -> dict:
     for name in GEOMETRY_SCENARIOS:
         scenario = geometry_scenario(name, budget.geometry_steps)
         project, runs = {}, {}
-        for solver in SOLVERS:
+        for solver in dict.fromkeys(("snopt",) + tuple(budget.geometry_solvers)):
             project[solver], runs[solver] = geometry_closed_loop(scenario, solver)
             bar.update()
         out[name] = {"project": project, "literal": geometry_literal(scenario, runs["snopt"], budget)}
@@ -703,7 +713,8 @@ def geometry_section(budget: Budget, bar: ProgressBar) -> dict:
 
 
 def geometry_progress_units(budget: Budget) -> int:
-    return len(GEOMETRY_SCENARIOS) * (len(SOLVERS) + 1) + len(budget.geometry_point_counts)
+    loops = len(set(("snopt",) + tuple(budget.geometry_solvers)))
+    return len(GEOMETRY_SCENARIOS) * (loops + 1) + len(budget.geometry_point_counts)
 
 
 # --------------------------------------------------------------------- report
@@ -721,8 +732,8 @@ def targets(report: dict) -> dict:
 def geometry_targets(report: dict) -> dict:
     geometry, out, held = report["geometry"], {}, {}
     for name in GEOMETRY_SCENARIOS:
-        project = geometry[name]["project"]["snopt"]
-        speedup = geometry[name]["literal"]["ipopt"]["median_ms"] / project["median_ms"]
+        project, literal = geometry[name]["project"]["snopt"], geometry[name]["literal"]
+        speedup = literal["ipopt"]["median_ms"] / project["median_ms"] if "ipopt" in literal else float("nan")
         checks = {
             "converged_share_snopt": (project["converged_share"], f">= {MIN_GEOMETRY_CONVERGED_SHARE}"),
             "samples_inside_r_min_snopt": (project["samples_inside_r_min"], "== 0"),
@@ -734,7 +745,7 @@ def geometry_targets(report: dict) -> dict:
         held[f"geometry_{name}_converged_share"] = project["converged_share"] >= MIN_GEOMETRY_CONVERGED_SHARE
         held[f"geometry_{name}_none_inside_r_min"] = project["samples_inside_r_min"] == 0
         held[f"geometry_{name}_median_solve"] = project["median_ms"] <= MAX_GEOMETRY_MEDIAN_SOLVE_MS
-        held[f"geometry_{name}_speedup"] = speedup >= MIN_GEOMETRY_SPEEDUP
+        held[f"geometry_{name}_speedup"] = None if np.isnan(speedup) else bool(speedup >= MIN_GEOMETRY_SPEEDUP)
     ratio = geometry["point_growth"]["median_ratio_98_to_8"]
     out["geometry_point_ratio_98_to_8_snopt"] = {"value": ratio, "target": f"<= {MAX_GEOMETRY_POINT_RATIO}"}
     held["geometry_point_ratio_98_to_8"] = None if np.isnan(ratio) else bool(ratio <= MAX_GEOMETRY_POINT_RATIO)
@@ -832,7 +843,7 @@ def print_geometry(geometry: dict) -> None:
             f"{name} literal at {len(literal['steps'])} steps {literal['steps']} of the project snopt loop "
             f"(its median there {literal['project_snopt_loop_median_ms_at_these_steps']:.1f} ms):"
         )
-        for solver in SOLVERS:
+        for solver in (s for s in SOLVERS if s in literal):
             r, built = literal[solver], literal[solver]["per_step_with_build"]
             cold = r["value_comparison"]["project_snopt_cold"]
             warm = r["value_comparison"]["project_snopt_from_literal_plan"]

@@ -1,21 +1,21 @@
-"""Full 3x3 covariance blocks per point for the MPC, where the eigenvalue channels are not exact.
+"""Full 3x3 covariance blocks per point, where the eigenvalue channels are not exact.
 
 Anisotropic noise, visibility gates and a tumbling target break the channel
 reduction (eigenvectors no longer stay put and points no longer share one
-history), so the program carries every point's block at every stage.  Each
-block is stored by its upper triangle, divided by a scale c_{k,j} (the guess's
-tr(P_{k,j}) / 3, set at every solve), so the variables are O(1) although the
-covariance spans eight orders of magnitude.  The covariance map of stage k,
+history), so every point's block is propagated.  The covariance map of stage k,
 
     P-_{k,j} = A_theta P_{k,j} A_theta^T + W,
     P_{k+1,j} = P- - gamma_j P- (gamma_j P- + V_j)^-1 P-   (kalman.weighted_update),
 
 with V_j(r_{k+1}) and the smooth gamma_j(r_{k+1}) of the
-:class:`~drake_inspect.measurement_model.MeasurementModel` at t_{k+1}, is one
-Python constraint per stage, with the analytic Jacobian
+:class:`~drake_inspect.measurement_model.MeasurementModel` at t_{k+1}, is
+evaluated by :func:`propagate_blocks`, the numpy reference
+(:class:`~drake_inspect.mpc_program.ConstraintCheck` and the guesses), and
+stated as constraints by :class:`FullBlockRows`, the literal transcription's
+rows: each block's upper triangle a decision variable (km^2), one Python
+constraint per stage with the analytic Jacobian
 dP+ = G^T dP- G - d gamma X^T V X + gamma X^T dV X, X = (gamma P- + V)^-1 P-,
-G = I - gamma X.  The program is built once; each solve updates the scales,
-the target's pose and the sun per stage, and the prior blocks.
+G = I - gamma X.
 """
 
 import numpy as np
@@ -79,12 +79,11 @@ def propagate_blocks(
 
 
 class FullBlockRows:
-    """The covariance rows, cost terms and terminal row of the program on full blocks.
+    """Every point's block as decision variables and eq. 32 as one equality row per stage: the literal's covariance.
 
-    The scales c_{k,j} are 1 until :meth:`update` sets them: the variables are
-    then the blocks' entries in km^2, unscaled, as the literal transcription
-    (:mod:`~drake_inspect.reference_mpc`) uses them (:meth:`place` and
-    :meth:`fix_prior` instead of :meth:`update`).
+    The variables are the blocks' upper triangles in km^2, unscaled, as the
+    literal transcription (:mod:`~drake_inspect.reference_mpc`) states them;
+    the stage map is the module docstring's, its Jacobian analytic.
 
     Args:
         model: the measurement model (noise, smooth gates, target).
@@ -111,8 +110,7 @@ class FullBlockRows:
         self._rotation = target.step_rotation(time_step_s) if target.tumbling else None
         a = model.num_points
         self._a = a
-        self._scale = np.ones((horizon_steps + 1, a))
-        self._geometry = [model.geometry(k * time_step_s) for k in range(horizon_steps + 1)]
+        self.place(0.0)
         # Jacobian positions of d residual_{j,e} / d z_k[j, e'] (a, 6, 6) and of d / d z_{k+1}[j, e] (a, 6).
         point, out, into = np.meshgrid(np.arange(a), np.arange(6), np.arange(6), indexing="ij")
         self._current_entries = ((6 * point + out).reshape(-1), (3 + 6 * point + into).reshape(-1))
@@ -120,7 +118,7 @@ class FullBlockRows:
         self._following_entries = (entries, 3 + 6 * a + entries)
 
     def add(self, prog: MathematicalProgram, positions: np.ndarray) -> np.ndarray:
-        """Adds the block variables (N+1, a, 6) and the N stage rows on ``positions`` (N+1, 3 km variables)."""
+        """Adds the block variables z (N+1, a, 6) km^2 and the N stage rows on ``positions`` (N+1, 3 km variables)."""
         N, a = self._N, self._a
         z = prog.NewContinuousVariables((N + 1) * a * 6, "P").reshape(N + 1, a, 6)
         self.variables = z
@@ -140,29 +138,9 @@ class FullBlockRows:
         self._geometry = [self.model.geometry(start_time_s + k * self._dt) for k in range(self._N + 1)]
 
     def fix_prior(self, blocks: np.ndarray) -> None:
-        """Gamma_0 = P(t_i), (a, 3, 3) km^2, in the variables' scale (the current scales c_{0,j})."""
-        first = (to_upper(np.asarray(blocks, dtype=float).reshape(-1, 3, 3)) / self._scale[0][:, None]).reshape(-1)
+        """Gamma_0 = P(t_i), (a, 3, 3) km^2."""
+        first = to_upper(np.asarray(blocks, dtype=float).reshape(-1, 3, 3)).reshape(-1)
         self._prior.evaluator().set_bounds(first, first)
-
-    def update(self, start_time_s: float, blocks: np.ndarray, guess_positions_km: np.ndarray) -> np.ndarray:
-        """Sets the prior, per-stage pose and sun, and the scales from the guess; returns its (N+1, a, 6)."""
-        self.place(start_time_s)
-        guess = propagate_blocks(
-            self.model, blocks, guess_positions_km[1:], start_time_s, self._dt, self._w, self._smoothing
-        )
-        self._scale = np.trace(guess, axis1=2, axis2=3) / 3.0
-        self.fix_prior(blocks)
-        return to_upper(guess) / self._scale[:, :, None]
-
-    def trace_coefficients(self) -> np.ndarray:
-        """(N+1, a, 6): tr(Gamma_{k,j}) = coefficients . variables, km^2 per unit of a variable."""
-        coefficients = np.zeros((self._N + 1, self._a, 6))
-        coefficients[:, :, DIAGONAL] = self._scale[:, :, None]
-        return coefficients
-
-    def blocks(self, values: np.ndarray) -> np.ndarray:
-        """(N+1, a, 3, 3) km^2 from the variables' values (N+1, a, 6)."""
-        return from_upper(values * self._scale[:, :, None])
 
     def _stage(self, k: int):
         def residual(x):
@@ -174,27 +152,26 @@ class FullBlockRows:
         return residual
 
     def stage_residual(self, k: int, x: np.ndarray, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        """(z_{k+1} - F(z_k, r_{k+1}) / c_{k+1}) for x = [r_{k+1}, z_k, z_{k+1}], and its Jacobian (6a, 3 + 12a)."""
+        """z_{k+1} - F(z_k, r_{k+1}) for x = [r_{k+1}, z_k, z_{k+1}], and its Jacobian (6a, 3 + 12a)."""
         a = self._a
         r = x[:3]
         current = x[3 : 3 + 6 * a].reshape(a, 6)
         following = x[3 + 6 * a :].reshape(a, 6)
-        scale, next_scale = self._scale[k], self._scale[k + 1]
         geometry = self._geometry[k + 1]
-        prior = predict(from_upper(current) * scale[:, None, None], self._w, self._rotation)
+        prior = predict(from_upper(current), self._w, self._rotation)
         noise = self.model.noise_covariance(r, geometry.points)
         weight, weight_gradient = self.model.visibility_weight_gradient(r, geometry, self._smoothing)
         X = np.linalg.solve(weight[:, None, None] * prior + noise, prior)
         posterior = prior - weight[:, None, None] * (prior @ X)
-        residual = (following - to_upper(posterior) / next_scale[:, None]).reshape(-1)
+        residual = (following - to_upper(posterior)).reshape(-1)
         if not with_jacobian:
             return residual, None
         XT = X.swapaxes(1, 2)
         T = (np.eye(3) - weight[:, None, None] * X).swapaxes(1, 2)
         if self._rotation is not None:
             T = T @ self._rotation
-        # d F / d z_k[e] = c_k T E_e T^T, d F / d r_i = -d gamma_i X^T V X + gamma X^T dV_i X.
-        by_entry = scale[:, None, None, None] * np.einsum("jab,ebc,jdc->jead", T, _BASIS, T)
+        # d F / d z_k[e] = T E_e T^T, d F / d r_i = -d gamma_i X^T V X + gamma X^T dV_i X.
+        by_entry = np.einsum("jab,ebc,jdc->jead", T, _BASIS, T)
         noise_gradient = self.model.noise_covariance_gradient(r, geometry.points)
         by_position = -np.einsum("ji,jab->jabi", weight_gradient, XT @ noise @ X) + weight[
             :, None, None, None
@@ -202,9 +179,9 @@ class FullBlockRows:
         by_entry = by_entry[:, :, _ROWS, _COLUMNS]  # (a, e_in, e_out)
         by_position = by_position[:, _ROWS, _COLUMNS, :]  # (a, e_out, i)
         jacobian = np.zeros((6 * a, 3 + 12 * a))
-        jacobian[:, :3] = -(by_position / next_scale[:, None, None]).reshape(6 * a, 3)
+        jacobian[:, :3] = -by_position.reshape(6 * a, 3)
         rows, columns = self._current_entries
-        jacobian[rows, columns] = (-by_entry.swapaxes(1, 2) / next_scale[:, None, None]).reshape(-1)
+        jacobian[rows, columns] = -by_entry.swapaxes(1, 2).reshape(-1)
         rows, columns = self._following_entries
         jacobian[rows, columns] = 1.0
         return residual, jacobian

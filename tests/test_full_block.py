@@ -24,24 +24,20 @@ def camera(**gates):
     return MeasurementModel(SensorParams(noise_model="range_bearing", self_occlusion=True, **gates))
 
 
-@pytest.mark.parametrize("scaled", [True, False], ids=["scaled", "unit_scales_literal"])
-def test_the_stage_jacobian_matches_finite_differences(scaled):
+def test_the_stage_jacobian_matches_finite_differences():
     model = MeasurementModel(
         SensorParams(noise_model="range_bearing", **EVERY_GATE), Target(1e-3, TargetParams(spin_rate_deg_s=0.2))
     )
     dut = FullBlockRows(model, 1e-6, 3, 60.0, 0.05)
     prog = MathematicalProgram()
     dut.add(prog, prog.NewContinuousVariables(4, 3))
+    dut.place(100.0)
     rng = np.random.default_rng(0)
     positions = np.array([0.01, 0.004, 0.003]) + rng.normal(0, 1e-3, (4, 3))
-    if scaled:
-        dut.update(100.0, np.tile(1e-3 * np.eye(3), (8, 1, 1)), positions)
-    else:
-        # The literal transcription's rows: the variables are the entries in km^2.
-        dut.place(100.0)
     B = rng.normal(size=(8, 3, 3))
     P = B @ B.swapaxes(1, 2) * 1e-4 + 1e-5 * np.eye(3)
-    x = np.concatenate([positions[2], (to_upper(P) / dut.trace_coefficients()[1][:, :1]).ravel(), rng.normal(size=48)])
+    # Entries in km^2 as the literal's variables hold them: P ~ 1e-5, the following block O(1e-4).
+    x = np.concatenate([positions[2], to_upper(P).ravel(), 1e-4 * rng.normal(size=48)])
     _, jacobian = dut.stage_residual(1, x, True)
     numeric = np.zeros_like(jacobian)
     for i in range(len(x)):

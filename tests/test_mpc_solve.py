@@ -29,7 +29,23 @@ SMOKE = mpc_solve.Budget(
 def short_run():
     # 0.15 orbits (833 s) reaches station keeping (t >= 600 s), where the second horizon series starts.
     scenario = dataclasses.replace(Scenario(), duration_orbits=0.15)
-    return scenario, mpc_solve.run_benchmark(scenario, SMOKE)
+    return scenario, mpc_solve.run_benchmark(scenario, SMOKE, ("paper",))
+
+
+GEOMETRY_SMOKE = dataclasses.replace(
+    SMOKE,
+    geometry_steps=2,
+    geometry_literal_steps=1,
+    geometry_point_steps=1,
+    geometry_point_counts=(8, 26),
+    # The literal with IPOPT takes 200 iterations (tens of seconds) on these states; the full run has it.
+    geometry_solvers=("snopt",),
+)
+
+
+@pytest.fixture(scope="module")
+def geometry_run():
+    return mpc_solve.run_benchmark(Scenario(), GEOMETRY_SMOKE, ("geometry",))
 
 
 @pytest.mark.slow
@@ -91,3 +107,41 @@ def test_targets_are_judged_from_the_reported_values(short_run, capsys):
     printed = capsys.readouterr().out
     assert "targets:" in printed and "horizon project_snopt_station_keeping" in printed
     assert "safety between_samples_4_snopt" in printed and "fallback re-check" in printed
+
+
+@pytest.mark.slow
+def test_the_geometry_section_runs_on_the_inputs_it_names_and_judges_its_targets(geometry_run, capsys):
+    report = geometry_run
+    json.dumps(report)
+    assert "closed_loop" not in report and report["sections"] == ["geometry"]
+    held = report["targets"]["held"]
+    for name in mpc_solve.GEOMETRY_SCENARIOS:
+        project = report["geometry"][name]["project"]
+        assert set(project) == {"snopt"}
+        snopt = project["snopt"]
+        assert snopt["steps"] == 2 == sum(snopt["status_counts"].values())
+        assert snopt["converged_share"] == snopt["status_counts"]["CONVERGED"] / 2
+        assert held[f"geometry_{name}_converged_share"] == (
+            snopt["converged_share"] >= mpc_solve.MIN_GEOMETRY_CONVERGED_SHARE
+        )
+        assert held[f"geometry_{name}_none_inside_r_min"] == (snopt["samples_inside_r_min"] == 0)
+        assert held[f"geometry_{name}_median_solve"] == (snopt["median_ms"] <= mpc_solve.MAX_GEOMETRY_MEDIAN_SOLVE_MS)
+        literal = report["geometry"][name]["literal"]
+        # One state, the middle of the two-step run; no IPOPT in this budget, so no speedup judged.
+        assert literal["steps"] == [1] and literal["snopt"]["steps"] == 1 and "ipopt" not in literal
+        assert literal["snopt"]["per_step_with_build"]["median_ms"] >= literal["snopt"]["median_ms"]
+        for comparison in literal["snopt"]["value_comparison"].values():
+            assert comparison["steps_both_converged"] <= literal["snopt"]["status_counts"]["CONVERGED"]
+        assert held[f"geometry_{name}_speedup"] is None
+    growth = report["geometry"]["point_growth"]
+    assert [row["points"] for row in growth["rows"]] == [8, 26]
+    assert all(row["steps"] == 1 for row in growth["rows"])
+    assert held["geometry_point_ratio_98_to_8"] is None
+    mpc_solve.print_table(report)
+    printed = capsys.readouterr().out
+    assert "camera project snopt" in printed and "geometry_point_ratio_98_to_8 not measured" in printed
+
+
+def test_spread_steps_take_the_middle_of_equal_parts():
+    assert mpc_solve.spread_steps(2, 93) == [23, 69]
+    assert mpc_solve.spread_steps(5, 3) == [0, 1, 2]
