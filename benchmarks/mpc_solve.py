@@ -104,7 +104,7 @@ class Budget:
     # The geometry section: closed-loop steps of camera.yaml and sunlit.yaml (None: their one orbit),
     # states of the project's SNOPT loop the literal solves, and the point-growth runs.
     geometry_steps: int | None = None
-    geometry_literal_steps: int = 8
+    geometry_literal_steps: int = 6
     geometry_point_steps: int = 10
     geometry_point_counts: tuple[int, ...] = GEOMETRY_POINT_COUNTS
     geometry_solvers: tuple[str, ...] = SOLVERS  # of the closed loops and the literal (SNOPT's loop is always run)
