@@ -444,17 +444,6 @@ def terminal_slack(terminal_trace_km2: float, params: MpcParams) -> float:
     return max(0.0, float(terminal_trace_km2) / params.terminal_covariance_trace_km2 - 1.0)
 
 
-def require_channels_exact(model: MeasurementModel, what: str) -> None:
-    """Raises ValueError unless the eigenvalue channels are exact for ``model`` (isotropic, no gate, fixed target)."""
-    if not model.channels_exact:
-        gates = [gate for gate, on in model.sensor.gates.items() if on]
-        spin = model.target.params.spin_rate_deg_s
-        raise ValueError(
-            f"{what} covers only sensor.noise_model = 'isotropic' with every gate off and "
-            f"target.spin_rate_deg_s = 0; got noise {model.sensor.noise_model!r}, gates on {gates}, spin {spin:g} deg/s"
-        )
-
-
 def _stacked_propagation(A: np.ndarray, B: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
     """(F, G) with [x_0; ...; x_N] = F x_0 + G [beta_0; ...; beta_{N-1}] for x' = A x + B beta."""
     powers = [np.eye(A.shape[0])]
