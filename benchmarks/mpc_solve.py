@@ -607,11 +607,19 @@ def geometry_closed_loop(scenario: Scenario, solver: str):
 
 
 def comparison_summary(differences: list[float]) -> dict:
+    """Of signed (J*_project - J*_literal) / |J*_literal| over the steps where both converged."""
+    magnitudes = np.abs(differences)
     return {
         "steps_both_converged": len(differences),
-        "max_relative_difference": float(max(differences, default=np.nan)),
-        "median_relative_difference": float(np.median(differences)) if differences else float("nan"),
+        "max_relative_difference": float(magnitudes.max()) if differences else float("nan"),
+        "median_relative_difference": float(np.median(magnitudes)) if differences else float("nan"),
+        # 0 where the project's optimum is nowhere cheaper than the literal's.
+        "largest_project_improvement": max(0.0, -min(differences)) if differences else float("nan"),
     }
+
+
+def signed_relative_difference(project: float, literal: float) -> float:
+    return (project - literal) / abs(literal)
 
 
 def geometry_literal(scenario: Scenario, run, budget: Budget) -> dict:
@@ -647,10 +655,10 @@ def geometry_literal(scenario: Scenario, run, budget: Budget) -> dict:
             if literal.status != SolverStatus.CONVERGED:
                 continue
             if project_cold.status == SolverStatus.CONVERGED:
-                differences.append(relative_difference(literal.value, project_cold.value))
+                differences.append(signed_relative_difference(project_cold.value, literal.value))
             from_literal = project.solve(state, blocks, literal.plan, time_s=t)
             if from_literal.status == SolverStatus.CONVERGED:
-                same_optimum.append(relative_difference(literal.value, from_literal.value))
+                same_optimum.append(signed_relative_difference(from_literal.value, literal.value))
         row = stats([s.solve_time_s for s in solutions], [s.iterations for s in solutions])
         row.update(
             per_step_with_build=stats(calls, [s.iterations for s in solutions]),
@@ -855,6 +863,7 @@ def print_geometry(geometry: dict) -> None:
                 f"J* vs project snopt cold: max rel {cold['max_relative_difference']:.1e} "
                 f"(median {cold['median_relative_difference']:.1e}) over {cold['steps_both_converged']}; "
                 f"from the literal's plan: max rel {warm['max_relative_difference']:.1e} "
+                f"(project cheaper by up to {warm['largest_project_improvement']:.1e}) "
                 f"over {warm['steps_both_converged']}"
             )
     growth = geometry["point_growth"]
