@@ -5,7 +5,8 @@ reduction (eigenvectors no longer stay put and points no longer share one
 history), so every point's block is propagated.  The covariance map of stage k,
 
     P-_{k,j} = A_theta P_{k,j} A_theta^T + W,
-    P_{k+1,j} = P- - gamma_j P- (gamma_j P- + V_j)^-1 P-   (kalman.weighted_update),
+    P_{k+1,j} = P- - gamma_j P- (gamma_j P- + V_j)^-1 P-   ("weighted", kalman.weighted_update), or
+    P_{k+1,j} = P- - gamma_j P- (P- + V_j)^-1 P-           ("expected", kalman.expected_update),
 
 with V_j(r_{k+1}) and the smooth gamma_j(r_{k+1}) of the
 :class:`~drake_inspect.measurement_model.MeasurementModel` at t_{k+1}, is
@@ -13,9 +14,10 @@ evaluated by :func:`propagate_blocks`, the numpy reference
 (:class:`~drake_inspect.mpc_program.ConstraintCheck` and the guesses), and
 stated as constraints by :class:`FullBlockRows`, the literal transcription's
 rows: each block's upper triangle a decision variable (km^2), one Python
-constraint per stage with the analytic Jacobian
+constraint per stage with the analytic Jacobian, "weighted":
 dP+ = G^T dP- G - d gamma X^T V X + gamma X^T dV X, X = (gamma P- + V)^-1 P-,
-G = I - gamma X.
+G = I - gamma X; "expected": dP+ = (1 - gamma) dP- + gamma G^T dP- G
+- d gamma P- X + gamma X^T dV X, X = (P- + V)^-1 P-, G = I - X.
 """
 
 import numpy as np
@@ -91,6 +93,8 @@ class FullBlockRows:
         horizon_steps: N.
         time_step_s: dt, s.
         smoothing: delta of the logistic gates.
+        update: the smooth update, a key of :data:`~drake_inspect.kalman.SMOOTH_UPDATES` ("weighted"
+            or "expected", ``mpc.visibility_update``).
     """
 
     def __init__(
@@ -100,7 +104,10 @@ class FullBlockRows:
         horizon_steps: int,
         time_step_s: float,
         smoothing: float,
+        update: str = "weighted",
     ):
+        require_choice("update", update, list(SMOOTH_UPDATES))
+        self._expected = update == "expected"
         self.model = model
         self._w = float(process_noise_km2)
         self._N = horizon_steps
@@ -161,21 +168,30 @@ class FullBlockRows:
         prior = predict(from_upper(current), self._w, self._rotation)
         noise = self.model.noise_covariance(r, geometry.points)
         weight, weight_gradient = self.model.visibility_weight_gradient(r, geometry, self._smoothing)
-        X = np.linalg.solve(weight[:, None, None] * prior + noise, prior)
-        posterior = prior - weight[:, None, None] * (prior @ X)
+        gamma = weight[:, None, None]
+        # X = (gamma P- + V)^-1 P- ("weighted") or (P- + V)^-1 P- ("expected").
+        X = np.linalg.solve((1.0 if self._expected else gamma) * prior + noise, prior)
+        posterior = prior - gamma * (prior @ X)
         residual = (following - to_upper(posterior)).reshape(-1)
         if not with_jacobian:
             return residual, None
         XT = X.swapaxes(1, 2)
-        T = (np.eye(3) - weight[:, None, None] * X).swapaxes(1, 2)
+        # d F / d z_k[e] = T E_e T^T, T = G^T A_theta ("expected": gamma times that plus
+        # (1 - gamma) A_theta E_e A_theta^T); d F / d r_i = -d gamma_i D + gamma X^T dV_i X,
+        # D = X^T V X ("weighted") or P- X ("expected").
+        T = (np.eye(3) - (1.0 if self._expected else gamma) * X).swapaxes(1, 2)
         if self._rotation is not None:
             T = T @ self._rotation
-        # d F / d z_k[e] = T E_e T^T, d F / d r_i = -d gamma_i X^T V X + gamma X^T dV_i X.
         by_entry = np.einsum("jab,ebc,jdc->jead", T, _BASIS, T)
+        if self._expected:
+            rotation = np.eye(3) if self._rotation is None else self._rotation
+            unchanged = np.einsum("ab,ebc,dc->ead", rotation, _BASIS, rotation)
+            by_entry = gamma[:, None] * by_entry + (1.0 - gamma[:, None]) * unchanged[None]
         noise_gradient = self.model.noise_covariance_gradient(r, geometry.points)
-        by_position = -np.einsum("ji,jab->jabi", weight_gradient, XT @ noise @ X) + weight[
-            :, None, None, None
-        ] * np.einsum("jab,jbci,jcd->jadi", XT, noise_gradient, X)
+        by_weight = prior @ X if self._expected else XT @ noise @ X
+        by_position = -np.einsum("ji,jab->jabi", weight_gradient, by_weight) + weight[:, None, None, None] * np.einsum(
+            "jab,jbci,jcd->jadi", XT, noise_gradient, X
+        )
         by_entry = by_entry[:, :, _ROWS, _COLUMNS]  # (a, e_in, e_out)
         by_position = by_position[:, _ROWS, _COLUMNS, :]  # (a, e_out, i)
         jacobian = np.zeros((6 * a, 3 + 12 * a))

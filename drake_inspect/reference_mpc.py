@@ -27,11 +27,12 @@ The covariance, by the model:
 * every other model: every point's block Gamma_{k,j} as its 6 upper entries
   (km^2, unscaled) and eq. 32 per stage as the equality rows
   Gamma_{k+1,j} = F(Gamma_{k,j}, r_{k+1}) with the model's smooth gates
-  (:class:`~drake_inspect.full_block.FullBlockRows` at unit scales: one row
-  per stage, evaluated in numpy with its analytic Jacobian; the noise and
-  the gates are the model's own methods).  Not literal here: the paper
-  states eq. 32 with C = I and V = v I only; the smooth update
-  P+ = P- - gamma P- (gamma P- + V)^-1 P- is issue 9's prediction, and the
+  (:class:`~drake_inspect.full_block.FullBlockRows`: one row per stage,
+  evaluated in numpy with its analytic Jacobian; the noise and the gates
+  are the model's own methods).  Not literal here: the paper states eq. 32
+  with C = I and V = v I only; the smooth update (``mpc.visibility_update``,
+  "weighted" P+ = P- - gamma P- (gamma P- + V)^-1 P- or "expected"
+  P+ = P- - gamma P- (P- + V)^-1 P-) is issue 9's prediction, and the
   sun and target pose at t_i + k dt need t_i (``time_s``).  The guess's
   blocks are :func:`~drake_inspect.full_block.propagate_blocks` along the
   zero-thrust states, and its sigma the slack they need.
@@ -207,14 +208,21 @@ def solve_literal_transcription(
     with np.errstate(all="ignore"):
         alpha, beta = _add_motion(prog, state, A, B, params)
         if full_blocks:
-            rows = FullBlockRows(model, w, N, time_step_s, params.visibility_smoothing)
+            rows = FullBlockRows(model, w, N, time_step_s, params.visibility_smoothing, params.visibility_update)
             covariance = rows.add(prog, alpha[:, :3])  # (N+1, a, 6): the upper triangles, km^2
             rows.place(time_s)
             rows.fix_prior(blocks)
             diagonals = covariance[:, :, DIAGONAL].reshape(N + 1, -1)
             guess_covariance = to_upper(
                 propagate_blocks(
-                    model, blocks, guess_states[1:, :3], time_s, time_step_s, w, params.visibility_smoothing
+                    model,
+                    blocks,
+                    guess_states[1:, :3],
+                    time_s,
+                    time_step_s,
+                    w,
+                    params.visibility_smoothing,
+                    params.visibility_update,
                 )
             )
         else:

@@ -24,11 +24,12 @@ def camera(**gates):
     return MeasurementModel(SensorParams(noise_model="range_bearing", self_occlusion=True, **gates))
 
 
-def test_the_stage_jacobian_matches_finite_differences():
+@pytest.mark.parametrize("update", ["weighted", "expected"])
+def test_the_stage_jacobian_matches_finite_differences(update):
     model = MeasurementModel(
         SensorParams(noise_model="range_bearing", **EVERY_GATE), Target(1e-3, TargetParams(spin_rate_deg_s=0.2))
     )
-    dut = FullBlockRows(model, 1e-6, 3, 60.0, 0.05)
+    dut = FullBlockRows(model, 1e-6, 3, 60.0, 0.05, update)
     prog = MathematicalProgram()
     dut.add(prog, prog.NewContinuousVariables(4, 3))
     dut.place(100.0)

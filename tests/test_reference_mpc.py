@@ -123,7 +123,7 @@ _GEOMETRY_BLOCKS = np.tile(1e-6 * np.diag([2.0, 1.0, 3.0]), (8, 1, 1))
 _SUNLIT_GATES = dict(illumination=True, field_of_view=True, sun_exclusion=True)
 
 
-def geometry_scenario(name: str, solver: str) -> Scenario:
+def geometry_scenario(name: str, solver: str, update: str = "weighted") -> Scenario:
     """camera.yaml's or sunlit.yaml's sensor, N = 4 (3), the soft bound and the literal's eqs. 23-33 only (K = 0)."""
     scenario = Scenario()
     gates = _SUNLIT_GATES if name == "sunlit" else {}
@@ -132,40 +132,46 @@ def geometry_scenario(name: str, solver: str) -> Scenario:
     # change of the model's arithmetic moved it from one to the other); at N = 3 it takes about 120.
     horizon = 3 if (name, solver) == ("sunlit", "ipopt") else 4
     scenario.mpc = MpcParams(
-        horizon_steps=horizon, terminal_covariance_bound="soft", solver=solver, max_iterations=_LITERAL_MAX_ITERATIONS
+        horizon_steps=horizon,
+        terminal_covariance_bound="soft",
+        solver=solver,
+        max_iterations=_LITERAL_MAX_ITERATIONS,
+        visibility_update=update,
     )
     return scenario
 
 
 @pytest.fixture(scope="module")
 def literal_geometry():
-    """(scenario, model, literal solution) per (name, solver), each solved once."""
+    """(scenario, model, literal solution) per (name, solver, smooth update), each solved once."""
     cache = {}
 
-    def solve(name: str, solver: str):
-        if (name, solver) not in cache:
-            scenario = geometry_scenario(name, solver)
+    def solve(name: str, solver: str, update: str = "weighted"):
+        if (name, solver, update) not in cache:
+            scenario = geometry_scenario(name, solver, update)
             literal = solve_literal_transcription(_GEOMETRY_STATE, _GEOMETRY_BLOCKS, scenario, time_s=_GEOMETRY_TIME_S)
-            cache[name, solver] = scenario, MeasurementModel.from_scenario(scenario), literal
-        return cache[name, solver]
+            cache[name, solver, update] = scenario, MeasurementModel.from_scenario(scenario), literal
+        return cache[name, solver, update]
 
     return solve
 
 
 @pytest.mark.parametrize(
-    "name, solver",
+    "name, solver, update",
     [
-        ("camera", "snopt"),
-        ("camera", "ipopt"),
-        ("sunlit", "snopt"),
-        ("sunlit", "ipopt"),
+        ("camera", "snopt", "weighted"),
+        ("camera", "ipopt", "weighted"),
+        ("sunlit", "snopt", "weighted"),
+        ("sunlit", "ipopt", "weighted"),
+        ("camera", "ipopt", "expected"),
     ],
 )
-def test_the_literal_full_block_plan_covariance_is_the_independent_propagation(literal_geometry, name, solver):
-    scenario, model, dut = literal_geometry(name, solver)
+def test_the_literal_full_block_plan_covariance_is_the_independent_propagation(literal_geometry, name, solver, update):
+    scenario, model, dut = literal_geometry(name, solver, update)
     assert dut.status == SolverStatus.CONVERGED and dut.solver == solver
     assert dut.plan.start_time_s == _GEOMETRY_TIME_S
-    expected = numpy_propagation(model, _GEOMETRY_BLOCKS, dut.plan.states[1:, :3], _GEOMETRY_TIME_S, 60.0, 1e-6, 0.05)
+    positions = dut.plan.states[1:, :3]
+    expected = numpy_propagation(model, _GEOMETRY_BLOCKS, positions, _GEOMETRY_TIME_S, 60.0, 1e-6, 0.05, update)
     # The literal's raw km^2 rows meet their equality to the solver's tolerance on the unscaled rows:
     # 4e-8 relative at worst (SNOPT), 1e-11 (IPOPT).
     np.testing.assert_allclose(dut.covariance_trace_km2, expected, rtol=1e-6)
