@@ -163,7 +163,8 @@ def literal_geometry():
         ("camera", "ipopt", "weighted"),
         ("sunlit", "snopt", "weighted"),
         ("sunlit", "ipopt", "weighted"),
-        ("camera", "ipopt", "expected"),
+        # About 10 s (IPOPT's ~300 iterations).
+        pytest.param("camera", "ipopt", "expected", marks=pytest.mark.slow),
     ],
 )
 def test_the_literal_full_block_plan_covariance_is_the_independent_propagation(literal_geometry, name, solver, update):
