@@ -43,6 +43,7 @@ class HorizonEvaluation(NamedTuple):
     traces: np.ndarray  # (N+1,) km^2: tr(Gamma_k), summed over the points
     # (N, N, 3) km: d tr(Gamma_k) / d r_m, k = 1..N (rows), m = 1..N (zero for m > k).
     trace_jacobian: np.ndarray
+    weights: np.ndarray  # (N, a): the smooth gamma_j at r_1..r_N
 
 
 class HorizonCovariance:
@@ -145,4 +146,4 @@ class HorizonCovariance:
             adjoint[k - 1 :] = updated
         blocks = np.array(blocks)
         traces = np.trace(blocks, axis1=2, axis2=3).sum(axis=1)
-        return HorizonEvaluation(blocks, traces, jacobian)
+        return HorizonEvaluation(blocks, traces, jacobian, gamma)

@@ -110,6 +110,8 @@ SNOPT_FULL_MEMORY_MAX_VARIABLES = 400
 _FULL_BLOCK_POSITION_UNIT_KM = 1e-3
 #: SNOPT "Superbasics limit" (and so reduced Hessian dimension) of the full-block program.
 _FULL_BLOCK_SUPERBASICS_LIMIT = 500
+#: mpc.seek_hidden_points: a point whose smooth weight stays below this along the plan is out of sight.
+SEEK_WEIGHT = 1e-2
 #: Eigenvalues closer than this (relative) share a channel.
 _CHANNEL_RELATIVE_TOLERANCE = 1e-9
 
@@ -177,6 +179,10 @@ class MpcParams:
     # "expected", the conservative variant P+ = P- - gamma P- (P- + V)^-1 P-, the expected posterior
     # of a measurement taken with probability gamma (Sinopoli et al. 2004), never below "weighted".
     visibility_update: str = "weighted"
+    # Where the plan ends with the terminal bound unmet and the point of largest tr(Gamma_N,j) out of
+    # sight all along it (gamma_j < 1e-2: no gradient leads to it), solve again from a guess that ends
+    # on that point's outward normal and keep the better plan (full-block program only; off = the paper).
+    seek_hidden_points: bool = False
     # "hard": tr(Gamma_N) <= Gamma_f (eq. 33, the paper); "soft": <= Gamma_f (1 + sigma), sigma >= 0,
     # with S Gamma_f rho_s sigma added to J (where the hidden side cannot be reached within N dt).
     terminal_covariance_bound: str = "hard"
@@ -437,6 +443,20 @@ class SolverPrintFile:
     def __del__(self) -> None:
         if getattr(self, "_stream", None) is not None:
             self._stream.close()
+
+
+def better_solution(first: MpcSolution, second: MpcSolution) -> MpcSolution:
+    """Of two solves of one program, the one whose plan passes its check (but the state's own rows), then the cheaper.
+
+    Ties and two failures keep ``first``.
+    """
+
+    def passes(solution: MpcSolution) -> bool:
+        return all(holds for name, holds in solution.holds.items() if name not in STATE_GROUPS)
+
+    if passes(first) != passes(second):
+        return first if passes(first) else second
+    return second if passes(second) and second.value < first.value else first
 
 
 def terminal_slack(terminal_trace_km2: float, params: MpcParams) -> float:
@@ -887,8 +907,56 @@ class InspectionMpcProgram:
     ) -> MpcSolution:
         """Solves the horizon from ``state`` (km, km/s) and P(t_i) as (a, 3, 3) blocks (km^2) at t_i = ``time_s`` (s).
 
-        The time places the sun and the target's pose along the horizon (full blocks only).
+        The time places the sun and the target's pose along the horizon (full blocks only).  With
+        ``mpc.seek_hidden_points`` a second solve may start from :meth:`seek_plan`; the better
+        solution is returned (:func:`better_solution`), with both solves' time and iterations.
         """
+        solution = self._solve(state, covariance_blocks, guess, time_s)
+        seek = self.seek_plan(state, covariance_blocks, solution.plan)
+        if seek is None:
+            return solution
+        other = self._solve(state, covariance_blocks, seek, time_s)
+        return dataclasses.replace(
+            better_solution(solution, other),
+            solve_time_s=solution.solve_time_s + other.solve_time_s,
+            iterations=solution.iterations + other.iterations,
+        )
+
+    def seek_plan(self, state: np.ndarray, covariance_blocks: np.ndarray, plan: MpcPlan) -> MpcPlan | None:
+        """The guess of ``mpc.seek_hidden_points`` for ``plan`` from x(t_i), P(t_i); None where none is due.
+
+        Due where the plan misses the terminal bound and its worst point j (largest tr(Gamma_N,j))
+        has gamma_j < :data:`SEEK_WEIGHT` at every stage, but not at the goal: the mean of j's
+        incident-face normals at t_N, at the plan's |r_N| kept inside [r_min + 10%, r_max].  The
+        guess: the least-norm thrust (clipped to u_max) that brings alpha_N there.
+        """
+        p = self.params
+        if not (p.seek_hidden_points and self.full_blocks and self.objective == "inspection"):
+            return None
+        state = np.asarray(state, dtype=float).reshape(6)
+        self._horizon.set_start(plan.start_time_s, covariance_blocks)
+        evaluation = self._horizon.evaluate(plan.states[1:, :3])
+        if evaluation.traces[-1] <= p.terminal_covariance_trace_km2:
+            return None
+        worst = int(np.argmax(np.trace(evaluation.blocks[-1], axis1=1, axis2=2)))
+        if evaluation.weights[:, worst].max() >= SEEK_WEIGHT:
+            return None
+        N = p.horizon_steps
+        end_time = plan.start_time_s + N * self._time_step_s
+        normal = self.model.geometry(end_time).normals[worst].mean(axis=0)
+        radius = np.clip(np.linalg.norm(plan.states[-1, :3]), 1.1 * p.min_distance_km, p.max_terminal_distance_km)
+        goal = radius * normal / np.linalg.norm(normal)
+        if self.model.visibility_weight(goal, end_time, p.visibility_smoothing)[worst] < SEEK_WEIGHT:
+            # Not in sight from there either (unlit, or the sun in the camera's eye): no second solve.
+            return None
+        free, forced = self._propagation
+        reach, drift = forced[6 * N : 6 * N + 3], free[6 * N : 6 * N + 3] @ state
+        thrust = np.linalg.lstsq(reach, goal - drift, rcond=None)[0].reshape(N, 3)
+        return self.plan_from_thrust(state, np.clip(thrust, -p.max_thrust_N, p.max_thrust_N), plan.start_time_s)
+
+    def _solve(
+        self, state: np.ndarray, covariance_blocks: np.ndarray, guess: MpcPlan | None, time_s: float
+    ) -> MpcSolution:
         state = np.asarray(state, dtype=float).reshape(6)
         if not np.isfinite(state).all():
             raise ValueError(f"state must be finite, got {state}")

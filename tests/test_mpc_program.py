@@ -4,6 +4,7 @@ from pydrake.solvers import SolutionResult
 
 from drake_inspect.closed_loop import dense_trajectory
 from drake_inspect.hcw_plant import HcwPlantParams, clohessy_wiltshire_stm, natural_motion_circumnavigation
+from drake_inspect.measurement_model import MeasurementModel
 from drake_inspect.mpc_program import (
     SNOPT_FULL_MEMORY_MAX_VARIABLES,
     InspectionMpcProgram,
@@ -321,3 +322,58 @@ def test_a_passive_horizon_with_too_many_samples_is_refused():
     assert "between_samples_distance" not in make_program().check.violations(
         table1_state(), IDENTITY_BLOCKS, make_program().zero_thrust_plan(table1_state())
     )
+
+
+def _corner_view_program(seek: bool, **sensor) -> InspectionMpcProgram:
+    model = MeasurementModel(SensorParams(self_occlusion=True, **sensor))
+    params = MpcParams(terminal_covariance_bound="soft", keep_out_between_samples=4, seek_hidden_points=seek)
+    return InspectionMpcProgram(HcwPlantParams(), model, 1e-10, params, 60.0)
+
+
+def _corner_view_inputs(program: InspectionMpcProgram):
+    # Holding 55 m out along the body diagonal of the (+,+,+) corner: its three faces at 54.7 deg, so
+    # seven corners in view and the (-,-,-) one, whose faces all look away, out of sight (gamma ~ 1e-9);
+    # it alone is uncertain.  The guess holds the position, as a converged warm start does.
+    plant = HcwPlantParams()
+    n = plant.mean_motion_rad_s
+    state = np.concatenate([0.055 * np.ones(3) / np.sqrt(3), np.zeros(3)])
+    x, _, z = state[:3]
+    hold = -plant.agent_mass_kg * 1e3 * np.array([3 * n**2 * x, 0.0, -(n**2) * z])  # N, against HCW
+    guess = program.plan_from_thrust(state, np.tile(hold, (program.horizon_steps, 1)))
+    blocks = np.tile(1e-9 * np.eye(3), (8, 1, 1))
+    blocks[0] = 1e-4 * np.eye(3)  # cube_corner_points: corner 0 is (-, -, -)
+    return state, blocks, guess
+
+
+def _passes(solution) -> bool:
+    return all(holds for name, holds in solution.holds.items() if name != "initial_distance")
+
+
+def test_seeking_a_hidden_point_finds_the_plan_the_local_solve_cannot():
+    local = _corner_view_program(seek=False)
+    state, blocks, guess = _corner_view_inputs(local)
+    stuck = local.solve(state, blocks, guess)
+    assert stuck.status == SolverStatus.CONVERGED and _passes(stuck)
+    # No gradient leads to corner 0: the local optimum stays where it is, corner 0 never in sight.
+    weights = [local.model.visibility_weight(r, 60.0 * k, 0.05)[0] for k, r in enumerate(stuck.plan.states[1:, :3], 1)]
+    assert max(weights) < 1e-6
+    dut = _corner_view_program(seek=True)
+    assert dut.seek_plan(state, blocks, stuck.plan) is not None
+    sought = dut.solve(state, blocks, guess)
+    assert _passes(sought)
+    assert sought.value < 0.01 * stuck.value
+    assert sought.covariance_trace_km2[-1] < 0.01 * stuck.covariance_trace_km2[-1]
+    np.testing.assert_allclose(sought.value, dut.check.cost(blocks, sought.plan), rtol=1e-5)
+    assert sought.iterations > stuck.iterations  # both solves counted
+
+
+def test_no_second_solve_where_the_hidden_point_cannot_be_seen_from_its_side_either():
+    # The sun along (+,+,+) lights only the (+) faces: corner 0's faces are dark from anywhere.
+    sun = dict(illumination=True, sun_initial_angle_deg=-45.0, sun_elevation_deg=35.26)
+    dut = _corner_view_program(seek=True, **sun)
+    state, blocks, guess = _corner_view_inputs(dut)
+    solution = dut.solve(state, blocks, guess)
+    assert dut.seek_plan(state, blocks, solution.plan) is None
+    alone = _corner_view_program(seek=False, **sun)
+    again = alone.solve(state, blocks, guess)
+    assert (solution.value, solution.iterations) == (again.value, again.iterations)

@@ -10,3 +10,4 @@ mpc:
   terminal_slack_weight: 1000.0      # rho_s [-]
   visibility_smoothing: 0.05         # delta [-]: each gate sig(m / delta) in the prediction
   keep_out_between_samples: 14       # K: r_min at 14 sub-samples per dt too (every 4 s)
+  seek_hidden_points: true           # a second solve toward the worst point when it is out of sight

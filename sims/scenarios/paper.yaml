@@ -59,6 +59,7 @@ mpc:
   keep_out_margin_km: 0.0                  # delta_r [km]: the controller plans with r_min + delta_r (0: the paper)
   visibility_smoothing: 0.05               # delta [-]: gates as sig(m / delta) in the prediction (no gates here)
   visibility_update: weighted              # weighted: P+ = (P-^-1 + gamma V^-1)^-1 | expected (conservative)
+  seek_hidden_points: false                # true: a second solve toward a hidden worst point (full blocks)
   terminal_covariance_bound: hard          # hard (eq. 33, the paper) | soft: <= Gamma_f (1 + sigma)
   terminal_slack_weight: 1000.0            # rho_s [-]: S Gamma_f rho_s sigma in J (soft only)
 faults:                                    # none in the paper

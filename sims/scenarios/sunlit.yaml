@@ -21,3 +21,4 @@ mpc:
   terminal_slack_weight: 1000.0      # rho_s [-]
   visibility_smoothing: 0.05         # delta [-]
   keep_out_between_samples: 14       # K
+  seek_hidden_points: true           # a second solve toward the worst point when it is out of sight
