@@ -24,7 +24,8 @@ import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import MathematicalProgram
 
-from drake_inspect.kalman import SMOOTH_UPDATES, predict
+from drake_inspect.horizon_covariance import SmoothPrediction
+from drake_inspect.kalman import SMOOTH_UPDATES, predict, smooth_update_derivatives, smooth_update_gain
 from drake_inspect.measurement_model import MeasurementModel
 from drake_inspect.validation import require_choice
 
@@ -80,52 +81,30 @@ def propagate_blocks(
     return np.array(history)
 
 
-class FullBlockRows:
+class FullBlockRows(SmoothPrediction):
     """Every point's block as decision variables and eq. 32 as one equality row per stage: the literal's covariance.
 
     The variables are the blocks' upper triangles in km^2, unscaled, as the
     literal transcription (:mod:`~drake_inspect.reference_mpc`) states them;
     the stage map is the module docstring's, its Jacobian analytic.
 
-    Args:
-        model: the measurement model (noise, smooth gates, target).
-        process_noise_km2: w, km^2.
-        horizon_steps: N.
-        time_step_s: dt, s.
-        smoothing: delta of the logistic gates.
-        update: the smooth update, a key of :data:`~drake_inspect.kalman.SMOOTH_UPDATES` ("weighted"
-            or "expected", ``mpc.visibility_update``).
+    Args: those of :class:`~drake_inspect.horizon_covariance.SmoothPrediction`.
     """
 
-    def __init__(
-        self,
-        model: MeasurementModel,
-        process_noise_km2: float,
-        horizon_steps: int,
-        time_step_s: float,
-        smoothing: float,
-        update: str = "weighted",
-    ):
-        require_choice("update", update, list(SMOOTH_UPDATES))
-        self._expected = update == "expected"
-        self.model = model
-        self._w = float(process_noise_km2)
-        self._N = horizon_steps
-        self._dt = float(time_step_s)
-        self._smoothing = float(smoothing)
-        target = model.target
-        self._rotation = target.step_rotation(time_step_s) if target.tumbling else None
-        a = model.num_points
-        self._a = a
-        self.place(0.0)
+    def _jacobian_entries(self) -> None:
         # Jacobian positions of d residual_{j,e} / d z_k[j, e'] (a, 6, 6) and of d / d z_{k+1}[j, e] (a, 6).
+        a = self._a = self.model.num_points
         point, out, into = np.meshgrid(np.arange(a), np.arange(6), np.arange(6), indexing="ij")
         self._current_entries = ((6 * point + out).reshape(-1), (3 + 6 * point + into).reshape(-1))
         entries = np.arange(6 * a)
         self._following_entries = (entries, 3 + 6 * a + entries)
 
     def add(self, prog: MathematicalProgram, positions: np.ndarray) -> np.ndarray:
-        """Adds the block variables z (N+1, a, 6) km^2 and the N stage rows on ``positions`` (N+1, 3 km variables)."""
+        """Adds the block variables z (N+1, a, 6) km^2 and the N stage rows on ``positions`` (N+1, 3 km variables).
+
+        :meth:`place` then sets the stages' times before the rows are evaluated.
+        """
+        self._jacobian_entries()
         N, a = self._N, self._a
         z = prog.NewContinuousVariables((N + 1) * a * 6, "P").reshape(N + 1, a, 6)
         self.variables = z
@@ -168,30 +147,22 @@ class FullBlockRows:
         prior = predict(from_upper(current), self._w, self._rotation)
         noise = self.model.noise_covariance(r, geometry.points)
         weight, weight_gradient = self.model.visibility_weight_gradient(r, geometry, self._smoothing)
-        gamma = weight[:, None, None]
-        # X = (gamma P- + V)^-1 P- ("weighted") or (P- + V)^-1 P- ("expected").
-        X = np.linalg.solve((1.0 if self._expected else gamma) * prior + noise, prior)
-        posterior = prior - gamma * (prior @ X)
+        posterior, gain = smooth_update_gain(prior, noise, weight, self._update)
         residual = (following - to_upper(posterior)).reshape(-1)
         if not with_jacobian:
             return residual, None
-        XT = X.swapaxes(1, 2)
-        # d F / d z_k[e] = T E_e T^T, T = G^T A_theta ("expected": gamma times that plus
-        # (1 - gamma) A_theta E_e A_theta^T); d F / d r_i = -d gamma_i D + gamma X^T dV_i X,
-        # D = X^T V X ("weighted") or P- X ("expected").
-        T = (np.eye(3) - (1.0 if self._expected else gamma) * X).swapaxes(1, 2)
-        if self._rotation is not None:
-            T = T @ self._rotation
-        by_entry = np.einsum("jab,ebc,jdc->jead", T, _BASIS, T)
-        if self._expected:
-            rotation = np.eye(3) if self._rotation is None else self._rotation
-            unchanged = np.einsum("ab,ebc,dc->ead", rotation, _BASIS, rotation)
-            by_entry = gamma[:, None] * by_entry + (1.0 - gamma[:, None]) * unchanged[None]
         noise_gradient = self.model.noise_covariance_gradient(r, geometry.points)
-        by_weight = prior @ X if self._expected else XT @ noise @ X
-        by_position = -np.einsum("ji,jab->jabi", weight_gradient, by_weight) + weight[:, None, None, None] * np.einsum(
-            "jab,jbci,jcd->jadi", XT, noise_gradient, X
+        derivatives = smooth_update_derivatives(
+            prior, gain, noise, noise_gradient, weight, weight_gradient, self._update
         )
+        # d F / d z_k[e] = share T E_e T^T + (1 - share) A E_e A^T, T = congruence A, A = A_theta.
+        rotation = np.eye(3) if self._rotation is None else self._rotation
+        T = derivatives.congruence @ rotation
+        share = derivatives.share[:, None, None, None]
+        by_entry = share * np.einsum("jab,ebc,jdc->jead", T, _BASIS, T)
+        if self._update == "expected":
+            by_entry = by_entry + (1.0 - share) * np.einsum("ab,ebc,dc->ead", rotation, _BASIS, rotation)[None]
+        by_position = derivatives.by_position
         by_entry = by_entry[:, :, _ROWS, _COLUMNS]  # (a, e_in, e_out)
         by_position = by_position[:, _ROWS, _COLUMNS, :]  # (a, e_out, i)
         jacobian = np.zeros((6 * a, 3 + 12 * a))

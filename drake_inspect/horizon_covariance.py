@@ -16,7 +16,8 @@ L = (I - gamma X)^T A_theta, a stage's differential is
 
     d Gamma_{k+1} = L d Gamma_k L^T - d gamma X^T V X + gamma X^T dV X,
 
-so the adjoint of tr(Gamma_c) is Lambda_c = I, Lambda_k = L_k^T Lambda_{k+1} L_k (k < c)
+(:func:`~drake_inspect.kalman.smooth_update_derivatives`, also for the "expected" update), so the
+adjoint of tr(Gamma_c) is Lambda_c = I, Lambda_k = L_k^T Lambda_{k+1} L_k (k < c)
 and d/dr_{k+1} = <Lambda_{k+1}, -d gamma X^T V X + gamma X^T dV X>.  Everything
 that depends on r_{k+1} alone (V_j, gamma_j and their gradients, from the
 :class:`~drake_inspect.measurement_model.MeasurementModel`) is evaluated for all
@@ -29,7 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from drake_inspect.kalman import SMOOTH_UPDATES, predict
+from drake_inspect.kalman import SMOOTH_UPDATES, predict, smooth_update_derivatives, smooth_update_gain
 from drake_inspect.measurement_model import MeasurementModel
 from drake_inspect.validation import require_choice
 
@@ -46,8 +47,8 @@ class HorizonEvaluation(NamedTuple):
     weights: np.ndarray  # (N, a): the smooth gamma_j at r_1..r_N
 
 
-class HorizonCovariance:
-    """Gamma_k along the horizon from r_1..r_N, and the gradients of the program's two covariance terms.
+class SmoothPrediction:
+    """What the MPC's covariance prediction over a horizon of N steps of dt is made of, checked once.
 
     Args:
         model: the measurement model (noise, smooth gates, target).
@@ -55,8 +56,8 @@ class HorizonCovariance:
         horizon_steps: N.
         time_step_s: dt, s.
         smoothing: delta of the logistic gates.
-        update: "weighted" (:func:`~drake_inspect.kalman.weighted_update`, the default) or "expected"
-            (:func:`~drake_inspect.kalman.expected_update`, the conservative variant).
+        update: the smooth update, a key of :data:`~drake_inspect.kalman.SMOOTH_UPDATES`:
+            "weighted" (the default) or "expected" (the conservative variant), ``mpc.visibility_update``.
     """
 
     def __init__(
@@ -69,15 +70,21 @@ class HorizonCovariance:
         update: str = "weighted",
     ):
         require_choice("update", update, list(SMOOTH_UPDATES))
-        self._expected = update == "expected"
         self.model = model
+        self._update = update
         self._w = float(process_noise_km2)
         self._N = int(horizon_steps)
         self._dt = float(time_step_s)
         self._smoothing = float(smoothing)
         target = model.target
         self._rotation = target.step_rotation(time_step_s) if target.tumbling else None
-        self.set_start(0.0, np.tile(_IDENTITY, (model.num_points, 1, 1)))
+
+
+class HorizonCovariance(SmoothPrediction):
+    """Gamma_k along the horizon from r_1..r_N, and the Jacobian of their traces (the program's covariance terms).
+
+    Args: those of :class:`SmoothPrediction`; :meth:`set_start` before the first :meth:`evaluate`.
+    """
 
     def set_start(self, start_time_s: float, covariance_blocks: np.ndarray) -> None:
         """Sets t_i (s) and P(t_i) (a, 3, 3 blocks, km^2): the stages' target poses and sun, and Gamma_0."""
@@ -91,6 +98,8 @@ class HorizonCovariance:
 
     def evaluate(self, positions_km: np.ndarray) -> HorizonEvaluation:
         """The horizon's covariance and gradients at r_1..r_N ((N, 3) km); cached for the last positions."""
+        if not hasattr(self, "_prior"):
+            raise RuntimeError("HorizonCovariance.set_start must come before evaluate")
         positions = np.asarray(positions_km, dtype=float).reshape(self._N, 3)
         key = positions.tobytes()
         if key != self._cached_key:
@@ -103,35 +112,16 @@ class HorizonCovariance:
         V = model.noise_covariance(r, geometry.points)  # (N, a, 3, 3)
         dV = model.noise_covariance_gradient(r, geometry.points)  # (N, a, 3, 3, 3)
         gamma, dgamma = model.visibility_weight_gradient(r, geometry, self._smoothing)  # (N, a), (N, a, 3)
-        blocks = [self._prior]
-        gains, sensitivities, maps = [], [], []
-        rotation = _IDENTITY if self._rotation is None else self._rotation
+        blocks, priors, gains = [self._prior], [], []
         for k in range(N):
-            P_prior = predict(blocks[-1], self._w, self._rotation)
-            g = gamma[k][:, None, None]
-            if self._expected:
-                # P+ = P- - gamma P- X, X = (P- + V)^-1 P-: d P+ = (1 - gamma) d P- + gamma G^T d P- G
-                # - d gamma P- X + gamma X^T dV X, G = I - X.
-                X = np.linalg.solve(P_prior + V[k], P_prior)
-                sensitivity = P_prior @ X
-                maps.append((_IDENTITY - X).swapaxes(1, 2) @ rotation)
-            else:
-                # P+ = P- - gamma P- X, X = (gamma P- + V)^-1 P-: d P+ = G^T d P- G - d gamma X^T V X
-                # + gamma X^T dV X, G = I - gamma X.
-                X = np.linalg.solve(g * P_prior + V[k], P_prior)
-                sensitivity = X.swapaxes(1, 2) @ V[k] @ X
-                maps.append((_IDENTITY - g * X).swapaxes(1, 2) @ rotation)
-            P = P_prior - g * (P_prior @ X)
-            blocks.append(0.5 * (P + P.swapaxes(1, 2)))
-            gains.append(X)
-            sensitivities.append(sensitivity)
-        X = np.array(gains)
-        XT = X.swapaxes(-1, -2)
-        # d Gamma_{k+1} / d r_{k+1, i}: (N, a, 3, 3, 3), the last axis i.
-        by_weight = np.array(sensitivities)[..., None] * dgamma[:, :, None, None, :]
-        by_noise = XT[:, :, None] @ np.moveaxis(dV, -1, 2) @ X[:, :, None]  # (N, a, i, 3, 3)
-        by_position = gamma[..., None, None, None] * np.moveaxis(by_noise, 2, -1) - by_weight
-        by_position = by_position.reshape(N, -1, 3)  # (N, 9a, 3)
+            priors.append(predict(blocks[-1], self._w, self._rotation))
+            posterior, gain = smooth_update_gain(priors[-1], V[k], gamma[k], self._update)
+            blocks.append(posterior)
+            gains.append(gain)
+        derivatives = smooth_update_derivatives(np.array(priors), np.array(gains), V, dV, gamma, dgamma, self._update)
+        rotation = _IDENTITY if self._rotation is None else self._rotation
+        maps = derivatives.congruence @ rotation  # d Gamma_{k+1} contains share L d Gamma_k L^T
+        by_position = derivatives.by_position.reshape(N, -1, 3)  # (N, 9a, 3): d Gamma_{k+1} / d r_{k+1}
         # The adjoints of tr(Gamma_c), c = 1..N, from k = N down: adjoint[c - 1] is zero until k = c.
         adjoint = np.zeros((N, model.num_points, 3, 3))
         jacobian = np.zeros((N, N, 3))
@@ -140,9 +130,9 @@ class HorizonCovariance:
             jacobian[k - 1 :, k - 1] = adjoint[k - 1 :].reshape(N - k + 1, -1) @ by_position[k - 1]
             L, following = maps[k - 1], adjoint[k - 1 :]
             updated = L.swapaxes(1, 2) @ following @ L
-            if self._expected:
-                w = gamma[k - 1][:, None, None]
-                updated = w * updated + (1 - w) * (rotation.T @ following @ rotation)
+            if self._update == "expected":
+                share = derivatives.share[k - 1][:, None, None]
+                updated = share * updated + (1 - share) * (rotation.T @ following @ rotation)
             adjoint[k - 1 :] = updated
         blocks = np.array(blocks)
         traces = np.trace(blocks, axis1=2, axis2=3).sum(axis=1)

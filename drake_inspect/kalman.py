@@ -9,6 +9,8 @@ flattened in order, each row-major, so point j occupies entries
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 
@@ -98,33 +100,73 @@ def _diagonal_blocks(diagonals: np.ndarray) -> np.ndarray:
     return blocks
 
 
-def weighted_update(P_prior: np.ndarray, measurement_noise_km2, weight) -> np.ndarray:
-    """The MPC's smooth update P+ = P- - gamma P- (gamma P- + V)^-1 P- on blocks (..., 3, 3), gamma (...,) in [0, 1].
+class SmoothUpdateDerivatives(NamedTuple):
+    """The differential of a smooth update (:func:`smooth_update_gain`) at one P-, V, gamma.
 
-    The Kalman update at gamma = 1, no update at gamma = 0; equal to
-    (P-^-1 + gamma V^-1)^-1 (Woodbury), so it is monotone in gamma.
+    d P+ = share T dP- T^T + (1 - share) dP- + sum_i by_position[..., i] dr_i.
+    """
+
+    congruence: np.ndarray  # T (..., 3, 3): (I - gamma X)^T ("weighted"), (I - X)^T ("expected")
+    share: np.ndarray  # (...,): 1 ("weighted"), gamma ("expected")
+    by_position: np.ndarray  # (..., 3, 3, 3) km^2/km: -d gamma_i D + gamma X^T dV_i X, the last axis i
+
+
+def smooth_update_gain(P_prior: np.ndarray, measurement_noise_km2, weight, update: str = "weighted"):
+    """(P+, X) of the MPC's smooth update with weight gamma (...,) in [0, 1] on blocks (..., 3, 3).
+
+    "weighted": P+ = P- - gamma P- X, X = (gamma P- + V)^-1 P-, i.e. (P-^-1 + gamma V^-1)^-1
+    (Woodbury), the Kalman update with V / gamma.  "expected": X = (P- + V)^-1 P-, i.e.
+    (1 - gamma) P- + gamma P_KF, the expected posterior of a measurement taken with probability
+    gamma (the intermittent-observation Kalman filter, Sinopoli et al., IEEE TAC 2004); it is the
+    chord of the convex curve "weighted" follows between the same ends, so never below it.  Both
+    are the Kalman update at gamma = 1 and no update at gamma = 0.
     """
     gamma = np.asarray(weight, dtype=float)[..., None, None]
     V = _noise_matrix(_as_noise(measurement_noise_km2))
-    # (gamma P- + V)^-1 P- by a solve; both symmetric, so P- (gamma P- + V)^-1 P- = P- X.
-    X = np.linalg.solve(gamma * P_prior + V, P_prior)
+    # Both symmetric, so P- (c P- + V)^-1 P- = P- X by one solve.
+    X = np.linalg.solve((gamma if update == "weighted" else 1.0) * P_prior + V, P_prior)
     P_post = P_prior - gamma * (P_prior @ X)
-    return 0.5 * (P_post + P_post.swapaxes(-1, -2))
+    return 0.5 * (P_post + P_post.swapaxes(-1, -2)), X
+
+
+def smooth_update_derivatives(
+    P_prior: np.ndarray,
+    gain: np.ndarray,
+    noise: np.ndarray,
+    noise_gradient: np.ndarray,
+    weight: np.ndarray,
+    weight_gradient: np.ndarray,
+    update: str = "weighted",
+) -> SmoothUpdateDerivatives:
+    """The differential of :func:`smooth_update_gain` at P-, X = ``gain``, V (..., 3, 3), dV/dr (..., 3, 3, 3),
+    gamma (...,) and d gamma/dr (..., 3).
+
+    With D = X^T V X ("weighted") or P- X ("expected"), the derivative of P+ with respect to gamma is -D.
+    """
+    gamma = np.asarray(weight, dtype=float)
+    X, XT = gain, gain.swapaxes(-1, -2)
+    if update == "weighted":
+        congruence = (_IDENTITY - gamma[..., None, None] * X).swapaxes(-1, -2)
+        share, by_weight = np.ones_like(gamma), XT @ noise @ X
+    else:
+        congruence = (_IDENTITY - X).swapaxes(-1, -2)
+        share, by_weight = gamma, P_prior @ X
+    by_noise = XT[..., None, :, :] @ np.moveaxis(noise_gradient, -1, -3) @ X[..., None, :, :]  # (..., i, 3, 3)
+    by_position = (
+        gamma[..., None, None, None] * np.moveaxis(by_noise, -3, -1)
+        - by_weight[..., None] * np.asarray(weight_gradient)[..., None, None, :]
+    )
+    return SmoothUpdateDerivatives(congruence, share, by_position)
+
+
+def weighted_update(P_prior: np.ndarray, measurement_noise_km2, weight) -> np.ndarray:
+    """The MPC's default smooth update P+ = P- - gamma P- (gamma P- + V)^-1 P- (:func:`smooth_update_gain`)."""
+    return smooth_update_gain(P_prior, measurement_noise_km2, weight, "weighted")[0]
 
 
 def expected_update(P_prior: np.ndarray, measurement_noise_km2, weight) -> np.ndarray:
-    """The conservative smooth update P+ = P- - gamma P- (P- + V)^-1 P-, blocks (..., 3, 3), gamma (...,) in [0, 1].
-
-    The expected posterior covariance of a measurement taken with probability gamma (the
-    intermittent-observation Kalman filter, Sinopoli et al., IEEE TAC 2004): (1 - gamma) P- +
-    gamma P_KF, the chord of the convex map gamma -> (P-^-1 + gamma V^-1)^-1 that
-    :func:`weighted_update` follows, so never below it; both equal the Kalman update at gamma = 1
-    and no update at gamma = 0.
-    """
-    gamma = np.asarray(weight, dtype=float)[..., None, None]
-    V = _noise_matrix(_as_noise(measurement_noise_km2))
-    P_post = P_prior - gamma * (P_prior @ np.linalg.solve(P_prior + V, P_prior))
-    return 0.5 * (P_post + P_post.swapaxes(-1, -2))
+    """The conservative smooth update P+ = P- - gamma P- (P- + V)^-1 P- (:func:`smooth_update_gain`)."""
+    return smooth_update_gain(P_prior, measurement_noise_km2, weight, "expected")[0]
 
 
 #: mpc.visibility_update -> the MPC's smooth update with the visibility weight gamma.

@@ -103,3 +103,9 @@ def test_the_program_predicts_with_the_conservative_update_when_asked():
     np.testing.assert_allclose(solution.covariance_trace_km2, np.trace(expected, axis1=2, axis2=3).sum(axis=1))
     weighted = propagate_blocks(model, blocks, positions, 600.0, DT, W, DELTA)
     assert np.all(np.trace(expected - weighted, axis1=2, axis2=3)[1:] > 0)
+
+
+def test_evaluating_before_the_start_is_set_is_refused():
+    dut = HorizonCovariance(sunlit_tumbling_model(), W, 4, DT, DELTA)
+    with pytest.raises(RuntimeError, match="set_start must come before evaluate"):
+        dut.evaluate(positions_near_gate_edges(4))
