@@ -626,8 +626,8 @@ class InspectionMpcProgram:
         self._print_file = SolverPrintFile(os.path.join(self._workdir.name, "solver.out"), self.solver_name)
         self._options = solver_options(self.params, self.solver_name, self._print_file.path, self._prog.num_vars())
         if self.full_blocks and self.solver_name == "snopt":
-            # SNOPT's default reduced Hessian is capped at the nonlinear variables + 1; uncapped it takes
-            # about a third fewer major iterations on the gated problems (benchmarks/mpc_solve.py, geometry).
+            # SNOPT's default reduced Hessian is capped at the nonlinear Jacobian variables + 1; uncapped it
+            # took about a third fewer major iterations on replayed camera.yaml solves (README, "Which program").
             self._options.SetOption(SnoptSolver.id(), "Superbasics limit", _FULL_BLOCK_SUPERBASICS_LIMIT)
         if objective == "min_thrust_bound" and self.solver_name == "snopt":
             # With the thrust bound free, SNOPT's first quasi-Newton steps are
@@ -757,7 +757,7 @@ class InspectionMpcProgram:
             # ln(tr(Gamma_N) / Gamma_f) - ln(1 + sigma) <= 0, the same set.  A point barely in sight at r_N
             # contributes its prior times a logistic tail, so tr(Gamma_N) is close to exponential in r; its
             # logarithm is close to linear, so SNOPT's linearized row holds over a step.  On sunlit.yaml's
-            # approach this took the iteration-limit steps to convergence (benchmarks/mpc_solve.py, geometry).
+            # approach this took the iteration-limit steps to convergence (README, "Which program").
             positions = xi[1:, :3].reshape(-1)
             soft_terminal = "terminal_covariance" in self._slacks
             variables = np.append(positions, self._slacks["terminal_covariance"]) if soft_terminal else positions
@@ -919,7 +919,10 @@ class InspectionMpcProgram:
         return dataclasses.replace(
             better_solution(solution, other),
             solve_time_s=solution.solve_time_s + other.solve_time_s,
-            iterations=solution.iterations + other.iterations,
+            # -1 (unknown) stays unknown.
+            iterations=solution.iterations + other.iterations
+            if min(solution.iterations, other.iterations) >= 0
+            else -1,
         )
 
     def seek_plan(self, state: np.ndarray, covariance_blocks: np.ndarray, plan: MpcPlan) -> MpcPlan | None:
