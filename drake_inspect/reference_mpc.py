@@ -192,9 +192,10 @@ def solve_literal_transcription(
     params = params.planning()
     solver_name = resolve_solver(params.solver)
     blocks = np.asarray(covariance_blocks, dtype=float).reshape(-1, 3, 3)
-    if len(blocks) != model.num_points:
-        raise ValueError(f"covariance has {len(blocks)} blocks, the model {model.num_points} points")
     full_blocks = not model.channels_exact
+    # The diagonal storage serves any number of points (eq. 16 does not depend on where they are).
+    if full_blocks and len(blocks) != model.num_points:
+        raise ValueError(f"covariance has {len(blocks)} blocks, the model {model.num_points} points")
     A, B = discretize_hcw(plant, time_step_s)
     N, w = params.horizon_steps, float(process_noise_km2)
     guess_states = [state]

@@ -199,3 +199,21 @@ def test_the_literal_full_block_and_the_project_share_the_optimum(literal_geomet
         assert dut.status == SolverStatus.CONVERGED, solver
         assert abs(dut.value - literal.value) <= 1e-8 * abs(literal.value), solver
         np.testing.assert_allclose(dut.plan.thrust_N[0], literal.plan.thrust_N[0], atol=_THRUST_TOLERANCE_N)
+
+
+def test_the_paper_literal_takes_any_number_of_points_like_the_project():
+    # The paper's point series (benchmarks/mpc_solve.py): 64 points on the default 8-corner model.
+    scenario = Scenario()
+    # Gamma_f scaled by a/8, as in the series; 60 m out at rest, so two steps can meet it.
+    params = dataclasses.replace(scenario.mpc, solver="ipopt", horizon_steps=2, terminal_covariance_trace_km2=4e-5)
+    state, blocks = np.array([0.06, 0.0, 0.0, 0.0, 0.0, 0.0]), np.tile(1e-6 * np.eye(3), (64, 1, 1))
+    literal = solve_literal_transcription(state, blocks, scenario, params)
+    project = InspectionMpcProgram(
+        scenario.plant,
+        scenario.sensor,
+        scenario.estimator.process_noise_km2,
+        dataclasses.replace(params, solver="snopt"),
+        scenario.time_step_s,
+    ).solve(state, blocks)
+    assert literal.status == project.status == SolverStatus.CONVERGED
+    assert abs(literal.value - project.value) <= _VALUE_RELATIVE_TOLERANCE * abs(project.value)
