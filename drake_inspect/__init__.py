@@ -11,6 +11,7 @@ from drake_inspect.closed_loop import ClosedLoopRun, run_closed_loop
 from drake_inspect.covariance_estimator import CovarianceEstimator, EstimatorParams
 from drake_inspect.dispersion import DispersionParams
 from drake_inspect.faults import FaultParams, NavigationError
+from drake_inspect.full_block import propagate_blocks
 from drake_inspect.hcw_plant import (
     HcwPlant,
     HcwPlant_,
@@ -20,6 +21,7 @@ from drake_inspect.hcw_plant import (
     hcw_continuous_matrices,
     natural_motion_circumnavigation,
 )
+from drake_inspect.horizon_covariance import HorizonCovariance
 from drake_inspect.inspection_loop import AddInspectionLoop, BuildInspectionDiagram, InspectionLoop
 from drake_inspect.measurement_model import NOISE_MODELS, MeasurementModel, SensorParams
 from drake_inspect.meshcat_live import LiveInspectionScene
@@ -53,6 +55,7 @@ __all__ = [
     "HcwPlant",
     "HcwPlantParams",
     "HcwPlant_",
+    "HorizonCovariance",
     "InspectionLoop",
     "InspectionMpcController",
     "InspectionMpcProgram",
@@ -83,6 +86,7 @@ __all__ = [
     "natural_motion_circumnavigation",
     "record_animation",
     "run_closed_loop",
+    "propagate_blocks",
     "safety_rows",
     "solve_literal_transcription",
     "write_animation_html",
