@@ -91,7 +91,7 @@ class HorizonCovariance(SmoothPrediction):
         blocks = np.asarray(covariance_blocks, dtype=float).reshape(-1, 3, 3)
         if len(blocks) != self.model.num_points:
             raise ValueError(f"covariance has {len(blocks)} blocks, the model {self.model.num_points} points")
-        self._prior = blocks
+        self._prior = blocks.copy()  # the cache must not see a caller's later edits
         self._geometry = self.model.geometries(start_time_s + self._dt * np.arange(1, self._N + 1))
         self._cached_key = None
         self._cached = None

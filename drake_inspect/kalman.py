@@ -13,6 +13,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from drake_inspect.validation import require_choice
+
 
 def blocks_to_vector(covariance_blocks: np.ndarray) -> np.ndarray:
     """(a, 3, 3) blocks -> 9a vector, each block row-major."""
@@ -121,6 +123,7 @@ def smooth_update_gain(P_prior: np.ndarray, measurement_noise_km2, weight, updat
     chord of the convex curve "weighted" follows between the same ends, so never below it.  Both
     are the Kalman update at gamma = 1 and no update at gamma = 0.
     """
+    require_choice("update", update, ("weighted", "expected"))
     gamma = np.asarray(weight, dtype=float)[..., None, None]
     V = _noise_matrix(_as_noise(measurement_noise_km2))
     # Both symmetric, so P- (c P- + V)^-1 P- = P- X by one solve.
@@ -143,6 +146,7 @@ def smooth_update_derivatives(
 
     With D = X^T V X ("weighted") or P- X ("expected"), the derivative of P+ with respect to gamma is -D.
     """
+    require_choice("update", update, ("weighted", "expected"))
     gamma = np.asarray(weight, dtype=float)
     X, XT = gain, gain.swapaxes(-1, -2)
     if update == "weighted":

@@ -218,6 +218,7 @@ class MeasurementModel:
         self._cos_fov = np.cos(np.deg2rad(p.field_of_view_half_angle_deg))
         self._cos_exclusion = np.cos(np.deg2rad(p.sun_exclusion_angle_deg))
         self._noise, self._noise_gradient = NOISE_MODELS[p.noise_model]
+        self._face_mask = self.target.face_mask
 
     @classmethod
     def from_scenario(cls, scenario) -> "MeasurementModel":
@@ -303,7 +304,8 @@ class MeasurementModel:
         # Batched: r (..., 3) with a geometry of leading shape (...) (points (..., a, 3)).
         r = np.asarray(position_km, dtype=float)
         distance = np.sqrt(squared_norm(r))
-        if not np.all(distance > 0):
+        # NaN positions (a failed solve) pass through as NaN margins, which no check accepts.
+        if np.any(distance == 0):
             raise ValueError("the measurement model's gates are undefined at the target's centre (r = 0)")
         relative = r[..., None, :] - geometry.points
         rho = np.sqrt(squared_norm(relative))
@@ -347,13 +349,13 @@ class MeasurementModel:
         Batched like :meth:`margins`: positions (..., 3) with a geometry of the same leading shape
         (:meth:`geometries`).
         """
-        shape = np.shape(geometry.points)[:-1]
+        shape = np.broadcast_shapes(np.shape(position_km)[:-1] + (1,), np.shape(geometry.points)[:-1])
         if not self.gated:
             return np.ones(shape), np.zeros(shape + (3,))
         margins, gradients = self._margins(position_km, geometry)
         gates = self.sensor.gates
-        # Each factor's value and gradient; products by the product rule.
-        face = np.ones(margins["self_occlusion"].shape)
+        # Each factor's value and gradient; products by the product rule.  Padding faces weigh 0.
+        face = np.broadcast_to(self._face_mask, margins["self_occlusion"].shape).astype(float)
         face_gradient = np.zeros(face.shape + (3,))
         for name in ("self_occlusion", "illumination"):
             if gates[name]:
@@ -384,7 +386,8 @@ class MeasurementModel:
     def _combine(self, margins: dict[str, np.ndarray], weight) -> np.ndarray:
         # Hard (weight = step) or smooth (weight = logistic) gates, combined as the model prescribes.
         gates = self.sensor.gates
-        face = np.ones(margins["self_occlusion"].shape)
+        # Padding faces (Target.face_mask) never pass: the OR over a point's faces counts each once.
+        face = np.broadcast_to(self._face_mask, margins["self_occlusion"].shape).astype(float)
         for name in ("self_occlusion", "illumination"):
             if gates[name]:
                 face = face * weight(margins[name])

@@ -937,6 +937,8 @@ class InspectionMpcProgram:
         if not (p.seek_hidden_points and self.full_blocks and self.objective == "inspection"):
             return None
         state = np.asarray(state, dtype=float).reshape(6)
+        if not np.isfinite(plan.states).all():
+            return None
         self._horizon.set_start(plan.start_time_s, covariance_blocks)
         evaluation = self._horizon.evaluate(plan.states[1:, :3])
         if evaluation.traces[-1] <= p.terminal_covariance_trace_km2:
@@ -946,7 +948,7 @@ class InspectionMpcProgram:
             return None
         N = p.horizon_steps
         end_time = plan.start_time_s + N * self._time_step_s
-        normal = self.model.geometry(end_time).normals[worst].mean(axis=0)
+        normal = self.model.geometry(end_time).normals[worst][self.model.target.face_mask[worst]].mean(axis=0)
         radius = np.clip(np.linalg.norm(plan.states[-1, :3]), 1.1 * p.min_distance_km, p.max_terminal_distance_km)
         goal = radius * normal / np.linalg.norm(normal)
         if self.model.visibility_weight(goal, end_time, p.visibility_smoothing)[worst] < SEEK_WEIGHT:

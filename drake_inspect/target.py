@@ -105,14 +105,14 @@ class Target:
         else:
             points = cube_face_points(side_length_km, self.params.num_face_points)
         self._points = points
-        self._normals = self._incident_normals(points)
+        self._normals, self._face_mask = self._incident_normals(points)
         axis = np.asarray(self.params.spin_axis, dtype=float)
         self.spin_axis = axis / np.linalg.norm(axis)
         self.spin_rate_rad_s = np.deg2rad(self.params.spin_rate_deg_s)
 
-    def _incident_normals(self, points: np.ndarray) -> np.ndarray:
-        # (a, F, 3): every point gets as many faces as the point with the most; a point on fewer
-        # faces repeats its first one (a repeated face changes neither gate: it is an OR over faces).
+    def _incident_normals(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # (a, F, 3) and (a, F): every point gets as many faces as the point with the most; a point on
+        # fewer faces repeats its first one, masked out (the smooth OR over faces must count it once).
         half = 0.5 * self.side_length_km
         faces = []
         for point in points:
@@ -121,7 +121,9 @@ class Target:
                 on = [int(np.argmax(np.abs(point)))]
             faces.append([np.sign(point[axis]) * np.eye(3)[axis] for axis in on])
         count = max(len(f) for f in faces)
-        return np.array([f + [f[0]] * (count - len(f)) for f in faces])
+        normals = np.array([f + [f[0]] * (count - len(f)) for f in faces])
+        mask = np.array([[k < len(f) for k in range(count)] for f in faces])
+        return normals, mask
 
     @property
     def num_points(self) -> int:
@@ -135,6 +137,11 @@ class Target:
     def body_points_km(self) -> np.ndarray:
         """(a, 3) km, body frame (= LVLH at t = 0)."""
         return self._points.copy()
+
+    @property
+    def face_mask(self) -> np.ndarray:
+        """(a, F) booleans: which of :attr:`body_normals` are the point's own faces (the rest repeat one)."""
+        return self._face_mask.copy()
 
     @property
     def body_normals(self) -> np.ndarray:

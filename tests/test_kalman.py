@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from drake_inspect.closed_loop import run_closed_loop
 from drake_inspect.kalman import (
@@ -10,6 +11,7 @@ from drake_inspect.kalman import (
     joseph_update,
     predict,
     simple_update,
+    smooth_update_gain,
     variance_step,
     vector_to_blocks,
     weighted_update,
@@ -158,3 +160,8 @@ def test_the_expected_update_is_never_below_the_weighted_one():
     np.testing.assert_allclose(expected_update(P_prior, V, np.ones(200)), joseph_update(P_prior, V)[1], atol=1e-10)
     halfway = 0.5 * (P_prior + joseph_update(P_prior, V)[1])
     np.testing.assert_allclose(expected_update(P_prior, V, np.full(200, 0.5)), halfway, atol=1e-10)
+
+
+def test_an_unknown_smooth_update_is_refused():
+    with pytest.raises(ValueError, match="update must be one of"):
+        smooth_update_gain(np.eye(3), 1e-2 * np.eye(3), 0.5, "Weighted")

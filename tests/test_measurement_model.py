@@ -243,3 +243,28 @@ def test_batched_calls_equal_one_position_at_a_time(noise_model):
         np.testing.assert_allclose(noise[k], dut.noise_covariance(r, one.points), rtol=1e-14)
         np.testing.assert_allclose(noise_gradient[k], dut.noise_covariance_gradient(r, one.points), rtol=1e-14)
     assert 0 < weights.min() and weights.max() < 1
+
+
+def test_a_point_with_fewer_faces_counts_each_of_its_faces_once():
+    # A corner (3 faces) pads the face centre's single face to 3; the smooth OR must not count it thrice.
+    centre_near_edge = [HALF, 0.0, 0.0]
+    sensor = SensorParams(self_occlusion=True)
+    mixed = MeasurementModel(sensor, Target(1e-3, points_km=[[HALF, HALF, HALF], centre_near_edge]))
+    alone = MeasurementModel(sensor, Target(1e-3, points_km=[centre_near_edge]))
+    np.testing.assert_array_equal(mixed.target.face_mask, [[True, True, True], [True, False, False]])
+    # 58 deg off the +x normal, inside the 60 deg limit: a weight well inside (0, 1).
+    r = 0.05 * np.array([np.cos(np.deg2rad(58.0)), np.sin(np.deg2rad(58.0)), 0.0])
+    weight = alone.visibility_weight(r, 0.0, 0.05)[0]
+    assert 0.1 < weight < 0.9
+    np.testing.assert_allclose(mixed.visibility_weight(r, 0.0, 0.05)[1], weight, rtol=1e-12)
+    mixed_weight, mixed_gradient = mixed.visibility_weight_gradient(r, mixed.geometry(0.0), 0.05)
+    alone_weight, alone_gradient = alone.visibility_weight_gradient(r, alone.geometry(0.0), 0.05)
+    np.testing.assert_allclose(mixed_gradient[1], alone_gradient[0], rtol=1e-12)
+    assert mixed.visible(r, 0.0)[1] == alone.visible(r, 0.0)[0]
+
+
+def test_a_position_that_is_not_finite_gives_weights_no_check_accepts():
+    dut = MeasurementModel(SensorParams(self_occlusion=True))
+    assert np.isnan(dut.visibility_weight([np.nan, 0.0, 0.0], 0.0, 0.05)).all()
+    with pytest.raises(ValueError, match="undefined at the target's centre"):
+        dut.visibility_weight([0.0, 0.0, 0.0], 0.0, 0.05)

@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 from pydrake.solvers import SolutionResult
@@ -364,7 +366,10 @@ def test_seeking_a_hidden_point_finds_the_plan_the_local_solve_cannot():
     assert sought.value < 0.01 * stuck.value
     assert sought.covariance_trace_km2[-1] < 0.01 * stuck.covariance_trace_km2[-1]
     np.testing.assert_allclose(sought.value, dut.check.cost(blocks, sought.plan), rtol=1e-5)
-    assert sought.iterations > stuck.iterations  # both solves counted
+    # The step reports the plan it returns (the second solve's status and value) and both solves' iterations.
+    second = local.solve(state, blocks, dut.seek_plan(state, blocks, stuck.plan))
+    assert (sought.status, sought.value) == (second.status, second.value)
+    assert sought.iterations == stuck.iterations + second.iterations
 
 
 def test_no_second_solve_where_the_hidden_point_cannot_be_seen_from_its_side_either():
@@ -377,3 +382,10 @@ def test_no_second_solve_where_the_hidden_point_cannot_be_seen_from_its_side_eit
     alone = _corner_view_program(seek=False, **sun)
     again = alone.solve(state, blocks, guess)
     assert (solution.value, solution.iterations) == (again.value, again.iterations)
+
+
+def test_no_second_solve_from_a_plan_that_is_not_finite():
+    dut = _corner_view_program(seek=True)
+    state, blocks, guess = _corner_view_inputs(dut)
+    broken = dataclasses.replace(guess, states=np.full_like(guess.states, np.nan))
+    assert dut.seek_plan(state, blocks, broken) is None
