@@ -21,10 +21,9 @@ G = I - gamma X; "expected": dP+ = (1 - gamma) dP- + gamma G^T dP- G
 """
 
 import numpy as np
-from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import MathematicalProgram
 
-from drake_inspect.horizon_covariance import SmoothPrediction
+from drake_inspect.horizon_covariance import SmoothPrediction, with_analytic_jacobian
 from drake_inspect.kalman import SMOOTH_UPDATES, predict, smooth_update_derivatives, smooth_update_gain
 from drake_inspect.measurement_model import MeasurementModel
 from drake_inspect.validation import require_choice
@@ -129,13 +128,7 @@ class FullBlockRows(SmoothPrediction):
         self._prior.evaluator().set_bounds(first, first)
 
     def _stage(self, k: int):
-        def residual(x):
-            if x.dtype == object:
-                values, jacobian = self.stage_residual(k, ExtractValue(x).reshape(-1), True)
-                return InitializeAutoDiff(values, jacobian @ ExtractGradient(x)).reshape(-1)
-            return self.stage_residual(k, x, False)[0]
-
-        return residual
+        return with_analytic_jacobian(lambda x, with_jacobian: self.stage_residual(k, x, with_jacobian))
 
     def stage_residual(self, k: int, x: np.ndarray, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray | None]:
         """z_{k+1} - F(z_k, r_{k+1}) for x = [r_{k+1}, z_k, z_{k+1}], and its Jacobian (6a, 3 + 12a)."""

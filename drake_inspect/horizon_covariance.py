@@ -29,12 +29,31 @@ evaluation is cached.
 from typing import NamedTuple
 
 import numpy as np
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
 from drake_inspect.kalman import SMOOTH_UPDATES, predict, smooth_update_derivatives, smooth_update_gain
 from drake_inspect.measurement_model import MeasurementModel
 from drake_inspect.validation import require_choice
 
 _IDENTITY = np.eye(3)
+
+
+def with_analytic_jacobian(function, scalar: bool = False):
+    """A Drake cost or constraint evaluator from ``function(values, with_jacobian) -> (values (m,), jacobian (m, n))``.
+
+    Drake calls an evaluator with floats, or with AutoDiffXd where it needs derivatives; there
+    the analytic Jacobian is chained onto the input's gradient.  ``scalar``: return one value (a cost).
+    """
+
+    def evaluator(x: np.ndarray):
+        if x.dtype != object:
+            values = function(x, False)[0]
+            return values[0] if scalar else values
+        values, jacobian = function(ExtractValue(x).reshape(-1), True)
+        derivatives = InitializeAutoDiff(values, jacobian @ ExtractGradient(x)).reshape(-1)
+        return derivatives[0] if scalar else derivatives
+
+    return evaluator
 
 
 class HorizonEvaluation(NamedTuple):

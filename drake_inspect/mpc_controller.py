@@ -242,7 +242,7 @@ class InspectionMpcController(LeafSystem):
             fallback = program.shifted_plan(previous, state)
         solution = program.solve(state, blocks, fallback, time)
         source, plan, value, trace = None, None, None, None
-        if all(holds for name, holds in solution.holds.items() if name not in STATE_GROUPS):
+        if solution.plan_passes:
             source, plan, value, trace = PlanSource.SOLVED, solution.plan, solution.value, solution.covariance_trace_km2
         if fallback is not None:
             # Its cost first: where the solve passed and is no dearer, the fallback's check can be skipped.

@@ -41,7 +41,6 @@ import time
 
 import numpy as np
 import pydrake.symbolic as sym
-from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import (
     CommonSolverOption,
     IpoptSolver,
@@ -54,7 +53,7 @@ from pydrake.solvers import (
 
 from drake_inspect.full_block import propagate_blocks
 from drake_inspect.hcw_plant import HcwPlantParams, discretize_hcw
-from drake_inspect.horizon_covariance import HorizonCovariance
+from drake_inspect.horizon_covariance import HorizonCovariance, with_analytic_jacobian
 from drake_inspect.kalman import SMOOTH_UPDATES, covariance_traces, is_diagonal, variance_step
 from drake_inspect.measurement_model import MeasurementModel, SensorParams
 from drake_inspect.validation import (
@@ -267,6 +266,11 @@ class MpcSolution:
     # objective's IGNORED_GROUPS ("thrust" for "min_thrust_bound", SOFT_GROUPS for "recovery").
     holds: dict[str, bool]
 
+    @property
+    def plan_passes(self) -> bool:
+        """Every group of :attr:`holds` but the measured state's own (STATE_GROUPS) holds: the plan may be followed."""
+        return all(holds for name, holds in self.holds.items() if name not in STATE_GROUPS)
+
 
 def covariance_channels(covariance_blocks: np.ndarray, num_channels: int) -> tuple[np.ndarray, np.ndarray]:
     """Distinct eigenvalues of the blocks (km^2) and their multiplicities.
@@ -446,17 +450,13 @@ class SolverPrintFile:
 
 
 def better_solution(first: MpcSolution, second: MpcSolution) -> MpcSolution:
-    """Of two solves of one program, the one whose plan passes its check (but the state's own rows), then the cheaper.
+    """Of two solves of one program, the one whose plan passes (:attr:`MpcSolution.plan_passes`), then the cheaper.
 
     Ties and two failures keep ``first``.
     """
-
-    def passes(solution: MpcSolution) -> bool:
-        return all(holds for name, holds in solution.holds.items() if name not in STATE_GROUPS)
-
-    if passes(first) != passes(second):
-        return first if passes(first) else second
-    return second if passes(second) and second.value < first.value else first
+    if first.plan_passes != second.plan_passes:
+        return first if first.plan_passes else second
+    return second if second.plan_passes and second.value < first.value else first
 
 
 def terminal_slack(terminal_trace_km2: float, params: MpcParams) -> float:
@@ -789,43 +789,45 @@ class InspectionMpcProgram:
             for k in range(N):
                 prog.AddQuadraticCost(2.0 * self._cost_scale * R * np.eye(3), np.zeros(3), u[k], is_convex=True)
         if eq22 and S > 0 and self.full_blocks:
-            prog.AddCost(self._covariance_cost, xi[1:, :3].reshape(-1), description="covariance_cost")
+            prog.AddCost(
+                with_analytic_jacobian(self._covariance_cost, scalar=True),
+                xi[1:, :3].reshape(-1),
+                description="covariance_cost",
+            )
         if eq22 and S > 0 and not self.full_blocks:
             # Eq. 22 weights every tr(Gamma_k), k = 0..N, once; k = 0 is the constant added to J*.
             for k in range(1, N + 1):
                 prog.AddCost(self._cost_scale * S * sum(m[c] * sym.exp(s[k, c]) for c in range(C)))
         self._prog = prog
 
-    def _covariance_cost(self, x: np.ndarray):
-        # S sum_{k=1..N} tr(Gamma_k) / (S Gamma_f) on r_1..r_N; Drake passes AutoDiffXd where it needs the gradient.
+    def _covariance_cost(self, x: np.ndarray, with_jacobian: bool):
+        # S sum_{k=1..N} tr(Gamma_k) / (S Gamma_f) on r_1..r_N (m), and its gradient.
         weight = self._cost_scale * self.params.covariance_weight_per_km2
         unit = self._position_unit_km
-        if x.dtype != object:
-            return weight * self._horizon.evaluate(unit * x).traces[1:].sum()
-        evaluation = self._horizon.evaluate(unit * ExtractValue(x))
-        value = weight * evaluation.traces[1:].sum()
-        gradient = weight * unit * evaluation.trace_jacobian.sum(axis=0).reshape(1, -1)
-        return InitializeAutoDiff([value], gradient @ ExtractGradient(x))[0, 0]
+        evaluation = self._horizon.evaluate(unit * x)
+        value = np.array([weight * evaluation.traces[1:].sum()])
+        if not with_jacobian:
+            return value, None
+        return value, weight * unit * evaluation.trace_jacobian.sum(axis=0).reshape(1, -1)
 
     def _terminal_covariance_row(self, soft: bool):
         bound = self.params.terminal_covariance_trace_km2
         size = 3 * self.params.horizon_steps
 
-        def row(x: np.ndarray):
-            autodiff = x.dtype == object
-            values = ExtractValue(x).reshape(-1) if autodiff else x
-            evaluation = self._horizon.evaluate(self._position_unit_km * values[:size])
+        def row(x: np.ndarray, with_jacobian: bool):
+            # ln(tr(Gamma_N) / Gamma_f) - ln(1 + sigma) on [r_1..r_N (m), sigma?].
+            evaluation = self._horizon.evaluate(self._position_unit_km * x[:size])
             terminal = evaluation.traces[-1]
-            allowed = 1.0 + values[size] if soft else 1.0
-            value = np.log(terminal / bound) - np.log(allowed)
-            if not autodiff:
-                return np.array([value])
+            allowed = 1.0 + x[size] if soft else 1.0
+            value = np.array([np.log(terminal / bound) - np.log(allowed)])
+            if not with_jacobian:
+                return value, None
             gradient = evaluation.trace_jacobian[-1].reshape(-1) * (self._position_unit_km / terminal)
             if soft:
                 gradient = np.append(gradient, -1.0 / allowed)
-            return InitializeAutoDiff([value], gradient.reshape(1, -1) @ ExtractGradient(x)).reshape(-1)
+            return value, gradient.reshape(1, -1)
 
-        return row
+        return with_analytic_jacobian(row)
 
     # ------------------------------------------------------------- accessors
     @property
@@ -861,18 +863,22 @@ class InspectionMpcProgram:
         Zero thrust, the paper's guess, misses the terminal constraints from
         afar, and the minimum-thrust problem does not recover from there.
         """
-        p, N = self.params, self.params.horizon_steps
+        p = self.params
         state = np.asarray(state, float)
-        free, forced = self._propagation
-        reach, drift = forced[6 * N : 6 * N + 3], free[6 * N : 6 * N + 3] @ state
         # A range-independent sensor (zeta = 0) meets the bound at any radius or at none.
         covariance_radius = self.model.distance_for_variance(p.terminal_covariance_trace_km2 / num_eigenvalues)
         outer = np.clip(covariance_radius, p.min_distance_km, p.max_terminal_distance_km)
         radius = 0.5 * (p.min_distance_km + outer)
         distance = np.linalg.norm(state[:3])
         direction = state[:3] / distance if distance > 0 else np.array([1.0, 0.0, 0.0])
-        thrust = np.linalg.lstsq(reach, radius * direction - drift, rcond=None)[0].reshape(N, 3)
-        return self.plan_from_thrust(state, thrust, start_time_s)
+        return self.plan_from_thrust(state, self._thrust_reaching(state, radius * direction), start_time_s)
+
+    def _thrust_reaching(self, state: np.ndarray, position_km: np.ndarray) -> np.ndarray:
+        """(N, 3) N: the least-norm thrust that brings alpha_N from ``state`` to ``position_km`` (no bound)."""
+        N = self.params.horizon_steps
+        free, forced = self._propagation
+        reach, drift = forced[6 * N : 6 * N + 3], free[6 * N : 6 * N + 3] @ state
+        return np.linalg.lstsq(reach, position_km - drift, rcond=None)[0].reshape(N, 3)
 
     def zero_thrust_plan(self, state: np.ndarray, start_time_s: float = 0.0) -> MpcPlan:
         """The paper's first guess: the current state propagated with zero thrust."""
@@ -954,10 +960,8 @@ class InspectionMpcProgram:
         if self.model.visibility_weight(goal, end_time, p.visibility_smoothing)[worst] < SEEK_WEIGHT:
             # Not in sight from there either (unlit, or the sun in the camera's eye): no second solve.
             return None
-        free, forced = self._propagation
-        reach, drift = forced[6 * N : 6 * N + 3], free[6 * N : 6 * N + 3] @ state
-        thrust = np.linalg.lstsq(reach, goal - drift, rcond=None)[0].reshape(N, 3)
-        return self.plan_from_thrust(state, np.clip(thrust, -p.max_thrust_N, p.max_thrust_N), plan.start_time_s)
+        thrust = np.clip(self._thrust_reaching(state, goal), -p.max_thrust_N, p.max_thrust_N)
+        return self.plan_from_thrust(state, thrust, plan.start_time_s)
 
     def _solve(
         self, state: np.ndarray, covariance_blocks: np.ndarray, guess: MpcPlan | None, time_s: float

@@ -347,22 +347,18 @@ def _corner_view_inputs(program: InspectionMpcProgram):
     return state, blocks, guess
 
 
-def _passes(solution) -> bool:
-    return all(holds for name, holds in solution.holds.items() if name != "initial_distance")
-
-
 def test_seeking_a_hidden_point_finds_the_plan_the_local_solve_cannot():
     local = _corner_view_program(seek=False)
     state, blocks, guess = _corner_view_inputs(local)
     stuck = local.solve(state, blocks, guess)
-    assert stuck.status == SolverStatus.CONVERGED and _passes(stuck)
+    assert stuck.status == SolverStatus.CONVERGED and stuck.plan_passes
     # No gradient leads to corner 0: the local optimum stays where it is, corner 0 never in sight.
     weights = [local.model.visibility_weight(r, 60.0 * k, 0.05)[0] for k, r in enumerate(stuck.plan.states[1:, :3], 1)]
     assert max(weights) < 1e-6
     dut = _corner_view_program(seek=True)
     assert dut.seek_plan(state, blocks, stuck.plan) is not None
     sought = dut.solve(state, blocks, guess)
-    assert _passes(sought)
+    assert sought.plan_passes
     assert sought.value < 0.01 * stuck.value
     assert sought.covariance_trace_km2[-1] < 0.01 * stuck.covariance_trace_km2[-1]
     np.testing.assert_allclose(sought.value, dut.check.cost(blocks, sought.plan), rtol=1e-5)
