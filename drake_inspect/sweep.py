@@ -356,9 +356,27 @@ def _die_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="parent watchdog", daemon=True).start()
 
 
+@contextlib.contextmanager
+def _sigint_blocked():
+    """SIGINT blocked in this thread: workers spawned meanwhile inherit the mask (see _init_pool_worker)."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        # A Ctrl-C that came meanwhile is delivered to the parent now.
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 def _init_pool_worker(setup: Callable, setup_args: tuple, evaluate: Callable, parent_pid: int, started_by: Any) -> None:
     global _pool_worker, _started_by
+    # The worker started with SIGINT blocked (_sigint_blocked), so a Ctrl-C to the group during its
+    # imports waited here instead of raising KeyboardInterrupt there; ignored now, it is discarded.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     _started_by = started_by
     _die_with_parent(parent_pid)
     try:
@@ -429,7 +447,9 @@ def _run_local(sweep: Sweep, tasks: list, workers: int) -> Iterator[tuple[Any, A
     finished = False
     processes = []
     try:
-        futures = {pool.submit(_evaluate_in_pool, position, task): position for position, task in enumerate(tasks)}
+        # submit spawns the workers, in this thread.
+        with _sigint_blocked():
+            futures = {pool.submit(_evaluate_in_pool, position, task): position for position, task in enumerate(tasks)}
         # The executor has no public way to reach its processes (multiprocessing.Process); it forgets
         # them at shutdown, and a broken pool shuts down by itself.
         processes = list((pool._processes or {}).values())
