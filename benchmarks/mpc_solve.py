@@ -44,15 +44,17 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_inspect.closed_loop import run_closed_loop
-from drake_inspect.hcw_plant import discretize_hcw
-from drake_inspect.kalman import covariance_step, vector_to_blocks
-from drake_inspect.measurement_model import MeasurementModel
-from drake_inspect.mpc_program import ConstraintCheck, InspectionMpcProgram, MpcPlan, MpcSolution, SolverStatus
-from drake_inspect.progress import ProgressBar
-from drake_inspect.reference_mpc import solve_literal_transcription
+from drake_inspect.cli.progress import ProgressBar
+from drake_inspect.dynamics.hcw import discretize_hcw
+from drake_inspect.estimation.kalman import covariance_step, vector_to_blocks
+from drake_inspect.mpc.check import ConstraintCheck
+from drake_inspect.mpc.literal import solve_literal_transcription
+from drake_inspect.mpc.program import InspectionMpcProgram
+from drake_inspect.mpc.solution import MpcPlan, MpcSolution, SolverStatus
 from drake_inspect.scenario import Scenario, load_scenario
-from drake_inspect.target import cube_face_points
+from drake_inspect.sensing.model import MeasurementModel
+from drake_inspect.sensing.target import cube_face_points
+from drake_inspect.sim.closed_loop import run_closed_loop
 
 SOLVERS = ("snopt", "ipopt")
 HORIZONS = (8, 16, 32, 64)
@@ -192,7 +194,7 @@ class NumpyLoop:
 
 def solve_warm(program: InspectionMpcProgram, state, blocks, previous: MpcSolution | None) -> MpcSolution:
     warm = previous is not None and previous.status in (SolverStatus.CONVERGED, SolverStatus.ITERATION_LIMIT)
-    return program.solve(state, blocks, program.shifted_plan(previous.plan, state) if warm else None)
+    return program.solve(state, blocks, program.guesses.shifted(previous.plan, state) if warm else None)
 
 
 def relative_difference(a: float, b: float) -> float:
@@ -320,7 +322,7 @@ def reference_accuracy(scenario: Scenario, project_runs: dict, budget: Budget) -
             differences.append(relative_difference(literal.value, run.value[i]))
             # Signed: > 0 where the literal plan is worse, < 0 where it beats the project's optimum.
             reevaluated.append((check.cost(blocks, literal.plan) - run.value[i]) / abs(run.value[i]))
-            thrust_differences.append(float(np.abs(literal.plan.thrust_N[0] - run.thrust_N[i]).max()))
+            thrust_differences.append(float(np.abs(literal.plan.thrust_N[0] - run.commanded_thrust_N[i]).max()))
     return {
         "steps": steps,
         "status_counts": status_counts(statuses),
@@ -497,7 +499,7 @@ def safety_features(scenario: Scenario, budget: Budget) -> dict:
         solution = solve_warm(program, state, blocks, previous)
         solves.append(solution.solve_time_s)
         if previous is not None:
-            fallback = program.shifted_plan(previous.plan, state)
+            fallback = program.guesses.shifted(previous.plan, state)
             start = time.perf_counter()
             _, trace = program.check.cost_and_trace(blocks, fallback)
             program.check.holds(program.check.violations(state, blocks, fallback, trace))

@@ -1,93 +1,123 @@
-"""Information-aware MPC for spacecraft inspection, as reusable Drake systems."""
+"""Information-aware MPC for spacecraft inspection, as reusable Drake systems.
 
-from drake_inspect.animation import (
-    AnimationParams,
-    InspectionScene,
-    SceneGeometry,
-    record_animation,
-    write_animation_html,
-)
-from drake_inspect.closed_loop import ClosedLoopRun, run_closed_loop
-from drake_inspect.covariance_estimator import CovarianceEstimator, EstimatorParams
-from drake_inspect.dispersion import DispersionParams
-from drake_inspect.faults import FaultParams, NavigationError
-from drake_inspect.full_block import propagate_blocks
-from drake_inspect.hcw_plant import (
-    HcwPlant,
-    HcwPlant_,
-    HcwPlantParams,
-    clohessy_wiltshire_stm,
-    discretize_hcw,
-    hcw_continuous_matrices,
-    natural_motion_circumnavigation,
-)
-from drake_inspect.horizon_covariance import HorizonCovariance
-from drake_inspect.inspection_loop import AddInspectionLoop, BuildInspectionDiagram, InspectionLoop
-from drake_inspect.measurement_model import NOISE_MODELS, MeasurementModel, SensorParams
-from drake_inspect.meshcat_live import LiveInspectionScene
-from drake_inspect.mpc_controller import InspectionMpcController, PlanSource
-from drake_inspect.mpc_program import (
-    ConstraintCheck,
-    InspectionMpcProgram,
-    MpcParams,
-    MpcPlan,
-    MpcSolution,
-    SafetyRows,
-    SolverStatus,
-    covariance_channels,
-    safety_rows,
-)
-from drake_inspect.reference_mpc import solve_literal_transcription
-from drake_inspect.scenario import Scenario, load_scenario
-from drake_inspect.target import Target, TargetParams, cube_corner_points, cube_face_points
-from drake_inspect.target_sensor import TargetPointSensor
+Every public name is importable from here (``from drake_inspect import AddInspectionLoop``).  The names
+load on first use, so ``import drake_inspect.scenario`` (reading a scenario file) does not import the
+MPC program, the solvers or the viewers.  Where each name lives shows the architecture:
 
-__all__ = [
-    "AddInspectionLoop",
-    "AnimationParams",
-    "BuildInspectionDiagram",
-    "ClosedLoopRun",
-    "ConstraintCheck",
-    "CovarianceEstimator",
-    "DispersionParams",
-    "EstimatorParams",
-    "FaultParams",
-    "HcwPlant",
-    "HcwPlantParams",
-    "HcwPlant_",
-    "HorizonCovariance",
-    "InspectionLoop",
-    "InspectionMpcController",
-    "InspectionMpcProgram",
-    "InspectionScene",
-    "LiveInspectionScene",
-    "MeasurementModel",
-    "NOISE_MODELS",
-    "MpcParams",
-    "MpcPlan",
-    "MpcSolution",
-    "NavigationError",
-    "PlanSource",
-    "SafetyRows",
-    "Scenario",
-    "SceneGeometry",
-    "SensorParams",
-    "SolverStatus",
-    "Target",
-    "TargetParams",
-    "TargetPointSensor",
-    "clohessy_wiltshire_stm",
-    "covariance_channels",
-    "cube_corner_points",
-    "cube_face_points",
-    "discretize_hcw",
-    "hcw_continuous_matrices",
-    "load_scenario",
-    "natural_motion_circumnavigation",
-    "record_animation",
-    "run_closed_loop",
-    "propagate_blocks",
-    "safety_rows",
-    "solve_literal_transcription",
-    "write_animation_html",
-]
+* ``dynamics``: HCW matrices and the one ZOH propagator;
+* ``sensing``: the target, the noise models, the gates, the MeasurementModel;
+* ``estimation``: the Kalman kernels;
+* ``mpc``: parameters, the program, the independent check, the safety policy, the solvers, the literal;
+* ``systems``: the Drake systems (plant, sensor, estimator, faults, controller);
+* ``sim``: the diagram, its simulation and outputs;
+* ``studies``: sweeps, the feasibility mesh, the Monte Carlo;
+* ``viz``: figures and the Meshcat animation.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+#: Public name -> the module that defines it.
+_EXPORTS = {
+    "AddInspectionLoop": "drake_inspect.sim.diagram",
+    "AnimationParams": "drake_inspect.viz.scene",
+    "BuildInspectionDiagram": "drake_inspect.sim.diagram",
+    "ClosedLoopRun": "drake_inspect.sim.closed_loop",
+    "ConstraintCheck": "drake_inspect.mpc.check",
+    "CovarianceEstimator": "drake_inspect.systems.covariance_estimator",
+    "DispersionParams": "drake_inspect.dispersion",
+    "EstimatorParams": "drake_inspect.estimation.params",
+    "FaultParams": "drake_inspect.systems.faults",
+    "HcwPlant": "drake_inspect.systems.hcw_plant",
+    "HcwPlantParams": "drake_inspect.dynamics.hcw",
+    "HcwPlant_": "drake_inspect.systems.hcw_plant",
+    "HorizonCovariance": "drake_inspect.mpc.horizon",
+    "InspectionLoop": "drake_inspect.sim.diagram",
+    "InspectionMpcController": "drake_inspect.systems.mpc_controller",
+    "InspectionMpcProgram": "drake_inspect.mpc.program",
+    "InspectionScene": "drake_inspect.viz.scene",
+    "LiveInspectionScene": "drake_inspect.viz.meshcat_live",
+    "MeasurementModel": "drake_inspect.sensing.model",
+    "MpcParams": "drake_inspect.mpc.params",
+    "MpcPlan": "drake_inspect.mpc.solution",
+    "MpcSolution": "drake_inspect.mpc.solution",
+    "NOISE_MODELS": "drake_inspect.sensing.noise",
+    "NavigationError": "drake_inspect.systems.faults",
+    "PlanSource": "drake_inspect.mpc.safety",
+    "SafetyRows": "drake_inspect.mpc.keep_out",
+    "Scenario": "drake_inspect.scenario",
+    "SceneGeometry": "drake_inspect.viz.scene",
+    "SensorParams": "drake_inspect.sensing.params",
+    "SolverStatus": "drake_inspect.mpc.solution",
+    "Target": "drake_inspect.sensing.target",
+    "TargetParams": "drake_inspect.sensing.target",
+    "TargetPointSensor": "drake_inspect.systems.target_sensor",
+    "clohessy_wiltshire_stm": "drake_inspect.dynamics.hcw",
+    "covariance_channels": "drake_inspect.mpc.channels",
+    "cube_corner_points": "drake_inspect.sensing.target",
+    "cube_face_points": "drake_inspect.sensing.target",
+    "discretize_hcw": "drake_inspect.dynamics.hcw",
+    "hcw_continuous_matrices": "drake_inspect.dynamics.hcw",
+    "load_scenario": "drake_inspect.scenario",
+    "natural_motion_circumnavigation": "drake_inspect.dynamics.hcw",
+    "propagate_blocks": "drake_inspect.mpc.reference",
+    "record_animation": "drake_inspect.viz.animation",
+    "run_closed_loop": "drake_inspect.sim.closed_loop",
+    "safety_rows": "drake_inspect.mpc.keep_out",
+    "solve_literal_transcription": "drake_inspect.mpc.literal",
+    "write_animation_html": "drake_inspect.viz.animation",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'drake_inspect' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
+
+
+if TYPE_CHECKING:  # for type checkers and IDEs: the same names, eagerly
+    from drake_inspect.dispersion import DispersionParams
+    from drake_inspect.dynamics.hcw import (
+        HcwPlantParams,
+        clohessy_wiltshire_stm,
+        discretize_hcw,
+        hcw_continuous_matrices,
+        natural_motion_circumnavigation,
+    )
+    from drake_inspect.estimation.params import EstimatorParams
+    from drake_inspect.mpc.channels import covariance_channels
+    from drake_inspect.mpc.check import ConstraintCheck
+    from drake_inspect.mpc.horizon import HorizonCovariance
+    from drake_inspect.mpc.keep_out import SafetyRows, safety_rows
+    from drake_inspect.mpc.literal import solve_literal_transcription
+    from drake_inspect.mpc.params import MpcParams
+    from drake_inspect.mpc.program import InspectionMpcProgram
+    from drake_inspect.mpc.reference import propagate_blocks
+    from drake_inspect.mpc.safety import PlanSource
+    from drake_inspect.mpc.solution import MpcPlan, MpcSolution, SolverStatus
+    from drake_inspect.scenario import Scenario, load_scenario
+    from drake_inspect.sensing.model import MeasurementModel
+    from drake_inspect.sensing.noise import NOISE_MODELS
+    from drake_inspect.sensing.params import SensorParams
+    from drake_inspect.sensing.target import Target, TargetParams, cube_corner_points, cube_face_points
+    from drake_inspect.sim.closed_loop import ClosedLoopRun, run_closed_loop
+    from drake_inspect.sim.diagram import AddInspectionLoop, BuildInspectionDiagram, InspectionLoop
+    from drake_inspect.systems.covariance_estimator import CovarianceEstimator
+    from drake_inspect.systems.faults import FaultParams, NavigationError
+    from drake_inspect.systems.hcw_plant import HcwPlant, HcwPlant_
+    from drake_inspect.systems.mpc_controller import InspectionMpcController
+    from drake_inspect.systems.target_sensor import TargetPointSensor
+    from drake_inspect.viz.animation import record_animation, write_animation_html
+    from drake_inspect.viz.meshcat_live import LiveInspectionScene
+    from drake_inspect.viz.scene import AnimationParams, InspectionScene, SceneGeometry

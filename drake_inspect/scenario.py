@@ -8,13 +8,13 @@ import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
-from drake_inspect.covariance_estimator import EstimatorParams
 from drake_inspect.dispersion import DispersionParams
-from drake_inspect.faults import FaultParams
-from drake_inspect.hcw_plant import HcwPlantParams, natural_motion_circumnavigation
-from drake_inspect.measurement_model import SensorParams
-from drake_inspect.mpc_program import MpcParams
-from drake_inspect.target import TargetParams
+from drake_inspect.dynamics.hcw import HcwPlantParams, natural_motion_circumnavigation
+from drake_inspect.estimation.params import EstimatorParams
+from drake_inspect.mpc.params import MpcParams
+from drake_inspect.sensing.params import SensorParams
+from drake_inspect.sensing.target import TargetParams
+from drake_inspect.systems.faults import FaultParams
 from drake_inspect.validation import check_types, require_positive, require_vector, use_builtin_numbers
 
 

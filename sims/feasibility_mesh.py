@@ -16,18 +16,12 @@ import sys
 import time
 from pathlib import Path
 
-from drake_inspect.cli import OneLineErrorParser, add_sweep_arguments, run_main
-from drake_inspect.feasibility_mesh import (
-    MeshRow,
-    make_grid,
-    print_summary,
-    run_mesh,
-    summarize,
-    write_mesh_figures,
-)
-from drake_inspect.progress import CountProgress
+from drake_inspect.cli.progress import CountProgress
+from drake_inspect.cli.runner import OneLineErrorParser, add_solver_argument, add_sweep_arguments, run_main
 from drake_inspect.scenario import Scenario, load_scenario
-from drake_inspect.sweep import lock_output_dir
+from drake_inspect.studies.feasibility_mesh import MeshRow, make_grid, print_summary, run_mesh, summarize
+from drake_inspect.studies.sweep import lock_output_dir
+from drake_inspect.viz.mesh_figures import write_mesh_figures
 
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
 
@@ -37,7 +31,7 @@ class MeshResult:
     """What one mesh run returns."""
 
     rows: list[MeshRow]  # one per initial condition, sorted by (b, phi)
-    summary: dict  # see drake_inspect.feasibility_mesh.summarize, plus wall_time_s
+    summary: dict  # see drake_inspect.studies.feasibility_mesh.summarize, plus wall_time_s
     paths: list[Path]  # mesh.csv, then the figures
 
 
@@ -84,7 +78,7 @@ def simulate(
 def main(argv: list[str] | None = None) -> int:
     parser = OneLineErrorParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: paper.yaml)")
-    parser.add_argument("--solver", choices=("snopt", "ipopt"), help="override the scenario's solver")
+    add_solver_argument(parser)
     parser.add_argument("--b-range", type=float, nargs=2, metavar=("MIN", "MAX"), default=(0.05, 10.0), help="km")
     parser.add_argument("--b-points", type=int, default=40, metavar="K", help="b values, ends included")
     parser.add_argument("--phi-range", type=float, nargs=2, metavar=("MIN", "MAX"), default=(0.0, 360.0), help="deg")

@@ -24,18 +24,21 @@ from pathlib import Path
 
 from pydrake.geometry import Meshcat
 
-from drake_inspect.animation import (
-    AnimationParams,
-    InspectionScene,
-    record_animation,
-    scene_legend_lines,
-    write_animation_html,
+from drake_inspect.cli.progress import CountProgress
+from drake_inspect.cli.runner import (
+    OneLineErrorParser,
+    add_duration_arguments,
+    add_solver_argument,
+    duration_from_args,
+    run_main,
 )
-from drake_inspect.cli import OneLineErrorParser, add_duration_arguments, duration_from_args, run_main
-from drake_inspect.closed_loop import ClosedLoopRun, run_closed_loop
-from drake_inspect.plotting import write_figures
-from drake_inspect.progress import CountProgress
 from drake_inspect.scenario import Scenario, load_scenario
+from drake_inspect.sim.closed_loop import ClosedLoopRun, run_closed_loop
+from drake_inspect.sim.outputs import write_run
+from drake_inspect.viz.animation import record_animation, scene_legend_lines, write_animation_html
+from drake_inspect.viz.meshcat_live import AddLiveInspectionScene
+from drake_inspect.viz.plots import write_figures
+from drake_inspect.viz.scene import AnimationParams, InspectionScene
 
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
 
@@ -53,15 +56,21 @@ def simulate(
     With a ``meshcat`` the run is drawn in it live (the data returned is the same).
     """
     scenario = (scenario if scenario is not None else Scenario()).with_overrides(solver, duration_s)
+    prebuild = None
+    if meshcat is not None:
+
+        def prebuild(builder, loop):
+            AddLiveInspectionScene(builder, loop, meshcat, scenario, animation_params)
+
     if not progress:
-        return run_closed_loop(scenario, meshcat=meshcat, animation_params=animation_params)
+        return run_closed_loop(scenario, prebuild=prebuild)
     steps = scenario.num_steps
     with CountProgress("closed loop") as bar:
 
         def monitor(time_s: float) -> None:
             bar(min(steps, int(time_s / scenario.time_step_s + 1e-9)), steps)
 
-        run = run_closed_loop(scenario, monitor, meshcat, animation_params)
+        run = run_closed_loop(scenario, monitor, prebuild)
         bar(steps, steps)
         return run
 
@@ -80,11 +89,7 @@ def write_outputs(
     The page draws ``scene`` (InspectionScene.from_run(run) if None), recorded into ``meshcat``
     if given (a live view, which then replays the run) or into an offline Meshcat.
     """
-    output_dir.mkdir(parents=True, exist_ok=True)
-    paths = [output_dir / "trajectory.csv", output_dir / "summary.json", output_dir / "points.csv"]
-    run.write_csv(paths[0])
-    run.write_summary(paths[1])
-    run.write_points_csv(paths[2])
+    paths = write_run(run, output_dir)
     if plots:
         paths += write_figures(run, output_dir)
     if animation_params is not None:
@@ -132,7 +137,7 @@ def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = OneLineErrorParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: paper.yaml)")
-    parser.add_argument("--solver", choices=("snopt", "ipopt"), help="override the scenario's solver")
+    add_solver_argument(parser)
     add_duration_arguments(parser)
     parser.add_argument("--output-dir", type=Path, default=Path("output/inspection_diagram"), metavar="DIR")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")

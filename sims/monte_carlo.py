@@ -15,17 +15,20 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from drake_inspect.cli import (
+from drake_inspect.cli.progress import CountProgress
+from drake_inspect.cli.runner import (
     OneLineErrorParser,
     add_duration_arguments,
+    add_solver_argument,
     add_sweep_arguments,
     duration_from_args,
     run_main,
 )
-from drake_inspect.monte_carlo import MonteCarloResult, run_monte_carlo
-from drake_inspect.progress import CountProgress
 from drake_inspect.scenario import Scenario, load_scenario
+from drake_inspect.studies.monte_carlo import MonteCarloResult, run_monte_carlo
+from drake_inspect.studies.sweep import lock_output_dir
 from drake_inspect.validation import require_positive_int
+from drake_inspect.viz.monte_carlo_figures import write_monte_carlo_figures
 
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
 
@@ -48,17 +51,20 @@ def simulate(
     if isinstance(first_seed, bool) or not isinstance(first_seed, int) or first_seed < 0:
         raise ValueError(f"first seed must be an integer >= 0, got {first_seed!r}")
     scenario = (scenario if scenario is not None else Scenario()).with_overrides(solver, duration_s)
-    with CountProgress("Monte Carlo seeds") as bar:
-        return run_monte_carlo(
+    # The lock covers the figures too: a second run into the directory stops at once.
+    with lock_output_dir(output_dir), CountProgress("Monte Carlo seeds") as bar:
+        result = run_monte_carlo(
             scenario,
             range(first_seed, first_seed + seeds),
             output_dir,
             workers=workers,
             dask_scheduler=dask_scheduler,
             resume=resume,
-            plots=plots,
             on_progress=bar if progress else None,
         )
+        if plots:
+            result.paths += write_monte_carlo_figures(result.rows, result.nees, output_dir, scenario)
+        return result
 
 
 def print_summary(result: MonteCarloResult, stream=None) -> None:
@@ -101,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: paper.yaml)")
     parser.add_argument("--seeds", type=int, default=100, metavar="K", help="number of seeds (default 100)")
     parser.add_argument("--first-seed", type=int, default=0, metavar="S", help="seeds S .. S+K-1 (default 0)")
-    parser.add_argument("--solver", choices=("snopt", "ipopt"), help="override the scenario's solver")
+    add_solver_argument(parser)
     add_duration_arguments(parser, "simulated time per seed")
     add_sweep_arguments(parser, "output/monte_carlo", "seeds")
     return run_main(parser, argv, _run, _interrupted)

@@ -14,16 +14,10 @@ import pytest
 from PIL import Image
 from pydrake.geometry import Meshcat, MeshcatParams
 
-import drake_inspect.animation as animation_module
-from drake_inspect.animation import (
-    AnimationParams,
-    InspectionScene,
-    SceneGeometry,
-    animation_html,
-    step_updates,
-    write_animation_html,
-)
+import drake_inspect.viz.animation as animation_module
 from drake_inspect.scenario import Scenario, load_scenario
+from drake_inspect.viz.animation import animation_html, step_updates, write_animation_html
+from drake_inspect.viz.scene import AnimationParams, InspectionScene, SceneGeometry
 
 #: .ci/run sets this: there, a missing browser fails the browser test instead of skipping it.
 REQUIRE_BROWSER = "DRAKE_INSPECT_REQUIRE_BROWSER"

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from drake_inspect.chi_square import chi_square_cdf, chi_square_quantile, wilson_hilferty_quantile
+from drake_inspect.estimation.chi_square import chi_square_cdf, chi_square_quantile, wilson_hilferty_quantile
 
 # (dof, 2.5% point, 97.5% point), from standard chi-square tables.
 KNOWN = [

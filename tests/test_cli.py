@@ -11,8 +11,8 @@ import feasibility_mesh as mesh_sim
 import inspection_diagram as diagram_sim
 import pytest
 
-from drake_inspect.cli import OneLineErrorParser, Terminated, require_output_dir, run_main
-from drake_inspect.sweep import WorkerDiedError
+from drake_inspect.cli.runner import OneLineErrorParser, Terminated, require_output_dir, run_main
+from drake_inspect.studies.sweep import WorkerDiedError
 
 
 def _parser() -> OneLineErrorParser:

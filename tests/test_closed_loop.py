@@ -5,8 +5,9 @@ import csv
 import inspection_diagram
 import numpy as np
 
-from drake_inspect.closed_loop import POINTS_COLUMNS, run_closed_loop
 from drake_inspect.scenario import Scenario
+from drake_inspect.sim.closed_loop import run_closed_loop
+from drake_inspect.sim.outputs import POINTS_COLUMNS, write_points_csv
 
 
 def _short(seed: int, duration_s: float = 240.0) -> Scenario:
@@ -51,7 +52,7 @@ def test_noise_seed_changes_points_csv(tmp_path):
     for seed in (0, 1):
         run = run_closed_loop(_short(seed, 180.0))
         path = tmp_path / f"points_{seed}.csv"
-        run.write_points_csv(path)
+        write_points_csv(run, path)
         texts.append(_read(path)[1])
     # Same times, points and flags; the measurement noise moves the estimates.
     np.testing.assert_array_equal(texts[0][:, :3], texts[1][:, :3])

@@ -1,12 +1,14 @@
 import numpy as np
 import pytest
 
-from drake_inspect.covariance_estimator import CovarianceEstimator, EstimatorParams
-from drake_inspect.kalman import covariance_step, vector_to_blocks
+from drake_inspect.estimation.kalman import covariance_step, vector_to_blocks
+from drake_inspect.estimation.params import EstimatorParams
+from drake_inspect.sensing.target import Target
+from drake_inspect.systems.covariance_estimator import CovarianceEstimator
 
 
 def test_ports_and_sizes():
-    dut = CovarianceEstimator()
+    dut = CovarianceEstimator(target=Target())
     assert dut.get_measurement_input_port().size() == 24
     assert dut.get_noise_covariance_input_port().size() == 72
     assert dut.get_estimate_output_port().size() == 24
@@ -28,7 +30,7 @@ def _fixed(dut, measurement, variance):
 
 
 def test_timing_prior_at_t0_posterior_at_t1_held_between():
-    dut = CovarianceEstimator(sample_period_s=60.0)
+    dut = CovarianceEstimator(sample_period_s=60.0, target=Target())
     points = dut.get_estimate_output_port().Eval(dut.CreateDefaultContext()).copy()
     measurement = points + 1e-3
     context = _fixed(dut, measurement, 1e-5)
@@ -58,7 +60,7 @@ def test_timing_prior_at_t0_posterior_at_t1_held_between():
 
 def test_anisotropic_prior_is_kept_as_full_blocks():
     prior = [[2.0, 0.5, 0.0], [0.5, 1.0, 0.1], [0.0, 0.1, 0.5]]
-    dut = CovarianceEstimator(EstimatorParams(initial_covariance_km2=prior))
+    dut = CovarianceEstimator(EstimatorParams(initial_covariance_km2=prior), target=Target())
     context = _fixed(dut, np.zeros(24), 1e-4)
     context.SetTime(60.0)
     blocks = vector_to_blocks(dut.get_covariance_output_port().Eval(context))
@@ -76,11 +78,11 @@ def test_anisotropic_prior_is_kept_as_full_blocks():
 )
 def test_bad_prior_is_rejected(prior, message):
     with pytest.raises(ValueError, match=f"estimator.initial_covariance_km2 {message}"):
-        CovarianceEstimator(EstimatorParams(initial_covariance_km2=prior))
+        CovarianceEstimator(EstimatorParams(initial_covariance_km2=prior), target=Target())
 
 
 def test_bad_process_noise_is_rejected():
     with pytest.raises(ValueError, match="estimator.process_noise_km2 must be >= 0"):
-        CovarianceEstimator(EstimatorParams(process_noise_km2=-1e-6))
+        CovarianceEstimator(EstimatorParams(process_noise_km2=-1e-6), target=Target())
     with pytest.raises(ValueError, match="estimator.process_noise_km2 must be a number, got None"):
-        CovarianceEstimator(EstimatorParams(process_noise_km2=None))
+        CovarianceEstimator(EstimatorParams(process_noise_km2=None), target=Target())

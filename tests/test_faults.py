@@ -5,17 +5,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import table1_model
 
-from drake_inspect.closed_loop import run_closed_loop
-from drake_inspect.covariance_estimator import CovarianceEstimator
-from drake_inspect.faults import FaultParams, NavigationError
-from drake_inspect.hcw_plant import discretize_hcw
-from drake_inspect.inspection_loop import BuildInspectionDiagram
-from drake_inspect.kalman import covariance_step, vector_to_blocks
-from drake_inspect.mpc_program import SolverStatus
+from drake_inspect.dynamics.hcw import discretize_hcw
+from drake_inspect.estimation.kalman import covariance_step, vector_to_blocks
+from drake_inspect.mpc.solution import SolverStatus
 from drake_inspect.sampling import Stream, sample_generator
 from drake_inspect.scenario import Scenario, load_scenario
-from drake_inspect.target_sensor import TargetPointSensor
+from drake_inspect.sensing.model import MeasurementModel
+from drake_inspect.sensing.target import Target
+from drake_inspect.sim.closed_loop import run_closed_loop
+from drake_inspect.sim.diagram import BuildInspectionDiagram
+from drake_inspect.systems.covariance_estimator import CovarianceEstimator
+from drake_inspect.systems.faults import FaultParams, NavigationError
+from drake_inspect.systems.target_sensor import TargetPointSensor
 
 
 def _scenario(duration_s: float, **faults) -> Scenario:
@@ -89,21 +92,23 @@ def test_navigation_error_is_seeded_held_and_has_its_sigma():
 
 
 def test_dropout_loses_whole_samples_with_probability_p():
-    dut = TargetPointSensor(dropout_probability=0.3, dropout_seed=5)
+    dut = TargetPointSensor(table1_model(), dropout_probability=0.3, dropout_seed=5)
     assert dut.get_visible_output_port().size() == 8
     flags = np.array([dut.visible(i) for i in range(4000)])
     assert set(np.unique(flags)) == {0.0, 1.0}
     assert np.all(flags.min(axis=1) == flags.max(axis=1))  # all points at once
     np.testing.assert_allclose(1 - flags[:, 0].mean(), 0.3, atol=0.03)
-    np.testing.assert_array_equal(flags[17], TargetPointSensor(dropout_probability=0.3, dropout_seed=5).visible(17))
-    assert np.all(TargetPointSensor().visible(3) == 1)
+    np.testing.assert_array_equal(
+        flags[17], TargetPointSensor(table1_model(), dropout_probability=0.3, dropout_seed=5).visible(17)
+    )
+    assert np.all(TargetPointSensor(table1_model()).visible(3) == 1)
     context = dut.CreateDefaultContext()
     context.SetTime(60.0 * 17 + 30.0)
     np.testing.assert_array_equal(dut.get_visible_output_port().Eval(context), flags[17])
 
 
 def test_estimator_updates_visible_points_and_propagates_all():
-    dut = CovarianceEstimator(sample_period_s=60.0)
+    dut = CovarianceEstimator(sample_period_s=60.0, target=Target())
     context = dut.CreateDefaultContext()
     points = dut.get_estimate_output_port().Eval(context).copy()
     dut.get_measurement_input_port().FixValue(context, points + 1e-3)
@@ -131,7 +136,7 @@ def test_estimator_updates_visible_points_and_propagates_all():
 def test_closed_loop_with_dropout_propagates_lost_samples():
     scenario = _scenario(900.0, measurement_dropout_probability=0.5, seed=1)
     run = run_closed_loop(scenario)
-    sensor = TargetPointSensor(scenario.sensor, dropout_probability=0.5, dropout_seed=1)
+    sensor = TargetPointSensor(MeasurementModel.from_scenario(scenario), dropout_probability=0.5, dropout_seed=1)
     expected = np.array([sensor.visible(i) for i in range(len(run.times_s))])
     expected[0] = 0
     np.testing.assert_array_equal(run.visible, expected)
@@ -152,8 +157,8 @@ def test_closed_loop_with_dropout_propagates_lost_samples():
 def test_closed_loop_thruster_faults_reach_the_plant():
     scenario = _scenario(600.0, thruster_efficiency=0.5, dead_thruster_axes=["z"])
     run = run_closed_loop(scenario)
-    np.testing.assert_array_equal(run.applied_thrust_N, run.thrust_N * [0.5, 0.5, 0.0])
-    assert np.abs(run.thrust_N[:, 2]).max() > 1e-3  # the controller does not know z is dead
+    np.testing.assert_array_equal(run.applied_thrust_N, run.commanded_thrust_N * [0.5, 0.5, 0.0])
+    assert np.abs(run.commanded_thrust_N[:, 2]).max() > 1e-3  # the controller does not know z is dead
     A, B = discretize_hcw(scenario.plant, scenario.time_step_s)
     for i in range(len(run.times_s) - 1):
         np.testing.assert_allclose(
@@ -177,12 +182,12 @@ def test_closed_loop_controller_sees_the_noisy_state_of_t_i():
         blocks = vector_to_blocks(run.covariance_km2[i])
         seen = run.navigation_states[i]
         solution = program.solve(seen, blocks, guess)
-        np.testing.assert_allclose(run.thrust_N[i], solution.plan.thrust_N[0], atol=1e-6)
+        np.testing.assert_allclose(run.commanded_thrust_N[i], solution.plan.thrust_N[0], atol=1e-6)
         if i > 0:
             truth = program.solve(run.states[i], blocks, guess)
-            assert np.abs(truth.plan.thrust_N[0] - run.thrust_N[i]).max() > 1e-5
+            assert np.abs(truth.plan.thrust_N[0] - run.commanded_thrust_N[i]).max() > 1e-5
         next_seen = run.navigation_states[i + 1] if i + 1 < len(run.times_s) else seen
-        guess = program.shifted_plan(solution.plan, next_seen)
+        guess = program.guesses.shifted(solution.plan, next_seen)
     assert run.summary()["max_navigation_error_km"] > 0
 
 
@@ -193,17 +198,19 @@ def test_closed_loop_with_a_tiny_iteration_cap_stays_finite_and_bounded():
     assert np.any(run.solver_status == SolverStatus.ITERATION_LIMIT)
     assert run.iterations.max() <= 2
     assert run.non_finite_count() == 0
-    assert np.abs(run.thrust_N).max() <= scenario.mpc.max_thrust_N
+    assert np.abs(run.commanded_thrust_N).max() <= scenario.mpc.max_thrust_N
 
 
 def test_point_random_walk_moves_the_truth_with_variance_q():
     scenario = Scenario()
     scenario.sensor.point_random_walk_km2 = 1e-6
-    dut = TargetPointSensor(scenario.sensor)
+    dut = TargetPointSensor(MeasurementModel.from_scenario(scenario))
     walk = np.array([dut.true_points(i) for i in range(1500)])
     np.testing.assert_array_equal(walk[0], dut.points_km.reshape(-1))
     np.testing.assert_allclose(np.diff(walk, axis=0).var(), 1e-6, rtol=0.05)
-    np.testing.assert_array_equal(walk[700], TargetPointSensor(scenario.sensor).true_points(700))
+    np.testing.assert_array_equal(
+        walk[700], TargetPointSensor(MeasurementModel.from_scenario(scenario)).true_points(700)
+    )
     context = dut.CreateDefaultContext()
     dut.get_agent_state_input_port().FixValue(context, [0, 1e-3, 0, 0, 0, 0])
     context.SetTime(60.0 * 40)

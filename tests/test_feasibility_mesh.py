@@ -1,4 +1,4 @@
-"""The initial-condition feasibility mesh (drake_inspect/feasibility_mesh.py, sims/feasibility_mesh.py)."""
+"""The initial-condition feasibility mesh (drake_inspect/studies/feasibility_mesh.py, sims/feasibility_mesh.py)."""
 
 import csv
 import dataclasses
@@ -8,19 +8,21 @@ import feasibility_mesh as mesh_sim
 import numpy as np
 import pytest
 
-import drake_inspect.sweep as sweep_module
-from drake_inspect.feasibility_mesh import (
+import drake_inspect.studies.sweep as sweep_module
+from drake_inspect.mpc.program import InspectionMpcProgram
+from drake_inspect.mpc.solution import SolverStatus
+from drake_inspect.scenario import Scenario
+from drake_inspect.sensing.model import MeasurementModel
+from drake_inspect.studies.feasibility_mesh import (
     CONSTRAINTS,
     MESH_COLUMNS,
-    STATUS_COLORS,
     InitialConditionEvaluator,
     MeshRow,
     make_grid,
     read_mesh_csv,
     run_mesh,
 )
-from drake_inspect.mpc_program import InspectionMpcProgram, SolverStatus
-from drake_inspect.scenario import Scenario
+from drake_inspect.viz.mesh_figures import STATUS_COLORS
 
 # A 3 x 3 corner of the paper's mesh: near and far b, nearest (90 deg) and farthest (0, 180 deg) phases.
 SMALL_B_KM = tuple(np.linspace(0.05, 10.0, 3))
@@ -146,7 +148,11 @@ def test_min_thrust_is_the_smallest_workable_bound(dut):
     for factor, feasible in ((1.1, True), (0.9, False)):
         params = dataclasses.replace(scenario.mpc, max_thrust_N=factor * u_star)
         program = InspectionMpcProgram(
-            scenario.plant, scenario.sensor, scenario.estimator.process_noise_km2, params, scenario.time_step_s
+            scenario.plant,
+            MeasurementModel.from_scenario(scenario),
+            scenario.estimator.process_noise_km2,
+            params,
+            scenario.time_step_s,
         )
         solution = program.solve(state, dut.covariance_blocks)
         violations = program.check.violations(state, dut.covariance_blocks, solution.plan)

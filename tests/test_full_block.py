@@ -5,30 +5,33 @@ import numpy as np
 import pytest
 from pydrake.solvers import MathematicalProgram
 from smooth_propagation import numpy_propagation
+from support import table1_model
 
-from drake_inspect.animation import InspectionScene, animation_html
-from drake_inspect.closed_loop import run_closed_loop
-from drake_inspect.full_block import FullBlockRows, to_upper
-from drake_inspect.hcw_plant import HcwPlantParams
-from drake_inspect.kalman import joseph_update, weighted_update
-from drake_inspect.measurement_model import MeasurementModel, SensorParams
-from drake_inspect.mpc_program import InspectionMpcProgram, MpcParams, SolverStatus
+from drake_inspect.dynamics.hcw import HcwPlantParams
+from drake_inspect.estimation.kalman import joseph_update, weighted_update
+from drake_inspect.mpc.literal import FullBlockRows, to_upper
+from drake_inspect.mpc.params import MpcParams
+from drake_inspect.mpc.program import InspectionMpcProgram
+from drake_inspect.mpc.solution import SolverStatus
 from drake_inspect.scenario import load_scenario
-from drake_inspect.target import Target, TargetParams
+from drake_inspect.sensing.model import MeasurementModel
+from drake_inspect.sensing.params import SensorParams
+from drake_inspect.sensing.target import Target, TargetParams
+from drake_inspect.sim.closed_loop import run_closed_loop
+from drake_inspect.viz.animation import animation_html
+from drake_inspect.viz.scene import InspectionScene
 
 SCENARIOS = "sims/scenarios"
 EVERY_GATE = dict(self_occlusion=True, illumination=True, field_of_view=True, sun_exclusion=True)
 
 
 def camera(**gates):
-    return MeasurementModel(SensorParams(noise_model="range_bearing", self_occlusion=True, **gates))
+    return table1_model(SensorParams(noise_model="range_bearing", self_occlusion=True, **gates))
 
 
 @pytest.mark.parametrize("update", ["weighted", "expected"])
 def test_the_stage_jacobian_matches_finite_differences(update):
-    model = MeasurementModel(
-        SensorParams(noise_model="range_bearing", **EVERY_GATE), Target(1e-3, TargetParams(spin_rate_deg_s=0.2))
-    )
+    model = table1_model(SensorParams(noise_model="range_bearing", **EVERY_GATE), TargetParams(spin_rate_deg_s=0.2))
     dut = FullBlockRows(model, 1e-6, 3, 60.0, 0.05, update)
     prog = MathematicalProgram()
     dut.add(prog, prog.NewContinuousVariables(4, 3))
@@ -55,7 +58,7 @@ def test_the_stage_jacobian_matches_finite_differences(update):
     [
         (camera(), "snopt"),
         (camera(illumination=True, field_of_view=True, sun_exclusion=True), "snopt"),
-        (MeasurementModel(SensorParams(self_occlusion=True), Target(1e-3, TargetParams(spin_rate_deg_s=0.2))), "ipopt"),
+        (table1_model(SensorParams(self_occlusion=True), TargetParams(spin_rate_deg_s=0.2)), "ipopt"),
     ],
     ids=["camera", "sunlit", "tumbling_ipopt"],
 )
@@ -106,7 +109,7 @@ def test_closed_loop_sees_every_point_and_stays_safe(name, steps):
 
 def test_the_smooth_prediction_tends_to_the_hard_gated_filter_as_delta_shrinks():
     # A path that passes from the -x side (no corner seen) to the +x side, staying >= 0.017 from every margin.
-    model = MeasurementModel(SensorParams(noise_model="range_bearing", **EVERY_GATE))
+    model = table1_model(SensorParams(noise_model="range_bearing", **EVERY_GATE))
     positions = np.array([[-0.005, 0.0, 0.0], [0.006, 0.002, 0.0], [0.006, 0.002, 0.0], [0.004, 0.0, 0.003]])
     times = np.array([0.0, 0.0, 0.0, 300.0])
     blocks = np.tile(np.eye(3) * 1e-4, (8, 1, 1))

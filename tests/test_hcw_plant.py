@@ -4,14 +4,14 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Linearize
 
-from drake_inspect.hcw_plant import (
-    HcwPlant,
+from drake_inspect.dynamics.hcw import (
     HcwPlantParams,
     clohessy_wiltshire_stm,
     discretize_hcw,
     hcw_continuous_matrices,
     natural_motion_circumnavigation,
 )
+from drake_inspect.systems.hcw_plant import HcwPlant
 
 
 def test_mean_motion_and_period_of_table1_orbit():

@@ -1,21 +1,25 @@
 import numpy as np
 import pytest
+from support import table1_model
 
-from drake_inspect.full_block import propagate_blocks
-from drake_inspect.hcw_plant import HcwPlantParams
-from drake_inspect.horizon_covariance import HorizonCovariance
-from drake_inspect.measurement_model import MeasurementModel, SensorParams
-from drake_inspect.mpc_program import InspectionMpcProgram, MpcParams, SolverStatus
-from drake_inspect.target import Target, TargetParams
+from drake_inspect.dynamics.hcw import HcwPlantParams
+from drake_inspect.mpc.horizon import HorizonCovariance
+from drake_inspect.mpc.params import MpcParams
+from drake_inspect.mpc.program import InspectionMpcProgram
+from drake_inspect.mpc.reference import propagate_blocks
+from drake_inspect.mpc.solution import SolverStatus
+from drake_inspect.sensing.model import MeasurementModel
+from drake_inspect.sensing.params import SensorParams
+from drake_inspect.sensing.target import TargetParams
 
 EVERY_GATE = dict(self_occlusion=True, illumination=True, field_of_view=True, sun_exclusion=True)
 DT, W, DELTA = 60.0, 1e-6, 0.05
 
 
 def sunlit_tumbling_model() -> MeasurementModel:
-    return MeasurementModel(
+    return table1_model(
         SensorParams(noise_model="range_bearing", sun_initial_angle_deg=20.0, sun_elevation_deg=10.0, **EVERY_GATE),
-        Target(1e-3, TargetParams(spin_rate_deg_s=0.2)),
+        TargetParams(spin_rate_deg_s=0.2),
     )
 
 
@@ -88,7 +92,7 @@ def test_a_prior_of_the_wrong_size_is_refused():
 
 
 def test_the_program_predicts_with_the_conservative_update_when_asked():
-    model = MeasurementModel(SensorParams(noise_model="range_bearing", **EVERY_GATE))
+    model = table1_model(SensorParams(noise_model="range_bearing", **EVERY_GATE))
     params = MpcParams(
         horizon_steps=4, terminal_covariance_bound="soft", keep_out_between_samples=4, visibility_update="expected"
     )

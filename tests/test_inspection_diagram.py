@@ -11,12 +11,14 @@ import numpy as np
 import pytest
 import test_scenario
 
-from drake_inspect.closed_loop import MAX_RECOVERY_SHARE, TRAJECTORY_COLUMNS
-from drake_inspect.inspection_loop import BuildInspectionDiagram
-from drake_inspect.kalman import covariance_step, vector_to_blocks
-from drake_inspect.mpc_controller import PlanSource
-from drake_inspect.mpc_program import SolverStatus
+from drake_inspect.estimation.kalman import vector_to_blocks
+from drake_inspect.mpc.safety import PlanSource
+from drake_inspect.mpc.solution import SolverStatus
 from drake_inspect.scenario import Scenario, load_scenario
+from drake_inspect.sim.closed_loop import MAX_RECOVERY_SHARE
+from drake_inspect.sim.diagram import BuildInspectionDiagram
+from drake_inspect.sim.outputs import TRAJECTORY_COLUMNS
+from drake_inspect.sim.reference_loop import ReferenceLoop, warm_started
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "sims" / "scenarios"
 
@@ -34,11 +36,11 @@ def test_paper_run_reproduces_the_papers_behaviour(paper_run):
     mpc = run.scenario.mpc
     assert len(run.times_s) == 93
     np.testing.assert_array_equal(run.solver_status, SolverStatus.CONVERGED)
-    assert np.abs(run.thrust_N).max() <= mpc.max_thrust_N
+    assert np.abs(run.commanded_thrust_N).max() <= mpc.max_thrust_N
     distances = np.linalg.norm(run.states[:, :3], axis=1)
     assert distances.min() >= mpc.min_distance_km * (1 - 1e-6)
     # Thrust near the bound through the approach, the keep-out boundary within 10 minutes.
-    assert np.abs(run.thrust_N[:8]).max() > 0.99 * mpc.max_thrust_N
+    assert np.abs(run.commanded_thrust_N[:8]).max() > 0.99 * mpc.max_thrust_N
     reached = run.times_s[np.argmax(distances <= 1.01 * mpc.min_distance_km)]
     assert distances.min() <= 1.01 * mpc.min_distance_km and reached <= 600.0
     settled = run.times_s >= 600.0
@@ -62,21 +64,19 @@ def test_no_lag_between_estimator_and_controller():
     scenario.duration_orbits = 5 * scenario.time_step_s / scenario.plant.orbital_period_s
     run = inspection_diagram.simulate(scenario)
     diagram, loop, _ = BuildInspectionDiagram(scenario)
-    program = loop.controller.program
-    A, B = program.dynamics_matrices
-    state = np.array(scenario.initial_state)
-    blocks = np.tile(np.eye(3), (8, 1, 1))
-    guess = None
-    for i in range(len(run.times_s)):
-        np.testing.assert_allclose(run.states[i], state, rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(vector_to_blocks(run.covariance_km2[i]), blocks, rtol=1e-9, atol=1e-20)
-        solution = program.solve(state, blocks, guess)
-        np.testing.assert_allclose(run.thrust_N[i], solution.plan.thrust_N[0], atol=1e-6)
-        state = A @ state + B @ run.thrust_N[i]
-        blocks = covariance_step(
-            blocks, scenario.estimator.process_noise_km2, program.measurement_variance_km2(state[:3])[0]
+    reference = ReferenceLoop.from_scenario(scenario).run(
+        scenario.initial_state,
+        np.tile(np.eye(3), (8, 1, 1)),
+        len(run.times_s),
+        warm_started(loop.controller.program),
+        scenario.time_step_s,
+    )
+    for i, step in enumerate(reference):
+        np.testing.assert_allclose(run.states[i], step.state, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            vector_to_blocks(run.covariance_km2[i]), step.covariance_blocks, rtol=1e-9, atol=1e-20
         )
-        guess = program.shifted_plan(solution.plan, state)
+        np.testing.assert_allclose(run.commanded_thrust_N[i], step.solution.plan.thrust_N[0], atol=1e-6)
     # t_0 sees the prior, t_1 already the posterior of the measurement at t_1.
     np.testing.assert_allclose(run.covariance_trace_km2[0], 24.0)
     assert run.covariance_trace_km2[1] < 1e-3
@@ -90,7 +90,7 @@ def test_outputs_files(tmp_path):
     assert tuple(rows[0]) == TRAJECTORY_COLUMNS
     assert len(rows) == 1 + 10
     assert float(rows[1][0]) == 0.0 and float(rows[2][0]) == 60.0
-    np.testing.assert_allclose([float(v) for v in rows[1][7:10]], run.thrust_N[0])
+    np.testing.assert_allclose([float(v) for v in rows[1][7:10]], run.commanded_thrust_N[0])
     assert [row[TRAJECTORY_COLUMNS.index("plan_source")] for row in rows[1:]] == run.plan_source.tolist()
     summary = json.loads((tmp_path / "summary.json").read_text())
     for key in [
@@ -101,8 +101,8 @@ def test_outputs_files(tmp_path):
         assert key in summary
     assert summary["build_time_s"] > 0 and summary["wall_time_s"] > 0
     dt = run.scenario.time_step_s / run.scenario.plant.agent_mass_kg
-    np.testing.assert_allclose(summary["total_delta_v_m_s"], dt * np.linalg.norm(run.thrust_N, axis=1).sum())
-    np.testing.assert_allclose(summary["total_delta_v_per_axis_sum_m_s"], dt * np.abs(run.thrust_N).sum())
+    np.testing.assert_allclose(summary["total_delta_v_m_s"], dt * np.linalg.norm(run.commanded_thrust_N, axis=1).sum())
+    np.testing.assert_allclose(summary["total_delta_v_per_axis_sum_m_s"], dt * np.abs(run.commanded_thrust_N).sum())
     assert summary["solver_status_counts"]["CONVERGED"] == 10
     assert summary["plan_source_counts"] == {"solved": 10, "fallback": 0, "recovery": 0, "last_resort": 0}
     assert summary["safety_failures"] == [] and summary["samples_inside_r_min"] == 0

@@ -1,8 +1,7 @@
 import numpy as np
 import pytest
 
-from drake_inspect.closed_loop import run_closed_loop
-from drake_inspect.kalman import (
+from drake_inspect.estimation.kalman import (
     blocks_to_vector,
     covariance_step,
     covariance_traces,
@@ -16,8 +15,11 @@ from drake_inspect.kalman import (
     vector_to_blocks,
     weighted_update,
 )
-from drake_inspect.mpc_program import InspectionMpcProgram, SolverStatus
+from drake_inspect.mpc.program import InspectionMpcProgram
+from drake_inspect.mpc.solution import SolverStatus
 from drake_inspect.scenario import Scenario
+from drake_inspect.sensing.model import MeasurementModel
+from drake_inspect.sim.closed_loop import run_closed_loop
 
 
 def test_scalar_hand_computation():
@@ -112,10 +114,12 @@ def test_zero_process_noise_closed_loop_follows_the_information_form():
 def test_zero_process_noise_mpc_predicts_the_information_form_on_two_channels():
     blocks = np.tile(np.diag([1.0, 0.25, 0.25]), (8, 1, 1))
     scenario = Scenario()
-    dut = InspectionMpcProgram(scenario.plant, scenario.sensor, 0.0, scenario.mpc, scenario.time_step_s, 2)
+    dut = InspectionMpcProgram(
+        scenario.plant, MeasurementModel.from_scenario(scenario), 0.0, scenario.mpc, scenario.time_step_s, 2
+    )
     solution = dut.solve(np.array(scenario.initial_state), blocks)
     assert solution.status == SolverStatus.CONVERGED and all(solution.holds.values())
-    variances = dut.measurement_variance_km2(solution.plan.states[1:, :3])
+    variances = dut.model.isotropic_variance(solution.plan.states[1:, :3])
     expected = _information_form_traces(np.diagonal(blocks, axis1=1, axis2=2).ravel(), variances)
     np.testing.assert_allclose(solution.covariance_trace_km2, expected, rtol=1e-6)
     np.testing.assert_allclose(
@@ -134,7 +138,7 @@ def test_range_independent_sensor_closed_loop_coasts_at_the_fixed_covariance():
         variances.append((variances[-1] + w) * eps / (variances[-1] + w + eps))
     np.testing.assert_allclose(run.covariance_trace_km2, 24 * np.array(variances), rtol=1e-12)
     # No plan changes the covariance, and Table 1's NMC meets every bound coasting: no thrust.
-    assert np.abs(run.thrust_N).max() < 1e-6 * scenario.mpc.max_thrust_N
+    assert np.abs(run.commanded_thrust_N).max() < 1e-6 * scenario.mpc.max_thrust_N
     # J* is then S times the traces over the horizon (eq. 22), the first being P(t_i)'s.
     for step, start in enumerate(variances):
         traces = [start]

@@ -3,16 +3,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import model_on, table1_model
 
-from drake_inspect.covariance_estimator import CovarianceEstimator, EstimatorParams
-from drake_inspect.hcw_plant import HcwPlantParams
-from drake_inspect.kalman import covariance_step, joseph_update, weighted_update
-from drake_inspect.measurement_model import MeasurementModel, SensorParams
-from drake_inspect.mpc_controller import InspectionMpcController
-from drake_inspect.mpc_program import InspectionMpcProgram, MpcParams, SolverStatus
+from drake_inspect.dynamics.hcw import HcwPlantParams
+from drake_inspect.estimation.kalman import covariance_step, joseph_update, weighted_update
+from drake_inspect.estimation.params import EstimatorParams
+from drake_inspect.mpc.params import MpcParams
+from drake_inspect.mpc.program import InspectionMpcProgram
+from drake_inspect.mpc.solution import SolverStatus
 from drake_inspect.scenario import Scenario
-from drake_inspect.target import Target, TargetParams, rotation_about
-from drake_inspect.target_sensor import TargetPointSensor
+from drake_inspect.sensing.model import MeasurementModel
+from drake_inspect.sensing.params import SensorParams
+from drake_inspect.sensing.target import Target, TargetParams, rotation_about
+from drake_inspect.systems.covariance_estimator import CovarianceEstimator
+from drake_inspect.systems.mpc_controller import InspectionMpcController
+from drake_inspect.systems.target_sensor import TargetPointSensor
 
 PACKAGE = Path(__file__).resolve().parents[1] / "drake_inspect"
 HALF = 0.5e-3
@@ -26,9 +31,10 @@ class FourTimesNoise(MeasurementModel):
 
 
 def test_eq16_is_written_once():
-    # The noise parameters are read only by the measurement model: no copy of eq. 16 elsewhere.
-    for path in PACKAGE.glob("*.py"):
-        if path.name == "measurement_model.py":
+    # The noise parameters are read only by the sensing package (its parameters, noise models and model):
+    # no copy of eq. 16 elsewhere.
+    for path in PACKAGE.rglob("*.py"):
+        if path.relative_to(PACKAGE).parts[0] == "sensing":
             continue
         text = path.read_text()
         assert not re.search(r"\.(variance_distance_scale|min_variance_km2)\b", text), path.name
@@ -37,14 +43,14 @@ def test_eq16_is_written_once():
 def test_changing_the_model_in_one_place_moves_the_sensor_the_program_and_the_check():
     state = np.array([0.0, 0.06, 0.0, 0.0, 0.0, 0.0])
     blocks = np.tile(1e-6 * np.eye(3), (8, 1, 1))
-    sensor = TargetPointSensor(FourTimesNoise())
+    sensor = TargetPointSensor(FourTimesNoise.from_scenario(Scenario()))
     context = sensor.CreateDefaultContext()
     sensor.get_agent_state_input_port().FixValue(context, state)
     context.SetTime(60.0)
     v = 1e-5 * 0.06**2 + 1e-8
     np.testing.assert_allclose(sensor.get_noise_covariance_output_port().Eval(context)[0], 4 * v, rtol=1e-12)
     terminal = {}
-    for name, model in (("nominal", MeasurementModel()), ("four_times", FourTimesNoise())):
+    for name, model in (("nominal", table1_model()), ("four_times", FourTimesNoise.from_scenario(Scenario()))):
         dut = InspectionMpcProgram(HcwPlantParams(), model, 1e-6, MpcParams(), 60.0)
         solution = dut.solve(state, blocks)
         assert solution.status == SolverStatus.CONVERGED
@@ -57,13 +63,13 @@ def test_changing_the_model_in_one_place_moves_the_sensor_the_program_and_the_ch
 
 
 def test_the_controller_shares_one_model_between_its_programs():
-    model = FourTimesNoise()
-    dut = InspectionMpcController(sensor=model)
+    model = FourTimesNoise.from_scenario(Scenario())
+    dut = InspectionMpcController.from_scenario(Scenario(), model)
     assert dut.program.model is model and dut.recovery_program.model is model and dut.program.check.model is model
 
 
 def test_from_far_along_x_only_the_four_plus_x_corners_pass_self_occlusion():
-    dut = MeasurementModel(SensorParams(self_occlusion=True))
+    dut = table1_model(SensorParams(self_occlusion=True))
     seen = dut.visible([10.0, 0.0, 0.0], 0.0)
     np.testing.assert_array_equal(seen, dut.target.points_km()[:, 0] > 0)
     assert seen.sum() == 4
@@ -75,30 +81,30 @@ def test_from_far_along_x_only_the_four_plus_x_corners_pass_self_occlusion():
 
 def test_a_point_whose_only_faces_are_unlit_is_not_visible():
     # Sun along +x (theta_0 = 0, beta = 0, t = 0): only the +x faces are lit within 60 deg.
-    dut = MeasurementModel(SensorParams(illumination=True))
+    dut = table1_model(SensorParams(illumination=True))
     np.testing.assert_allclose(dut.sun_direction(0.0), [1.0, 0.0, 0.0])
     seen = dut.visible([0.0, 10.0, 0.0], 0.0)
     np.testing.assert_array_equal(seen, dut.target.points_km()[:, 0] > 0)
     # Face points: one face each; a point on the -x face is never lit by a +x sun.
-    face = MeasurementModel(SensorParams(illumination=True), Target(1e-3, TargetParams(points="face_points")))
+    face = table1_model(SensorParams(illumination=True), TargetParams(points="face_points"))
     normals = face.target.normals()[:, 0]
     np.testing.assert_array_equal(face.visible([0.0, 10.0, 0.0], 0.0), normals[:, 0] > 0.5)
 
 
 def test_the_sun_behind_the_target_blinds_the_camera_and_the_fov_gates_off_boresight_points():
-    dut = MeasurementModel(SensorParams(sun_exclusion=True))
+    dut = table1_model(SensorParams(sun_exclusion=True))
     # Agent on -x looking along +x at the target, sun along +x: the sun is on the boresight.
     assert not dut.visible([-1.0, 0.0, 0.0], 0.0).any()
     assert dut.visible([1.0, 0.0, 0.0], 0.0).all()
     assert dut.margins([-1.0, 0.0, 0.0], 0.0)["sun_exclusion"] == pytest.approx(np.cos(np.deg2rad(30)) - 1)
     # 15 deg field of view: from 5 m every corner is inside it, from 1 m none is (they sit ~31 deg off).
-    fov = MeasurementModel(SensorParams(field_of_view=True))
+    fov = table1_model(SensorParams(field_of_view=True))
     assert fov.visible([0.005, 0.0, 0.0], 0.0).all()
     assert not fov.visible([0.0012, 0.0, 0.0], 0.0).any()
 
 
 def test_range_bearing_covariance_has_sigma_r_along_the_line_of_sight_and_sigma_c_across():
-    dut = MeasurementModel(SensorParams(noise_model="range_bearing"))
+    dut = table1_model(SensorParams(noise_model="range_bearing"))
     position = np.array([0.03, -0.04, 0.02])
     blocks = dut.noise_covariance(position, dut.target.points_km())
     for block, point in zip(blocks, dut.target.points_km()):
@@ -113,7 +119,7 @@ def test_range_bearing_covariance_has_sigma_r_along_the_line_of_sight_and_sigma_
 
 def test_the_sun_turns_with_the_mean_motion():
     n = 1e-3
-    dut = MeasurementModel(SensorParams(sun_initial_angle_deg=30.0, sun_elevation_deg=20.0), mean_motion_rad_s=n)
+    dut = MeasurementModel(SensorParams(sun_initial_angle_deg=30.0, sun_elevation_deg=20.0), Target(), n)
     t = 600.0
     theta, beta = np.deg2rad(30.0) + n * t, np.deg2rad(20.0)
     expected = [np.cos(beta) * np.cos(theta), -np.cos(beta) * np.sin(theta), np.sin(beta)]
@@ -127,7 +133,7 @@ def test_tumbling_target_turns_points_and_normals_by_the_exact_rotation():
     np.testing.assert_allclose(target.points_km(120.0), target.points_km(60.0) @ A.T, rtol=1e-12, atol=1e-18)
     np.testing.assert_allclose(target.normals(60.0), target.body_normals @ A.T, atol=1e-15)
     # After 90 deg (450 s) the +x faces point along +y: seen from far +y, the corners that were at x = +d/2.
-    model = MeasurementModel(SensorParams(self_occlusion=True), target)
+    model = model_on(SensorParams(self_occlusion=True), target)
     np.testing.assert_array_equal(model.visible([0.0, 10.0, 0.0], 450.0), target.body_points_km[:, 0] > 0)
 
 
@@ -135,7 +141,7 @@ def test_estimator_with_full_noise_blocks_and_a_tumbling_target():
     target = Target(1e-3, TargetParams(spin_rate_deg_s=0.2))
     dut = CovarianceEstimator(EstimatorParams(), 60.0, target=target)
     context = dut.CreateDefaultContext()
-    model = MeasurementModel(SensorParams(noise_model="range_bearing"), target)
+    model = model_on(SensorParams(noise_model="range_bearing"), target)
     noise = model.noise_covariance([0.05, 0.02, 0.0], target.points_km(60.0))
     dut.get_noise_covariance_input_port().FixValue(context, noise.reshape(-1))
     dut.get_measurement_input_port().FixValue(context, target.points_km(60.0).reshape(-1))
@@ -160,7 +166,7 @@ def test_isotropic_ungated_estimator_equals_the_paper_kernel():
     scalar = joseph_update(prior, 1e-5)[1]
     full = joseph_update(prior, 1e-5 * np.eye(3)[None])[1][0]
     np.testing.assert_allclose(full, scalar, rtol=1e-12)
-    dut = CovarianceEstimator(EstimatorParams(initial_covariance_km2=prior.tolist()))
+    dut = CovarianceEstimator(EstimatorParams(initial_covariance_km2=prior.tolist()), target=Target())
     context = dut.CreateDefaultContext()
     dut.get_noise_covariance_input_port().FixValue(context, np.tile(1e-5 * np.eye(3), (8, 1, 1)).reshape(-1))
     dut.get_measurement_input_port().FixValue(context, np.zeros(24))
@@ -180,7 +186,7 @@ def test_weighted_update_is_the_kalman_update_at_one_and_none_at_zero():
 
 
 def test_smooth_weights_tend_to_the_hard_gates_away_from_the_boundaries():
-    dut = MeasurementModel(SensorParams(self_occlusion=True, illumination=True, field_of_view=True, sun_exclusion=True))
+    dut = table1_model(SensorParams(self_occlusion=True, illumination=True, field_of_view=True, sun_exclusion=True))
     # Paths whose smallest margin is 0.017 or more: the error falls with delta and vanishes at 5e-4.
     for position, t in (([0.006, 0.002, 0.0], 0.0), ([0.004, 0.0, 0.003], 300.0), ([-0.005, 0.0, 0.0], 0.0)):
         hard = dut.visible(position, t).astype(float)
@@ -215,7 +221,7 @@ def test_bad_target_fields_are_rejected():
 @pytest.mark.parametrize("noise_model", ["isotropic", "range_bearing"])
 def test_batched_calls_equal_one_position_at_a_time(noise_model):
     # The MPC's horizon evaluates every stage at once: positions (N, 3) with a geometry per stage.
-    dut = MeasurementModel(
+    dut = table1_model(
         SensorParams(
             noise_model=noise_model,
             self_occlusion=True,
@@ -225,7 +231,7 @@ def test_batched_calls_equal_one_position_at_a_time(noise_model):
             sun_initial_angle_deg=30.0,
             sun_elevation_deg=20.0,
         ),
-        Target(1e-3, TargetParams(spin_rate_deg_s=0.3)),
+        TargetParams(spin_rate_deg_s=0.3),
     )
     rng = np.random.default_rng(3)
     times = np.array([0.0, 200.0, 450.0, 900.0])
@@ -249,8 +255,8 @@ def test_a_point_with_fewer_faces_counts_each_of_its_faces_once():
     # A corner (3 faces) pads the face centre's single face to 3; the smooth OR must not count it thrice.
     centre_near_edge = [HALF, 0.0, 0.0]
     sensor = SensorParams(self_occlusion=True)
-    mixed = MeasurementModel(sensor, Target(1e-3, points_km=[[HALF, HALF, HALF], centre_near_edge]))
-    alone = MeasurementModel(sensor, Target(1e-3, points_km=[centre_near_edge]))
+    mixed = model_on(sensor, Target(1e-3, points_km=[[HALF, HALF, HALF], centre_near_edge]))
+    alone = model_on(sensor, Target(1e-3, points_km=[centre_near_edge]))
     np.testing.assert_array_equal(mixed.target.face_mask, [[True, True, True], [True, False, False]])
     # 58 deg off the +x normal, inside the 60 deg limit: a weight well inside (0, 1).
     r = 0.05 * np.array([np.cos(np.deg2rad(58.0)), np.sin(np.deg2rad(58.0)), 0.0])
@@ -264,7 +270,7 @@ def test_a_point_with_fewer_faces_counts_each_of_its_faces_once():
 
 
 def test_a_position_that_is_not_finite_gives_weights_no_check_accepts():
-    dut = MeasurementModel(SensorParams(self_occlusion=True))
+    dut = table1_model(SensorParams(self_occlusion=True))
     assert np.isnan(dut.visibility_weight([np.nan, 0.0, 0.0], 0.0, 0.05)).all()
     with pytest.raises(ValueError, match="undefined at the target's centre"):
         dut.visibility_weight([0.0, 0.0, 0.0], 0.0, 0.05)

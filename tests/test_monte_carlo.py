@@ -9,10 +9,12 @@ import monte_carlo as monte_carlo_sim
 import numpy as np
 import pytest
 
-import drake_inspect.sweep as sweep_module
-from drake_inspect.chi_square import chi_square_quantile
-from drake_inspect.closed_loop import run_closed_loop
-from drake_inspect.monte_carlo import (
+import drake_inspect.studies.sweep as sweep_module
+from drake_inspect.estimation.chi_square import chi_square_quantile
+from drake_inspect.mpc.safety import PlanSource
+from drake_inspect.scenario import Scenario
+from drake_inspect.sim.closed_loop import run_closed_loop
+from drake_inspect.studies.monte_carlo import (
     NEES_COLUMNS,
     RUN_COLUMNS,
     RUNS_TABLE,
@@ -23,8 +25,7 @@ from drake_inspect.monte_carlo import (
     run_seed,
     seed_scenario,
 )
-from drake_inspect.mpc_controller import PlanSource
-from drake_inspect.scenario import Scenario
+from drake_inspect.viz.monte_carlo_figures import write_monte_carlo_figures
 
 
 def _short(duration_s: float = 300.0, **sensor) -> Scenario:
@@ -107,7 +108,9 @@ def test_run_writes_runs_nees_summary_and_figures_and_resumes(tmp_path):
     progress = []
     result = run_monte_carlo(scenario, range(3), tmp_path, workers=1, on_progress=lambda *a: progress.append(a))
     assert progress[0] == (0, 3) and progress[-1] == (3, 3)
-    assert [p.name for p in result.paths] == ["runs.csv", "nees.csv", "summary.json", "nees.png", "distributions.png"]
+    assert [p.name for p in result.paths] == ["runs.csv", "nees.csv", "summary.json"]
+    figures = write_monte_carlo_figures(result.rows, result.nees, tmp_path, scenario)
+    assert [p.name for p in figures] == ["nees.png", "distributions.png"] and all(p.stat().st_size for p in figures)
     runs = _read(tmp_path / "runs.csv")
     assert tuple(runs[0]) == tuple(RUN_COLUMNS) and [int(r["seed"]) for r in runs] == [0, 1, 2]
     nees = _read(tmp_path / "nees.csv")
@@ -125,7 +128,7 @@ def test_run_writes_runs_nees_summary_and_figures_and_resumes(tmp_path):
     # Resume with one more seed: only seed 3 runs, the others are kept as they were.
     progress.clear()
     more = run_monte_carlo(
-        scenario, range(4), tmp_path, workers=1, resume=True, plots=False, on_progress=lambda *a: progress.append(a)
+        scenario, range(4), tmp_path, workers=1, resume=True, on_progress=lambda *a: progress.append(a)
     )
     assert progress[0] == (0, 1)
     assert [RUNS_TABLE.to_csv(r) for r in more.rows[:3]] == [RUNS_TABLE.to_csv(r) for r in result.rows]
@@ -182,10 +185,8 @@ def test_dask_cluster_gives_the_rows_of_a_local_run(tmp_path):
 
     scenario = _short(180.0)
     scenario.faults.measurement_dropout_probability = 0.3
-    local = run_monte_carlo(scenario, range(2), tmp_path / "local", workers=1, plots=False)
+    local = run_monte_carlo(scenario, range(2), tmp_path / "local", workers=1)
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
-        remote = run_monte_carlo(
-            scenario, range(2), tmp_path / "dask", dask_scheduler=cluster.scheduler_address, plots=False
-        )
+        remote = run_monte_carlo(scenario, range(2), tmp_path / "dask", dask_scheduler=cluster.scheduler_address)
     assert [RUNS_TABLE.to_csv(r) for r in remote.rows] == [RUNS_TABLE.to_csv(r) for r in local.rows]
     assert (tmp_path / "dask" / "nees.csv").read_text() == (tmp_path / "local" / "nees.csv").read_text()

@@ -5,20 +5,25 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
+from support import table1_model
 
-from drake_inspect.closed_loop import run_closed_loop
-from drake_inspect.hcw_plant import HcwPlantParams, natural_motion_circumnavigation
-from drake_inspect.kalman import blocks_to_vector, covariance_step, vector_to_blocks
-from drake_inspect.mpc_controller import InspectionMpcController, PlanSource
-from drake_inspect.mpc_program import SOFT_GROUPS, InspectionMpcProgram, MpcParams, MpcPlan, SolverStatus
+from drake_inspect.dynamics.hcw import HcwPlantParams, natural_motion_circumnavigation
+from drake_inspect.estimation.kalman import blocks_to_vector, vector_to_blocks
+from drake_inspect.mpc.objectives import SOFT_GROUPS
+from drake_inspect.mpc.params import MpcParams
+from drake_inspect.mpc.program import InspectionMpcProgram
+from drake_inspect.mpc.safety import PlanSource
+from drake_inspect.mpc.solution import MpcPlan, SolverStatus
 from drake_inspect.scenario import Scenario
-from drake_inspect.target_sensor import SensorParams
+from drake_inspect.sim.closed_loop import run_closed_loop
+from drake_inspect.sim.reference_loop import ReferenceLoop
+from drake_inspect.systems.mpc_controller import InspectionMpcController
 
 IDENTITY = np.tile(np.eye(3), (8, 1, 1)).reshape(-1)
 
 
 def test_ports_and_sizes():
-    dut = InspectionMpcController()
+    dut = table1_controller()
     N = dut.program.horizon_steps
     assert dut.get_state_input_port().size() == 6
     assert dut.get_covariance_input_port().size() == 72
@@ -41,7 +46,7 @@ def test_ports_and_sizes():
 
 
 def test_update_solves_and_holds_first_thrust():
-    dut = InspectionMpcController()
+    dut = table1_controller()
     context = dut.CreateDefaultContext()
     state = natural_motion_circumnavigation(0.5, 0.0, HcwPlantParams().mean_motion_rad_s)
     dut.get_state_input_port().FixValue(context, state)
@@ -64,7 +69,7 @@ def test_update_solves_and_holds_first_thrust():
 
 def _diagram():
     builder = DiagramBuilder()
-    dut = builder.AddSystem(InspectionMpcController())
+    dut = builder.AddSystem(table1_controller())
     state = natural_motion_circumnavigation(0.5, 0.0, HcwPlantParams().mean_motion_rad_s)
     builder.Connect(builder.AddSystem(ConstantVectorSource(state)).get_output_port(), dut.get_state_input_port())
     builder.Connect(
@@ -87,6 +92,11 @@ def test_warm_start_lives_in_the_context_so_reruns_repeat():
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
 
 
+def table1_controller() -> InspectionMpcController:
+    """The controller of Table 1's scenario, both programs built from it."""
+    return InspectionMpcController.from_scenario(Scenario())
+
+
 def _step(controller, context, state, covariance):
     controller.get_state_input_port().FixValue(context, state)
     controller.get_covariance_input_port().FixValue(context, covariance)
@@ -103,9 +113,9 @@ def _followed(controller, context):
 @pytest.fixture(scope="module")
 def nominal_steps():
     """The paper's first three steps with the unmodified controller: (state, covariance, discrete state) before each."""
-    normal = InspectionMpcController()
+    normal = table1_controller()
     context = normal.CreateDefaultContext()
-    A, B = normal.program.dynamics_matrices
+    reference = ReferenceLoop.from_scenario(Scenario())
     state, blocks = (
         natural_motion_circumnavigation(0.5, 0.0, HcwPlantParams().mean_motion_rad_s),
         vector_to_blocks(IDENTITY),
@@ -114,14 +124,13 @@ def nominal_steps():
     for _ in range(3):
         steps.append((state, blocks_to_vector(blocks), context.get_discrete_state().Clone()))
         _step(normal, context, state, blocks_to_vector(blocks))
-        state = A @ state + B @ normal.get_thrust_output_port().Eval(context)
-        blocks = covariance_step(blocks, 1e-6, normal.program.measurement_variance_km2(state[:3])[0])
+        state, blocks = reference.step(state, blocks, normal.get_thrust_output_port().Eval(context))
     return steps
 
 
 def _controller_at(step, solve=None, recovery_solve=None):
     """A fresh controller holding ``step``'s discrete state (the plan followed before it); solves may be replaced."""
-    dut = InspectionMpcController()
+    dut = table1_controller()
     if solve is not None:
         dut.program.solve = solve(dut.program.solve)
     if recovery_solve is not None:
@@ -145,7 +154,7 @@ def _infeasible(solve):
 
 
 def _previous_plan(step):
-    dut = InspectionMpcController()
+    dut = table1_controller()
     context = dut.CreateDefaultContext()
     context.SetDiscreteState(step[2].Clone())
     return _followed(dut, context)
@@ -156,7 +165,7 @@ def test_failed_solve_falls_back_to_the_shifted_plan_while_it_passes(nominal_ste
     step = nominal_steps[2]
     state, covariance = step[0], step[1]
     dut, context = _controller_at(step, solve=_infeasible)
-    fallback = dut.program.shifted_plan(_previous_plan(step), state)
+    fallback = dut.program.guesses.shifted(_previous_plan(step), state)
     assert all(
         dut.program.check.holds(dut.program.check.violations(state, vector_to_blocks(covariance), fallback)).values()
     )
@@ -184,7 +193,7 @@ def test_a_fallback_that_no_longer_passes_is_not_followed(nominal_steps):
     state, covariance = step[0], step[1]
     dut, context = _controller_at(step, solve=_infeasible)
     blocks = vector_to_blocks(covariance)
-    fallback = dut.program.shifted_plan(_previous_plan(step), state)
+    fallback = dut.program.guesses.shifted(_previous_plan(step), state)
     assert dut.program.check.violations(state, blocks, fallback)["min_distance"] > 1e-3
     _step(dut, context, state, covariance)
     assert dut.get_plan_source_output_port().Eval(context)[0] == PlanSource.RECOVERY
@@ -204,7 +213,7 @@ def test_the_cheaper_of_two_passing_candidates_is_followed(nominal_steps):
     blocks = vector_to_blocks(covariance)
     # Unchanged, the new solve is cheaper than the passing fallback: it is followed.
     dut, context = _controller_at(step)
-    fallback = dut.program.shifted_plan(_previous_plan(step), state)
+    fallback = dut.program.guesses.shifted(_previous_plan(step), state)
     fallback_cost = dut.program.check.cost(blocks, fallback)
     _step(dut, context, state, covariance)
     assert dut.get_plan_source_output_port().Eval(context)[0] == PlanSource.SOLVED
@@ -213,7 +222,7 @@ def test_the_cheaper_of_two_passing_candidates_is_followed(nominal_steps):
     # A solve stopped at the iteration limit on a feasible but dearer plan (that of a thrust weight 1e3
     # times larger): the fallback passes too and is cheaper, so it is followed, as IPOPT's limits need.
     frugal = InspectionMpcProgram(
-        HcwPlantParams(), SensorParams(), 1e-6, MpcParams(control_weight_per_kN2=1e3), 60.0
+        HcwPlantParams(), table1_model(), 1e-6, MpcParams(control_weight_per_kN2=1e3), 60.0
     ).solve(state, blocks)
 
     def dearer(solve):
@@ -247,7 +256,7 @@ FAR_STATE = np.array([20.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 
 
 def test_recovery_when_the_new_solve_is_infeasible():
-    dut = InspectionMpcController()
+    dut = table1_controller()
     context = dut.CreateDefaultContext()
     # 20 km out at rest: no plan of N = 8 steps reaches r_max, so the solve is infeasible.
     _step(dut, context, FAR_STATE, IDENTITY)
@@ -296,11 +305,11 @@ def test_last_resort_follows_the_least_keep_out_violation(nominal_steps):
     followed = _followed(dut, context)
     # The plan followed is its thrust re-propagated from the current state, within the bound.
     np.testing.assert_allclose(
-        followed.states, dut.program.plan_from_thrust(state, followed.thrust_N).states, atol=1e-12
+        followed.states, dut.program.guesses.from_thrust(state, followed.thrust_N).states, atol=1e-12
     )
     assert np.abs(followed.thrust_N).max() <= dut.program.params.max_thrust_N
     r_min = dut.program.params.min_distance_km
-    fallback = dut.program.shifted_plan(_previous_plan(step), state)
+    fallback = dut.program.guesses.shifted(_previous_plan(step), state)
     # The fallback dips inside r_min; the plan followed does less (here: not at all).
     assert np.linalg.norm(fallback.states[1:, :3], axis=1).min() < r_min
     assert np.linalg.norm(followed.states[1:, :3], axis=1).min() >= r_min * (1 - 1e-6)

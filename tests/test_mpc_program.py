@@ -3,29 +3,29 @@ import dataclasses
 import numpy as np
 import pytest
 from pydrake.solvers import SolutionResult
+from support import table1_model
 
-from drake_inspect.closed_loop import dense_trajectory
-from drake_inspect.hcw_plant import HcwPlantParams, clohessy_wiltshire_stm, natural_motion_circumnavigation
-from drake_inspect.measurement_model import MeasurementModel
-from drake_inspect.mpc_program import (
-    SNOPT_FULL_MEMORY_MAX_VARIABLES,
-    InspectionMpcProgram,
-    MpcParams,
-    SolverPrintFile,
-    SolverStatus,
-    channels_needed,
-    covariance_channels,
-    map_solution_result,
-    solver_options,
-)
+import drake_inspect.mpc.solvers as solvers
+import drake_inspect.mpc.solvers.snopt as snopt_module
+from drake_inspect.dynamics.hcw import HcwPlantParams, clohessy_wiltshire_stm, natural_motion_circumnavigation
+from drake_inspect.dynamics.zoh import dense_trajectory
+from drake_inspect.mpc.channels import channels_needed, covariance_channels
+from drake_inspect.mpc.params import MpcParams
+from drake_inspect.mpc.program import InspectionMpcProgram
+from drake_inspect.mpc.solution import SolverStatus
+from drake_inspect.mpc.solvers import backend
+from drake_inspect.mpc.solvers.base import ProgramHints, SolverPrintFile, map_solution_result
+from drake_inspect.mpc.solvers.snopt import FULL_MEMORY_MAX_VARIABLES
+from drake_inspect.mpc.solvers.snopt import options as snopt_options
 from drake_inspect.scenario import Scenario
-from drake_inspect.target_sensor import SensorParams
+from drake_inspect.sensing.params import SensorParams
+from drake_inspect.sim.reference_loop import ReferenceLoop, warm_started
 
 IDENTITY_BLOCKS = np.tile(np.eye(3), (8, 1, 1))
 
 
 def make_program(solver="snopt", channels=1, **mpc):
-    return InspectionMpcProgram(HcwPlantParams(), SensorParams(), 1e-6, MpcParams(solver=solver, **mpc), 60.0, channels)
+    return InspectionMpcProgram(HcwPlantParams(), table1_model(), 1e-6, MpcParams(solver=solver, **mpc), 60.0, channels)
 
 
 def table1_state():
@@ -76,7 +76,7 @@ def test_each_solve_reports_its_own_iteration_count(solver, monkeypatch):
     "solver, summary", [("snopt", " No. of major iterations  {}\n"), ("ipopt", "Number of Iterations....: {}\n")]
 )
 def test_a_solve_that_writes_no_summary_reads_as_unknown(solver, summary, tmp_path):
-    dut = SolverPrintFile(str(tmp_path / "solver.out"), solver)
+    dut = SolverPrintFile(str(tmp_path / "solver.out"), backend(solver))
     assert dut.read_iterations() == -1  # no file yet
     for count in (7, 12):
         with open(dut.path, "a" if solver == "snopt" else "w") as stream:
@@ -140,12 +140,12 @@ def test_warm_start_guess_is_consistent_and_cuts_iterations():
     first = dut.solve(state, IDENTITY_BLOCKS)
     A, B = dut.dynamics_matrices
     next_state = A @ state + B @ first.plan.thrust_N[0]
-    guess = dut.shifted_plan(first.plan, next_state)
+    guess = dut.guesses.shifted(first.plan, next_state)
     np.testing.assert_allclose(guess.states[:-1], first.plan.states[1:], atol=1e-6)
     np.testing.assert_array_equal(guess.thrust_N[-1], np.zeros(3))
-    from drake_inspect.kalman import covariance_step
-
-    next_blocks = covariance_step(IDENTITY_BLOCKS, 1e-6, dut.measurement_variance_km2(next_state[:3])[0])
+    next_state, next_blocks = ReferenceLoop.from_scenario(Scenario()).step(
+        state, IDENTITY_BLOCKS, first.plan.thrust_N[0]
+    )
     warm = dut.solve(next_state, next_blocks, guess)
     # From the zero-thrust guess SQP needs a few hundred major iterations here.
     cold = make_program(max_iterations=1000).solve(next_state, next_blocks)
@@ -168,10 +168,15 @@ def test_bad_input_is_rejected():
 
 
 def test_missing_snopt_falls_back_to_ipopt_and_says_so_once(monkeypatch, caplog):
-    import drake_inspect.mpc_program as mpc_program
+    class Unavailable:
+        def available(self):
+            return False
 
-    monkeypatch.setattr(mpc_program, "_snopt_available", lambda: False)
-    monkeypatch.setattr(mpc_program, "_warned_snopt_missing", False)
+        def enabled(self):
+            return True
+
+    monkeypatch.setattr(snopt_module, "BACKEND", dataclasses.replace(snopt_module.BACKEND, make=Unavailable))
+    monkeypatch.setattr(solvers, "_warned_missing", set())
     with caplog.at_level("WARNING", logger="drake_inspect"):
         first = make_program("snopt")
         second = make_program("snopt")
@@ -212,23 +217,18 @@ def test_a_converged_claim_is_checked_against_every_constraint():
 def test_long_horizons_on_the_keep_out_sphere_converge_with_the_dense_hessian():
     # Ride the paper's N = 8 loop to the sphere, then solve N = 24 from there.  SNOPT's
     # limited-memory default reaches Table 1's 200 iterations here; the dense Hessian does not.
-    from drake_inspect.kalman import covariance_step
-
     loop = make_program()
-    A, B = loop.dynamics_matrices
-    state, blocks, solution = table1_state(), IDENTITY_BLOCKS, None
-    for _ in range(40):
-        guess = None if solution is None else loop.shifted_plan(solution.plan, state)
-        solution = loop.solve(state, blocks, guess)
-        state = A @ state + B @ solution.plan.thrust_N[0]
-        blocks = covariance_step(blocks, 1e-6, loop.measurement_variance_km2(state[:3])[0])
+    reference = ReferenceLoop.from_scenario(Scenario()).run(
+        table1_state(), IDENTITY_BLOCKS, 41, warm_started(loop), 60.0
+    )
+    state, blocks = reference[-1].state, reference[-1].covariance_blocks
     assert np.linalg.norm(state[:3]) < 1.1 * loop.params.min_distance_km
     dut = make_program(horizon_steps=24)
-    dense = solver_options(MpcParams(), "snopt", "unused.out", dut.prog.num_vars())
+    dense = snopt_options(MpcParams(), "unused.out", ProgramHints(dut.prog.num_vars()))
     assert "Hessian full memory" in dense.options["SNOPT"]
     long_horizon = dut.solve(state, blocks)
     assert long_horizon.status == SolverStatus.CONVERGED and long_horizon.iterations < 200
-    options = solver_options(MpcParams(), "snopt", "unused.out", SNOPT_FULL_MEMORY_MAX_VARIABLES + 1)
+    options = snopt_options(MpcParams(), "unused.out", ProgramHints(FULL_MEMORY_MAX_VARIABLES + 1))
     assert "Hessian full memory" not in options.options["SNOPT"]
 
 
@@ -243,7 +243,7 @@ def test_between_sample_rows_match_the_dense_zoh_positions():
     # sub-sample j of interval k, at t_k + 12 j s, is its sample 60 k + 12 j.
     scenario = Scenario()
     times = 60.0 * np.arange(N)
-    _, dense = dense_trajectory(scenario, times, plan.states[:-1], plan.thrust_N, 60.0 * N)
+    _, dense = dense_trajectory(scenario.plant, 60.0, times, plan.states[:-1], plan.thrust_N, 60.0 * N)
     for j in range(1, 5):
         np.testing.assert_allclose(rows[:, j - 1], dense[60 * np.arange(N) + 12 * j], atol=1e-9)
     # The check's group is the distance of the closest of those positions below r_min.
@@ -254,7 +254,7 @@ def test_between_sample_rows_match_the_dense_zoh_positions():
 
 def test_passive_safety_rows_match_a_zero_thrust_propagation():
     dut = make_program(keep_out_between_samples=1, passive_safety_horizon_s=300.0)
-    plan = dut.plan_from_thrust(table1_state(), np.full((dut.horizon_steps, 3), 0.3))
+    plan = dut.guesses.from_thrust(table1_state(), np.full((dut.horizon_steps, 3), 0.3))
     drift = dut.check.passive_positions(plan)
     # Every dt/(K+1) = 30 s up to 300 s: 10 samples per planned state alpha_1..alpha_N.
     assert drift.shape == (dut.horizon_steps, 10, 3)
@@ -301,14 +301,20 @@ def test_the_keep_out_margin_grows_every_keep_out_row_and_check_of_the_program()
     assert dut.params.min_distance_km == pytest.approx(0.05 + margin)
     # A state 55 m out is outside r_min but inside r_min + margin: the program's check says so.
     state = np.array([0.055, 0.0, 0.0, 0.0, 0.0, 0.0])
-    plan = dut.zero_thrust_plan(state)
+    plan = dut.guesses.zero_thrust(state)
     assert dut.check.violations(state, IDENTITY_BLOCKS, plan)["initial_distance"] == pytest.approx(0.005)
     assert make_program().check.violations(state, IDENTITY_BLOCKS, plan)["initial_distance"] == 0.0
     # The solved plan keeps r_min + margin at the samples and at the sub-samples.
     solution = dut.solve(table1_state(), IDENTITY_BLOCKS)
     assert solution.status == SolverStatus.CONVERGED
     _, positions = dense_trajectory(
-        Scenario(), 60.0 * np.arange(dut.horizon_steps), solution.plan.states[:-1], solution.plan.thrust_N, 480.0, 3
+        HcwPlantParams(),
+        60.0,
+        60.0 * np.arange(dut.horizon_steps),
+        solution.plan.states[:-1],
+        solution.plan.thrust_N,
+        480.0,
+        3,
     )
     assert np.linalg.norm(solution.plan.states[1:, :3], axis=1).min() >= 0.05 + margin - 1e-6
     assert np.linalg.norm(positions, axis=1).min() >= 0.05 + margin - 1e-6
@@ -322,12 +328,12 @@ def test_a_passive_horizon_with_too_many_samples_is_refused():
         make_program(passive_safety_horizon_s=86400.0)
     # Off, the check has no safety groups at all (it does not report rows it does not check).
     assert "between_samples_distance" not in make_program().check.violations(
-        table1_state(), IDENTITY_BLOCKS, make_program().zero_thrust_plan(table1_state())
+        table1_state(), IDENTITY_BLOCKS, make_program().guesses.zero_thrust(table1_state())
     )
 
 
 def _corner_view_program(seek: bool, **sensor) -> InspectionMpcProgram:
-    model = MeasurementModel(SensorParams(self_occlusion=True, **sensor))
+    model = table1_model(SensorParams(self_occlusion=True, **sensor))
     params = MpcParams(terminal_covariance_bound="soft", keep_out_between_samples=4, seek_hidden_points=seek)
     return InspectionMpcProgram(HcwPlantParams(), model, 1e-10, params, 60.0)
 
@@ -341,7 +347,7 @@ def _corner_view_inputs(program: InspectionMpcProgram):
     state = np.concatenate([0.055 * np.ones(3) / np.sqrt(3), np.zeros(3)])
     x, _, z = state[:3]
     hold = -plant.agent_mass_kg * 1e3 * np.array([3 * n**2 * x, 0.0, -(n**2) * z])  # N, against HCW
-    guess = program.plan_from_thrust(state, np.tile(hold, (program.horizon_steps, 1)))
+    guess = program.guesses.from_thrust(state, np.tile(hold, (program.horizon_steps, 1)))
     blocks = np.tile(1e-9 * np.eye(3), (8, 1, 1))
     blocks[0] = 1e-4 * np.eye(3)  # cube_corner_points: corner 0 is (-, -, -)
     return state, blocks, guess
@@ -356,14 +362,14 @@ def test_seeking_a_hidden_point_finds_the_plan_the_local_solve_cannot():
     weights = [local.model.visibility_weight(r, 60.0 * k, 0.05)[0] for k, r in enumerate(stuck.plan.states[1:, :3], 1)]
     assert max(weights) < 1e-6
     dut = _corner_view_program(seek=True)
-    assert dut.seek_plan(state, blocks, stuck.plan) is not None
+    assert dut.guesses.seek(state, blocks, stuck.plan) is not None
     sought = dut.solve(state, blocks, guess)
     assert sought.plan_passes
     assert sought.value < 0.01 * stuck.value
     assert sought.covariance_trace_km2[-1] < 0.01 * stuck.covariance_trace_km2[-1]
     np.testing.assert_allclose(sought.value, dut.check.cost(blocks, sought.plan), rtol=1e-5)
     # The step reports the plan it returns (the second solve's status and value) and both solves' iterations.
-    second = local.solve(state, blocks, dut.seek_plan(state, blocks, stuck.plan))
+    second = local.solve(state, blocks, dut.guesses.seek(state, blocks, stuck.plan))
     assert (sought.status, sought.value) == (second.status, second.value)
     assert sought.iterations == stuck.iterations + second.iterations
 
@@ -374,7 +380,7 @@ def test_no_second_solve_where_the_hidden_point_cannot_be_seen_from_its_side_eit
     dut = _corner_view_program(seek=True, **sun)
     state, blocks, guess = _corner_view_inputs(dut)
     solution = dut.solve(state, blocks, guess)
-    assert dut.seek_plan(state, blocks, solution.plan) is None
+    assert dut.guesses.seek(state, blocks, solution.plan) is None
     alone = _corner_view_program(seek=False, **sun)
     again = alone.solve(state, blocks, guess)
     assert (solution.value, solution.iterations) == (again.value, again.iterations)
@@ -384,4 +390,4 @@ def test_no_second_solve_from_a_plan_that_is_not_finite():
     dut = _corner_view_program(seek=True)
     state, blocks, guess = _corner_view_inputs(dut)
     broken = dataclasses.replace(guess, states=np.full_like(guess.states, np.nan))
-    assert dut.seek_plan(state, blocks, broken) is None
+    assert dut.guesses.seek(state, blocks, broken) is None

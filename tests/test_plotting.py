@@ -1,4 +1,4 @@
-"""The run's figures (drake_inspect/plotting.py)."""
+"""The run's figures (drake_inspect/viz/plots.py)."""
 
 import types
 from pathlib import Path
@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from drake_inspect import plotting
 from drake_inspect.scenario import load_scenario
-from drake_inspect.target import Target
+from drake_inspect.sensing.target import Target
+from drake_inspect.viz import plots as plotting
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "sims" / "scenarios"
 

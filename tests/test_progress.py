@@ -2,7 +2,7 @@
 
 import io
 
-from drake_inspect.progress import CountProgress
+from drake_inspect.cli.progress import CountProgress
 
 
 class Terminal(io.StringIO):

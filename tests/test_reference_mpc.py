@@ -6,12 +6,15 @@ import numpy as np
 import pytest
 from smooth_propagation import numpy_propagation
 
-from drake_inspect.kalman import covariance_step
-from drake_inspect.measurement_model import MeasurementModel, SensorParams
-from drake_inspect.mpc_program import InspectionMpcProgram, MpcParams, SolverStatus
-from drake_inspect.reference_mpc import diagonal_storage_vector, solve_literal_transcription
+from drake_inspect.mpc.literal import diagonal_storage_vector, solve_literal_transcription
+from drake_inspect.mpc.params import MpcParams
+from drake_inspect.mpc.program import InspectionMpcProgram
+from drake_inspect.mpc.solution import SolverStatus
 from drake_inspect.scenario import Scenario
-from drake_inspect.target_sensor import cube_face_points
+from drake_inspect.sensing.model import MeasurementModel
+from drake_inspect.sensing.params import SensorParams
+from drake_inspect.sensing.target import cube_face_points
+from drake_inspect.sim.reference_loop import ReferenceLoop, warm_started
 
 #: First closed-loop steps compared: the approach from the NMC, where the optimum moves most.
 _STEPS = 4
@@ -22,6 +25,9 @@ _STEPS = 4
 #: by the optimum, so it matches to 1e-4 N.
 _VALUE_RELATIVE_TOLERANCE = 1e-7
 _THRUST_TOLERANCE_N = 1e-4
+#: J* of two solves of one problem from one optimum's plan: ten times the solvers' optimality tolerance
+#: (SNOPT's "Major optimality tolerance" 1e-6; IPOPT's constr_viol_tol 1e-6 and tol 1e-8), relative.
+_SOLVER_AGREEMENT = 1e-5
 #: The literal problem takes IPOPT 100-200 iterations on these horizons, and a 1-ulp change
 #: of its guess moves the count by tens; the test is about the optimum, not the count.
 _LITERAL_MAX_ITERATIONS = 1000
@@ -31,24 +37,13 @@ _LITERAL_MAX_ITERATIONS = 1000
 def paper_horizons():
     """(scenario, project program, [(state, covariance blocks, project SNOPT solution)] per step of the loop)."""
     scenario = Scenario()
-    program = InspectionMpcProgram(
-        scenario.plant, scenario.sensor, scenario.estimator.process_noise_km2, scenario.mpc, scenario.time_step_s
-    )
-    A, B = program.dynamics_matrices
-    state = np.array(scenario.initial_state)
+    program = InspectionMpcProgram.from_scenario(scenario)
     blocks = np.repeat(np.array(scenario.estimator.initial_covariance_km2)[None], 8, axis=0)
-    horizons, guess = [], None
-    for _ in range(_STEPS):
-        solution = program.solve(state, blocks, guess)
-        assert solution.status == SolverStatus.CONVERGED
-        horizons.append((state, blocks, solution))
-        thrust = np.clip(solution.plan.thrust_N[0], -scenario.mpc.max_thrust_N, scenario.mpc.max_thrust_N)
-        state = A @ state + B @ thrust
-        blocks = covariance_step(
-            blocks, scenario.estimator.process_noise_km2, program.measurement_variance_km2(state[:3])[0]
-        )
-        guess = program.shifted_plan(solution.plan, state)
-    return scenario, program, horizons
+    steps = ReferenceLoop.from_scenario(scenario).run(
+        scenario.initial_state, blocks, _STEPS, warm_started(program), scenario.time_step_s
+    )
+    assert all(step.solution.status == SolverStatus.CONVERGED for step in steps)
+    return scenario, program, [(step.state, step.covariance_blocks, step.solution) for step in steps]
 
 
 @pytest.mark.parametrize("step", range(_STEPS))
@@ -189,7 +184,9 @@ def test_the_literal_full_block_and_the_project_share_the_optimum(literal_geomet
     # than the literal's), and the literal's SNOPT, on the unscaled problem, stops short of an
     # optimum (3% on camera, 4e-5 on sunlit, which the project's program finds from its plan).
     # So J* is compared at one optimum: the project's program (both solvers) started at the plan
-    # of the literal's IPOPT reaches the literal's J*, to ~1e-11.
+    # of the literal's IPOPT reaches the literal's J*.  Both stop at optimality tolerances of 1e-6 on
+    # scaled problems, so J* agrees to about that, relative: measured 1e-11 on one 2-core machine and
+    # 3.4e-7 (SNOPT) on another; the test allows ten times the solvers' tolerance.
     scenario, model, literal = literal_geometry("camera", "ipopt")
     assert literal.status == SolverStatus.CONVERGED
     for solver in ("snopt", "ipopt"):
@@ -197,7 +194,7 @@ def test_the_literal_full_block_and_the_project_share_the_optimum(literal_geomet
         program = InspectionMpcProgram(scenario.plant, model, 1e-6, params, 60.0)
         dut = program.solve(_GEOMETRY_STATE, _GEOMETRY_BLOCKS, literal.plan, time_s=_GEOMETRY_TIME_S)
         assert dut.status == SolverStatus.CONVERGED, solver
-        assert abs(dut.value - literal.value) <= 1e-8 * abs(literal.value), solver
+        assert abs(dut.value - literal.value) <= _SOLVER_AGREEMENT * abs(literal.value), solver
         np.testing.assert_allclose(dut.plan.thrust_N[0], literal.plan.thrust_N[0], atol=_THRUST_TOLERANCE_N)
 
 
@@ -210,7 +207,7 @@ def test_the_paper_literal_takes_any_number_of_points_like_the_project():
     literal = solve_literal_transcription(state, blocks, scenario, params)
     project = InspectionMpcProgram(
         scenario.plant,
-        scenario.sensor,
+        MeasurementModel.from_scenario(scenario),
         scenario.estimator.process_noise_km2,
         dataclasses.replace(params, solver="snopt"),
         scenario.time_step_s,

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-import drake_inspect.sweep as sweep_module
-from drake_inspect.feasibility_mesh import read_mesh_csv
-from drake_inspect.sweep import (
+import drake_inspect.studies.sweep as sweep_module
+from drake_inspect.studies.feasibility_mesh import read_mesh_csv
+from drake_inspect.studies.sweep import (
     LOCK_FILE,
     OutputDirLockedError,
     RowTable,
@@ -206,7 +206,7 @@ def test_lock_is_reentrant_exclusive_and_taken_over_when_stale(tmp_path, capsys)
         assert lock.read_text() == f"{os.getpid()}\n"
     assert not lock.exists()
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys; from drake_inspect.sweep import lock_output_dir\n"
+        [sys.executable, "-c", "import sys; from drake_inspect.studies.sweep import lock_output_dir\n"
          f"with lock_output_dir({str(tmp_path)!r}):\n    print('held', flush=True); sys.stdin.read()"],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)  # fmt: skip
     try:

@@ -1,7 +1,10 @@
 import numpy as np
 import pytest
+from support import table1_model
 
-from drake_inspect.target_sensor import SensorParams, TargetPointSensor, cube_corner_points
+from drake_inspect.sensing.params import SensorParams
+from drake_inspect.sensing.target import cube_corner_points
+from drake_inspect.systems.target_sensor import TargetPointSensor
 
 
 def test_cube_corners():
@@ -12,7 +15,7 @@ def test_cube_corners():
 
 
 def test_ports_and_sizes():
-    dut = TargetPointSensor()
+    dut = TargetPointSensor(table1_model())
     assert dut.get_agent_state_input_port().get_name() == "agent_state"
     assert dut.get_agent_state_input_port().size() == 6
     assert dut.get_measurement_output_port().get_name() == "measurement"
@@ -23,7 +26,7 @@ def test_ports_and_sizes():
 
 
 def test_variance_grows_with_distance_eq16():
-    dut = TargetPointSensor()
+    dut = TargetPointSensor(table1_model())
     context = dut.CreateDefaultContext()
     for position, expected in [([0, 0, 0], 1e-8), ([0, 1, 0], 1e-5 + 1e-8), ([0.03, 0.04, 0], 2.5e-8 + 1e-8)]:
         dut.get_agent_state_input_port().FixValue(context, np.concatenate([position, [1e-3, 0, 0]]))
@@ -32,7 +35,7 @@ def test_variance_grows_with_distance_eq16():
 
 
 def test_noise_is_reproducible_held_and_has_the_model_statistics():
-    dut = TargetPointSensor(SensorParams(noise_seed=7), sample_period_s=60.0)
+    dut = TargetPointSensor(table1_model(SensorParams(noise_seed=7)), sample_period_s=60.0)
     context = dut.CreateDefaultContext()
     dut.get_agent_state_input_port().FixValue(context, np.array([0, 1, 0, 0, 0, 0]))
 
@@ -44,7 +47,7 @@ def test_noise_is_reproducible_held_and_has_the_model_statistics():
     np.testing.assert_array_equal(first, measure(120.0))
     np.testing.assert_array_equal(first, measure(179.0))  # held until the next sample
     assert not np.allclose(first, measure(180.0))
-    other_seed = TargetPointSensor(SensorParams(noise_seed=8), sample_period_s=60.0)
+    other_seed = TargetPointSensor(table1_model(SensorParams(noise_seed=8)), sample_period_s=60.0)
     other_context = other_seed.CreateDefaultContext()
     other_seed.get_agent_state_input_port().FixValue(other_context, np.array([0, 1, 0, 0, 0, 0]))
     other_context.SetTime(120.0)
@@ -70,13 +73,13 @@ def test_noise_is_reproducible_held_and_has_the_model_statistics():
 )
 def test_bad_parameters_are_rejected(field, value, message):
     with pytest.raises(ValueError, match=message):
-        TargetPointSensor(SensorParams(**{field: value}))
+        TargetPointSensor(table1_model(SensorParams(**{field: value})))
 
 
 @pytest.mark.parametrize("noise_model", ["isotropic", "range_bearing"])
 def test_truth_and_noise_are_computed_once_per_sample_for_every_output(monkeypatch, noise_model):
     params = SensorParams(noise_model=noise_model, noise_seed=3, point_random_walk_km2=1e-8)
-    dut = TargetPointSensor(params, sample_period_s=60.0)
+    dut = TargetPointSensor(table1_model(params), sample_period_s=60.0)
     calls = {"true_points": 0, "noise_covariance": 0}
 
     def counted(name, function):
@@ -86,7 +89,7 @@ def test_truth_and_noise_are_computed_once_per_sample_for_every_output(monkeypat
 
         return wrapper
 
-    reference = TargetPointSensor(params, sample_period_s=60.0)  # uncounted, for the expected values
+    reference = TargetPointSensor(table1_model(params), sample_period_s=60.0)  # uncounted, for the expected values
     monkeypatch.setattr(dut, "true_points", counted("true_points", dut.true_points))
     monkeypatch.setattr(dut.model, "noise_covariance", counted("noise_covariance", dut.model.noise_covariance))
     context = dut.CreateDefaultContext()

@@ -1,0 +1,1 @@
+"""The agent's relative motion: HCW matrices and the one zero-order-hold propagator (numpy kernels)."""

@@ -1,0 +1,180 @@
+"""The MPC's parameters: the problem (eqs. 22-33), the solver, the safety rows and the prediction.
+
+Four dataclasses, one concern each; :class:`MpcParams`, the scenario's ``mpc`` section, is all four
+(its YAML is one flat mapping) and each part of the program takes the one it needs.
+"""
+
+import dataclasses
+
+from drake_inspect.estimation.kalman import SMOOTH_UPDATES
+from drake_inspect.mpc.solvers import SOLVERS
+from drake_inspect.validation import (
+    require_choice,
+    require_less,
+    require_non_negative,
+    require_non_negative_int,
+    require_positive,
+    require_positive_int,
+)
+
+#: Thrust cost weights are given per kN^2; the program's thrust is in N.
+N2_PER_KN2 = 1e-6
+#: The program's decision variables hold velocity in m/s; the plant's is in km/s.
+VELOCITY_UNIT_KM_S = 1e-3
+#: mpc.terminal_covariance_bound: eq. 33 as the paper states it, or with a penalized slack.
+TERMINAL_BOUNDS = ("hard", "soft")
+
+
+@dataclasses.dataclass
+class ProblemParams:
+    """The finite-horizon problem of eqs. 22-33 (Table 1)."""
+
+    # N, steps of dt: prediction horizon length.
+    horizon_steps: int = 8
+    # R = r I_3 with thrust in kN (the paper's reading: 1.0 gives thrust near
+    # 1 N through the approach).  Per N^2 this is r * 1e-6; the literal
+    # "R = I_3 per N^2" reading is control_weight_per_kN2 = 1e6.
+    control_weight_per_kN2: float = 1.0
+    # S, per km^2: weight of tr(Gamma_k) in the cost (eq. 22).
+    covariance_weight_per_km2: float = 10.0
+    # r_min, km: keep-out radius at k = 0..N (eq. 25).
+    min_distance_km: float = 0.05
+    # r_max, km: terminal distance bound at k = N (eq. 26).
+    max_terminal_distance_km: float = 1.5
+    # u_max, N: per-axis thrust bound (eq. 27).
+    max_thrust_N: float = 1.0
+    # Gamma_f, km^2: bound on tr(Gamma_N) over all points (eq. 33).
+    terminal_covariance_trace_km2: float = 5e-6
+    # "hard": tr(Gamma_N) <= Gamma_f (eq. 33, the paper); "soft": <= Gamma_f (1 + sigma), sigma >= 0,
+    # with S Gamma_f rho_s sigma added to J (where the hidden side cannot be reached within N dt).
+    terminal_covariance_bound: str = "hard"
+    # rho_s, dimensionless: weight of the soft bound's slack sigma.
+    terminal_slack_weight: float = 1e3
+
+    def validate_problem(self, prefix: str = "mpc") -> None:
+        require_positive_int(f"{prefix}.horizon_steps", self.horizon_steps)
+        require_non_negative(f"{prefix}.control_weight_per_kN2", self.control_weight_per_kN2)
+        require_non_negative(f"{prefix}.covariance_weight_per_km2", self.covariance_weight_per_km2)
+        require_positive(f"{prefix}.min_distance_km", self.min_distance_km)
+        require_positive(f"{prefix}.max_terminal_distance_km", self.max_terminal_distance_km)
+        require_less(
+            f"{prefix}.min_distance_km",
+            self.min_distance_km,
+            f"{prefix}.max_terminal_distance_km",
+            self.max_terminal_distance_km,
+        )
+        require_positive(f"{prefix}.max_thrust_N", self.max_thrust_N)
+        require_positive(f"{prefix}.terminal_covariance_trace_km2", self.terminal_covariance_trace_km2)
+        require_choice(f"{prefix}.terminal_covariance_bound", self.terminal_covariance_bound, TERMINAL_BOUNDS)
+        require_positive(f"{prefix}.terminal_slack_weight", self.terminal_slack_weight)
+
+    @property
+    def soft_terminal(self) -> bool:
+        return self.terminal_covariance_bound == "soft"
+
+
+@dataclasses.dataclass
+class SolverParams:
+    """The NLP solver and its Table 1 settings."""
+
+    # A name of drake_inspect.mpc.solvers.SOLVERS: "snopt" (SQP, default) or "ipopt" (interior point).
+    solver: str = "snopt"
+    # Major (SNOPT) or outer (IPOPT) iteration limit (Table 1: 200).
+    max_iterations: int = 200
+    # Constraint tolerance on the scaled constraints (Table 1: 1e-6).
+    constraint_tolerance: float = 1e-6
+    # SNOPT "Major optimality tolerance" on the scaled problem.
+    optimality_tolerance: float = 1e-6
+    # IPOPT "tol", its overall scaled NLP error; 1e-6 lets IPOPT stop at the
+    # iteration limit on steps that ride the keep-out sphere, 1e-8 does not.
+    ipopt_tolerance: float = 1e-8
+
+    def validate_solver(self, prefix: str = "mpc") -> None:
+        require_choice(f"{prefix}.solver", self.solver, SOLVERS)
+        require_positive_int(f"{prefix}.max_iterations", self.max_iterations)
+        require_positive(f"{prefix}.constraint_tolerance", self.constraint_tolerance)
+        require_positive(f"{prefix}.optimality_tolerance", self.optimality_tolerance)
+        require_positive(f"{prefix}.ipopt_tolerance", self.ipopt_tolerance)
+
+
+@dataclasses.dataclass
+class SafetyParams:
+    """Keep-out rows beyond the paper's samples, and the planning margin."""
+
+    # K: r_min also enforced at K sub-samples t_k + j dt/(K+1), j = 1..K, inside each interval
+    # (exact ZOH positions, linear in alpha_k and beta_k); 0 = the paper's samples only (eq. 25).
+    keep_out_between_samples: int = 0
+    # T_p, s: the zero-thrust drift from each planned state alpha_k, k = 1..N, stays outside r_min
+    # over [0, T_p], sampled every dt/(K+1); 0 = off (the paper).
+    passive_safety_horizon_s: float = 0.0
+    # delta_r, km: the controller plans with keep-out radius r_min + delta_r (every row, check and
+    # recovery of the program), while safety is judged against r_min itself.  It absorbs what the
+    # plan cannot see: navigation error (a few sigma of the radial position error) or a thrust
+    # shortfall.  0 = the paper.
+    keep_out_margin_km: float = 0.0
+
+    def validate_safety(self, prefix: str = "mpc") -> None:
+        require_non_negative_int(f"{prefix}.keep_out_between_samples", self.keep_out_between_samples)
+        require_non_negative(f"{prefix}.passive_safety_horizon_s", self.passive_safety_horizon_s)
+        require_non_negative(f"{prefix}.keep_out_margin_km", self.keep_out_margin_km)
+
+
+@dataclasses.dataclass
+class PredictionParams:
+    """How the program predicts the covariance where the eigenvalue channels are not exact (full blocks)."""
+
+    # delta: each visibility gate's margin m becomes the weight sig(m / delta) in the prediction
+    # (the full-block program only; the channel program has no gates).
+    visibility_smoothing: float = 0.05
+    # The prediction's update with the smooth weight gamma_j (full-block program only):
+    # "weighted", P+ = P- - gamma P- (gamma P- + V)^-1 P- (the Kalman update with V / gamma); or
+    # "expected", the conservative variant P+ = P- - gamma P- (P- + V)^-1 P-, the expected posterior
+    # of a measurement taken with probability gamma (Sinopoli et al. 2004), never below "weighted".
+    visibility_update: str = "weighted"
+    # Where the plan ends with the terminal bound unmet and the point of largest tr(Gamma_N,j) out of
+    # sight all along it (gamma_j < 1e-2: no gradient leads to it), solve again from a guess that ends
+    # on that point's outward normal and keep the better plan (full-block program only; off = the paper).
+    seek_hidden_points: bool = False
+
+    def validate_prediction(self, prefix: str = "mpc") -> None:
+        require_positive(f"{prefix}.visibility_smoothing", self.visibility_smoothing)
+        require_choice(f"{prefix}.visibility_update", self.visibility_update, list(SMOOTH_UPDATES))
+
+
+@dataclasses.dataclass
+class MpcParams(PredictionParams, SafetyParams, SolverParams, ProblemParams):
+    """The scenario's ``mpc`` section: the problem, the solver, the safety rows and the prediction, one mapping."""
+
+    def validate(self, prefix: str = "mpc") -> None:
+        self.validate_problem(prefix)
+        self.validate_solver(prefix)
+        self.validate_safety(prefix)
+        require_less(
+            f"{prefix}.min_distance_km + {prefix}.keep_out_margin_km",
+            self.min_distance_km + self.keep_out_margin_km,
+            f"{prefix}.max_terminal_distance_km",
+            self.max_terminal_distance_km,
+        )
+        self.validate_prediction(prefix)
+
+    def planning(self) -> "MpcParams":
+        """The problem the controller solves: r_min grown by keep_out_margin_km (a copy; self if no margin)."""
+        if self.keep_out_margin_km == 0:
+            return self
+        return dataclasses.replace(
+            self, min_distance_km=self.min_distance_km + self.keep_out_margin_km, keep_out_margin_km=0.0
+        )
+
+
+def cost_scale(params: ProblemParams) -> float:
+    """1 / (S Gamma_f): the covariance cost at the terminal bound, the objective's natural unit.
+
+    J* runs from about 1e-2 to 1e-4 over the paper run; divided by S Gamma_f it
+    is O(1), where the solvers' optimality tests are meaningful.
+    """
+    return 1.0 / (max(params.covariance_weight_per_km2, 1.0) * params.terminal_covariance_trace_km2)
+
+
+def terminal_slack(terminal_trace_km2: float, params: ProblemParams) -> float:
+    """sigma >= 0 of the soft terminal bound: max(0, tr(Gamma_N) / Gamma_f - 1)."""
+    return max(0.0, float(terminal_trace_km2) / params.terminal_covariance_trace_km2 - 1.0)

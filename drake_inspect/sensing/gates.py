@@ -1,0 +1,130 @@
+"""The visibility gates, written once: their margins, the hard test and the MPC's smooth weights.
+
+For point j at p_j and the agent at r (LVLH, km): l_j = r - p_j, rho_j = |l_j|, u_j = l_j / rho_j; the
+camera's boresight b = -r / |r|; the sun s.  Each gate is a margin m that passes iff m > 0:
+self-occlusion per incident face f, m = n_f . u_j - cos(theta_view); illumination per face,
+m = n_f . s - cos(theta_sun); field of view, m = b . (-u_j) - cos(theta_fov); sun exclusion,
+m = cos(theta_excl) - b . s.  Point j is visible iff one of its faces passes all its face gates that are
+on, and the field-of-view and exclusion gates pass.  The smooth weight replaces each gate by
+sig(m / delta): a face's weight is the product of its gates', gamma_j = (1 - prod_f (1 - face_f))
+sig(m_fov / delta) sig(m_excl / delta).
+"""
+
+import numpy as np
+
+from drake_inspect.sensing.geometry import Geometry, squared_norm
+from drake_inspect.sensing.params import SensorParams
+
+
+def logistic(z):
+    """sig(z) = 1 / (1 + e^-z), without overflow for large |z|."""
+    z = np.asarray(z, dtype=float)
+    e = np.exp(-np.abs(z))
+    return np.where(z >= 0, 1.0 / (1.0 + e), e / (1.0 + e))
+
+
+class Gates:
+    """The gates of one sensor on one target's faces.
+
+    Args:
+        sensor: which gates are on and their angles (deg).
+        face_mask: (a, F) booleans, which of each point's padded incident faces are its own
+            (:attr:`~drake_inspect.sensing.target.Target.face_mask`): padding never passes.
+    """
+
+    def __init__(self, sensor: SensorParams, face_mask: np.ndarray):
+        self.enabled = sensor.gates
+        self._cos_view = np.cos(np.deg2rad(sensor.max_emission_angle_deg))
+        self._cos_sun = np.cos(np.deg2rad(sensor.max_sun_incidence_deg))
+        self._cos_fov = np.cos(np.deg2rad(sensor.field_of_view_half_angle_deg))
+        self._cos_exclusion = np.cos(np.deg2rad(sensor.sun_exclusion_angle_deg))
+        self._face_mask = np.asarray(face_mask, dtype=bool)
+
+    @property
+    def any(self) -> bool:
+        return any(self.enabled.values())
+
+    def margins(self, position_km, geometry: Geometry) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Every gate's margin and its gradient with respect to r (1/km), on or off.
+
+        Batched: r (..., 3) with a geometry of leading shape (...) (points (..., a, 3)).  Keys:
+        self_occlusion and illumination (..., a, F) per incident face, field_of_view (..., a),
+        sun_exclusion (...).  Raises ValueError at r = 0, where the boresight is undefined.
+        """
+        r = np.asarray(position_km, dtype=float)
+        distance = np.sqrt(squared_norm(r))
+        # NaN positions (a failed solve) pass through as NaN margins, which no check accepts.
+        if np.any(distance == 0):
+            raise ValueError("the measurement model's gates are undefined at the target's centre (r = 0)")
+        relative = r[..., None, :] - geometry.points
+        rho = np.sqrt(squared_norm(relative))
+        u = relative / rho[..., None]
+        boresight = -r / distance[..., None]
+        # du_j/dr = (I - u_j u_j^T) / rho_j, db/dr = -(I - b b^T) / |r|.
+        du = (np.eye(3) - u[..., :, None] * u[..., None, :]) / rho[..., None, None]
+        db = -(np.eye(3) - boresight[..., :, None] * boresight[..., None, :]) / distance[..., None, None]
+        normals, sun = geometry.normals, geometry.sun
+        margins = {
+            "self_occlusion": np.einsum("...jfa,...ja->...jf", normals, u) - self._cos_view,
+            "illumination": np.einsum("...jfa,...a->...jf", normals, sun) - self._cos_sun,
+            "field_of_view": -np.einsum("...ja,...a->...j", u, boresight) - self._cos_fov,
+            "sun_exclusion": self._cos_exclusion - np.einsum("...a,...a->...", boresight, sun),
+        }
+        gradients = {
+            "self_occlusion": np.einsum("...jfa,...jab->...jfb", normals, du),
+            "illumination": np.zeros(normals.shape),
+            "field_of_view": -np.einsum("...ja,...ab->...jb", u, db) - np.einsum("...a,...jab->...jb", boresight, du),
+            "sun_exclusion": -np.einsum("...a,...ab->...b", sun, db),
+        }
+        return margins, gradients
+
+    def combine(self, margins: dict[str, np.ndarray], weight) -> np.ndarray:
+        """Hard (``weight`` a step) or smooth (a logistic) gates of :meth:`margins`, combined per point (..., a)."""
+        gates = self.enabled
+        # Padding faces never pass: the OR over a point's faces counts each once.
+        face = np.broadcast_to(self._face_mask, margins["self_occlusion"].shape).astype(float)
+        for name in ("self_occlusion", "illumination"):
+            if gates[name]:
+                face = face * weight(margins[name])
+        seen = 1.0 - np.prod(1.0 - face, axis=-1)
+        if gates["field_of_view"]:
+            seen = seen * weight(margins["field_of_view"])
+        if gates["sun_exclusion"]:
+            seen = seen * weight(np.asarray(margins["sun_exclusion"])[..., None])
+        return np.asarray(seen, dtype=float)
+
+    def weights_and_gradients(self, position_km, geometry: Geometry, smoothing: float) -> tuple[np.ndarray, np.ndarray]:
+        """(gamma_j, d gamma_j / dr): the smooth weights (..., a) and their gradients (..., a, 3) in 1/km."""
+        shape = np.broadcast_shapes(np.shape(position_km)[:-1] + (1,), np.shape(geometry.points)[:-1])
+        if not self.any:
+            return np.ones(shape), np.zeros(shape + (3,))
+        margins, gradients = self.margins(position_km, geometry)
+        gates = self.enabled
+        # Each factor's value and gradient; products by the product rule.  Padding faces weigh 0.
+        face = np.broadcast_to(self._face_mask, margins["self_occlusion"].shape).astype(float)
+        face_gradient = np.zeros(face.shape + (3,))
+        for name in ("self_occlusion", "illumination"):
+            if gates[name]:
+                weight = logistic(margins[name] / smoothing)
+                slope = (weight * (1 - weight) / smoothing)[..., None] * gradients[name]
+                face_gradient = face_gradient * weight[..., None] + face[..., None] * slope
+                face = face * weight
+        missed = 1.0 - face
+        missed_all = np.prod(missed, axis=-1)
+        # d prod_f (1 - w_f) = - sum_f prod_{g != f} (1 - w_g) dw_f; written without dividing by (1 - w_f).
+        ones = np.ones(missed.shape[:-1] + (1,))
+        before = np.cumprod(np.concatenate([ones, missed[..., :-1]], axis=-1), axis=-1)
+        after = np.cumprod(np.concatenate([ones, missed[..., :0:-1]], axis=-1), axis=-1)[..., ::-1]
+        others = before * after
+        seen = 1.0 - missed_all
+        seen_gradient = np.einsum("...jf,...jfb->...jb", others, face_gradient)
+        for name, per_camera in (("field_of_view", False), ("sun_exclusion", True)):
+            if gates[name]:
+                margin, gradient = margins[name], gradients[name]
+                if per_camera:
+                    margin, gradient = margin[..., None], gradient[..., None, :]
+                weight = logistic(margin / smoothing)
+                slope = (weight * (1 - weight) / smoothing)[..., None] * gradient
+                seen_gradient = seen_gradient * weight[..., None] + seen[..., None] * slope
+                seen = seen * weight
+        return seen, seen_gradient

@@ -1,0 +1,164 @@
+"""The measurement model, written once: visibility gates and per-point noise covariance.
+
+Every consumer calls :class:`MeasurementModel`: the sensor (truth and flags),
+the estimator (through the sensor's ports), the MPC's prediction, its guesses,
+the recovery program, :class:`~drake_inspect.mpc.check.ConstraintCheck`,
+the literal transcription and the plots.  The noise models live in
+:mod:`drake_inspect.sensing.noise`, the gates in :mod:`drake_inspect.sensing.gates`.
+For point j at p_j and the agent at r (LVLH, km): l_j = r - p_j, rho_j = |l_j|, u_j = l_j / rho_j; the camera's
+boresight b = -r / |r|; the sun s(t) = [cos(beta) cos(theta), -cos(beta)
+sin(theta), sin(beta)], theta = theta_0 + n t.
+
+Noise (``sensor.noise_model``, :data:`NOISE_MODELS`):
+
+* ``isotropic`` (eq. 16): V_j = (zeta |r|^2 + eps) I;
+* ``range_bearing``: V_j = sigma_r^2 u_j u_j^T + sigma_c^2 (I - u_j u_j^T),
+  sigma_r^2 = zeta_r rho_j^2 + eps, sigma_c^2 = zeta_c rho_j^2 + eps.
+
+Gates, each a margin m that passes iff m > 0, each switchable:
+self-occlusion per incident face f, m = n_f . u_j - cos(theta_view);
+illumination per face, m = n_f . s - cos(theta_sun); field of view,
+m = b . (-u_j) - cos(theta_fov); sun exclusion, m = cos(theta_excl) - b . s.
+Point j is visible iff one of its faces passes all its face gates that are on,
+and the field-of-view and exclusion gates pass.  The MPC's smooth weight
+replaces each gate by sig(m / delta): a face's weight is the product of its
+gates', gamma_j = (1 - prod_f (1 - face_f)) sig(m_fov / delta) sig(m_excl / delta).
+"""
+
+import dataclasses
+
+import numpy as np
+
+from drake_inspect.sensing.gates import Gates, logistic
+from drake_inspect.sensing.geometry import Geometry, squared_norm
+from drake_inspect.sensing.noise import NOISE_MODELS
+from drake_inspect.sensing.params import SensorParams
+from drake_inspect.sensing.target import Target
+from drake_inspect.validation import require_positive
+
+
+class MeasurementModel:
+    """The one owner of the measurement model: gates, noise covariance, the sun and the target.
+
+    Built from a scenario (:meth:`from_scenario`) or from explicit parts, never from sensor parameters
+    alone: the target and the orbit's mean motion are the scenario's too.
+
+    Args:
+        sensor: noise model (dimensionless scales, eps km^2), gates (deg), sun (deg).
+        target: points, incident-face normals and attitude; its side must be the sensor's
+            ``cube_side_length_km``.
+        mean_motion_rad_s: n of the sun's apparent motion theta = theta_0 + n t, rad/s.
+    """
+
+    def __init__(self, sensor: SensorParams, target: Target, mean_motion_rad_s: float):
+        self.sensor = dataclasses.replace(sensor)
+        self.sensor.validate()
+        if not isinstance(target, Target):
+            raise ValueError(f"target must be a Target, got {target!r}")
+        if target.side_length_km != self.sensor.cube_side_length_km:
+            raise ValueError(
+                f"the target's side ({target.side_length_km!r} km) must be sensor.cube_side_length_km "
+                f"({self.sensor.cube_side_length_km!r} km)"
+            )
+        require_positive("mean_motion_rad_s", mean_motion_rad_s)
+        self.target = target
+        self.mean_motion_rad_s = float(mean_motion_rad_s)
+        self.gates = Gates(self.sensor, target.face_mask)
+        self._noise = NOISE_MODELS[self.sensor.noise_model]
+
+    @classmethod
+    def from_scenario(cls, scenario) -> "MeasurementModel":
+        """The model of a :class:`~drake_inspect.scenario.Scenario` (sensor, target, orbit)."""
+        scenario.sensor.validate("sensor")
+        target = Target(scenario.sensor.cube_side_length_km, scenario.target)
+        return cls(scenario.sensor, target, scenario.plant.mean_motion_rad_s)
+
+    # ------------------------------------------------------------- capability
+    @property
+    def isotropic(self) -> bool:
+        """V_j = v(r) I, the same for every point."""
+        return self.sensor.noise_model == "isotropic"
+
+    @property
+    def gated(self) -> bool:
+        return self.gates.any
+
+    @property
+    def channels_exact(self) -> bool:
+        """The MPC's eigenvalue channels are exact: isotropic noise, every gate off, a fixed target."""
+        return self.isotropic and not self.gated and not self.target.tumbling
+
+    @property
+    def num_points(self) -> int:
+        return self.target.num_points
+
+    # ---------------------------------------------------------------- noise
+    def isotropic_variance(self, position_km):
+        """v = zeta |r|^2 + eps (eq. 16), km^2, for positions (..., 3) in km, floats or a symbolic 3-vector."""
+        # Eq. 16, the only place it is written.
+        p = self.sensor
+        return p.variance_distance_scale * squared_norm(np.asarray(position_km)) + p.min_variance_km2
+
+    def distance_for_variance(self, variance_km2: float) -> float:
+        """The distance |r| (km) inside which every V_j's eigenvalues stay at most ``variance_km2``: inf or 0 where
+        none bounds them (the noise model's own inverse, ranges to the points taken as |r|)."""
+        return self._noise.distance_for_variance(self, variance_km2)
+
+    def noise_covariance(self, position_km, points_km) -> np.ndarray:
+        """V_j per point, (..., a, 3, 3) km^2, for agent positions (..., 3) and points (..., a, 3), km."""
+        position = np.asarray(position_km, dtype=float)
+        relative = position[..., None, :] - np.asarray(points_km, dtype=float)
+        return self._noise.covariance(self, position, relative)
+
+    def noise_covariance_gradient(self, position_km, points_km) -> np.ndarray:
+        """dV_j/dr_i, (..., a, 3, 3, 3) km^2/km (last axis i), at agent positions (..., 3) and points (..., a, 3)."""
+        position = np.asarray(position_km, dtype=float)
+        return self._noise.gradient(self, position, position[..., None, :] - np.asarray(points_km, dtype=float))
+
+    # ----------------------------------------------------------------- gates
+    def sun_direction(self, time_s) -> np.ndarray:
+        """s(t), unit LVLH vector(s), (..., 3)."""
+        p = self.sensor
+        theta = np.deg2rad(p.sun_initial_angle_deg) + self.mean_motion_rad_s * np.asarray(time_s, dtype=float)
+        beta = np.deg2rad(p.sun_elevation_deg)
+        return np.stack(
+            [np.cos(beta) * np.cos(theta), -np.cos(beta) * np.sin(theta), np.full_like(theta, np.sin(beta))], -1
+        )
+
+    def geometry(self, time_s: float) -> Geometry:
+        """The target's points and normals and the sun at t: what the gates need besides r."""
+        return Geometry(self.target.points_km(time_s), self.target.normals(time_s), self.sun_direction(time_s))
+
+    def geometries(self, times_s) -> Geometry:
+        """:meth:`geometry` at each of ``times_s`` (T,), stacked: points (T, a, 3), normals (T, a, F, 3), sun (T, 3)."""
+        stages = [self.geometry(float(t)) for t in np.asarray(times_s, dtype=float).reshape(-1)]
+        return Geometry(*(np.stack(field) for field in zip(*stages)))
+
+    def margins(self, position_km, time_s: float, geometry: Geometry | None = None) -> dict[str, np.ndarray]:
+        """Every gate's margin at agent position r (3,) km and time t (s), on or off (:meth:`Gates.margins`).
+
+        ``geometry`` (:meth:`geometry` of the same t) saves recomputing the target's pose.
+        """
+        return self.gates.margins(position_km, self.geometry(time_s) if geometry is None else geometry)[0]
+
+    def visible(self, position_km, time_s: float) -> np.ndarray:
+        """Hard gates: which points the camera sees, (a,) booleans (all where every gate is off)."""
+        if not self.gated:
+            return np.ones(self.num_points, dtype=bool)
+        return self.gates.combine(self.margins(position_km, time_s), lambda m: m > 0) > 0.5
+
+    def visibility_weight(self, position_km, time_s: float, smoothing: float) -> np.ndarray:
+        """The MPC's smooth gamma_j in [0, 1], (a,): each gate sig(m / delta), delta = ``smoothing``."""
+        if not self.gated:
+            return np.ones(self.num_points)
+        return self.gates.combine(self.margins(position_km, time_s), lambda m: logistic(m / smoothing))
+
+    def visibility_weight_gradient(
+        self, position_km, geometry: Geometry, smoothing: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(gamma_j, d gamma_j / dr): the smooth weights (..., a) and their gradients (..., a, 3) in 1/km.
+
+        Batched like :meth:`Gates.margins`: positions (..., 3) with a geometry of the same leading shape
+        (:meth:`geometries`).
+        """
+        return self.gates.weights_and_gradients(position_km, geometry, smoothing)

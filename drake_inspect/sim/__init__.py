@@ -1,0 +1,1 @@
+"""The closed loop: the diagram, its simulation and its outputs."""

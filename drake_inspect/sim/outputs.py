@@ -1,0 +1,72 @@
+"""A run's files: trajectory.csv, points.csv and summary.json, written from a ClosedLoopRun."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+from drake_inspect.sim.closed_loop import ClosedLoopRun
+
+#: Columns of trajectory.csv, in order.
+TRAJECTORY_COLUMNS = (
+    "t_s", "r_x_km", "r_y_km", "r_z_km", "v_x_km_s", "v_y_km_s", "v_z_km_s", "u_x_N", "u_y_N", "u_z_N",
+    "meas_var_km2", "cov_trace_km2", "value", "solver_status", "solve_time_s", "plan_source",
+    "terminal_slack", "points_visible",
+)  # fmt: skip
+#: Columns of points.csv, in order: one row per step and point, sorted by time then point.
+POINTS_COLUMNS = (
+    "t_s", "point", "visible", "p_xx_km2", "p_xy_km2", "p_xz_km2", "p_yy_km2", "p_yz_km2", "p_zz_km2",
+    "err_x_km", "err_y_km", "err_z_km",
+)  # fmt: skip
+#: Entries (row, column) of a 3x3 block written to points.csv: its upper triangle.
+_UPPER_TRIANGLE = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+
+
+def write_trajectory_csv(run: ClosedLoopRun, path: Path) -> None:
+    """trajectory.csv: one row per step t_i; ``u_*_N`` is the controller's command (see docs/outputs)."""
+    with open(path, "w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(TRAJECTORY_COLUMNS)
+        for i in range(len(run.times_s)):
+            writer.writerow(
+                [repr(float(run.times_s[i]))]
+                + [repr(float(v)) for v in run.states[i]]
+                + [repr(float(v)) for v in run.commanded_thrust_N[i]]
+                + [repr(float(run.measurement_variance_km2[i])), repr(float(run.covariance_trace_km2[i]))]
+                + [repr(float(run.value[i])), int(run.solver_status[i]), repr(float(run.solve_time_s[i]))]
+                + [run.plan_source[i], repr(float(run.terminal_slack[i])), int(run.visible[i].sum())]
+            )
+
+
+def write_points_csv(run: ClosedLoopRun, path: Path) -> None:
+    """points.csv: per step and point the covariance block the controller used at t_i and estimate - truth."""
+    blocks = run.covariance_km2.reshape(len(run.times_s), -1, 3, 3)
+    errors = run.estimation_errors_km
+    with open(path, "w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(POINTS_COLUMNS)
+        for i, t in enumerate(run.times_s):
+            for j in range(blocks.shape[1]):
+                writer.writerow(
+                    [repr(float(t)), j, int(run.visible[i, j])]
+                    + [repr(float(blocks[i, j][entry])) for entry in _UPPER_TRIANGLE]
+                    + [repr(float(v)) for v in errors[i, j]]
+                )
+
+
+def write_summary(run: ClosedLoopRun, path: Path) -> None:
+    """summary.json: :meth:`ClosedLoopRun.summary`."""
+    with open(path, "w") as stream:
+        json.dump(run.summary(), stream, indent=2)
+
+
+def write_run(run: ClosedLoopRun, output_dir: Path) -> list[Path]:
+    """trajectory.csv, summary.json and points.csv into ``output_dir`` (created if missing); returns their paths."""
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    paths = [output_dir / "trajectory.csv", output_dir / "summary.json", output_dir / "points.csv"]
+    write_trajectory_csv(run, paths[0])
+    write_summary(run, paths[1])
+    write_points_csv(run, paths[2])
+    return paths
