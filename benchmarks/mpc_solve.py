@@ -46,7 +46,7 @@ import numpy as np
 
 from drake_inspect.cli.progress import ProgressBar
 from drake_inspect.dynamics.hcw import discretize_hcw
-from drake_inspect.estimation.kalman import covariance_step, vector_to_blocks
+from drake_inspect.estimation.kalman import vector_to_blocks
 from drake_inspect.mpc.check import ConstraintCheck
 from drake_inspect.mpc.literal import solve_literal_transcription
 from drake_inspect.mpc.program import InspectionMpcProgram
@@ -55,6 +55,7 @@ from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.sensing.target import cube_face_points
 from drake_inspect.sim.closed_loop import run_closed_loop
+from drake_inspect.sim.reference_loop import ReferenceLoop
 
 SOLVERS = ("snopt", "ipopt")
 HORIZONS = (8, 16, 32, 64)
@@ -177,21 +178,6 @@ def initial_blocks(scenario: Scenario, num_points: int) -> np.ndarray:
     return np.repeat(np.array(scenario.estimator.initial_covariance_km2)[None], num_points, axis=0)
 
 
-class NumpyLoop:
-    """The paper's loop without the Simulator: exact ZOH plant step and the Kalman covariance step."""
-
-    def __init__(self, scenario: Scenario):
-        self._scenario = scenario
-        self._A, self._B = discretize_hcw(scenario.plant, scenario.time_step_s)
-        self._model = MeasurementModel.from_scenario(scenario)
-
-    def step(self, state, blocks, thrust):
-        u_max = self._scenario.mpc.max_thrust_N
-        state = self._A @ state + self._B @ np.clip(thrust, -u_max, u_max)
-        variance = float(self._model.isotropic_variance(state[:3]))
-        return state, covariance_step(blocks, self._scenario.estimator.process_noise_km2, variance)
-
-
 def solve_warm(program: InspectionMpcProgram, state, blocks, previous: MpcSolution | None) -> MpcSolution:
     warm = previous is not None and previous.status in (SolverStatus.CONVERGED, SolverStatus.ITERATION_LIMIT)
     return program.solve(state, blocks, program.guesses.shifted(previous.plan, state) if warm else None)
@@ -239,7 +225,7 @@ def literal_closed_loops(scenario: Scenario, budget: Budget) -> dict:
     covariance step), not the project's solves that share the loop; those
     give a paired speedup on identical inputs.
     """
-    loop = NumpyLoop(scenario)
+    loop = ReferenceLoop.from_scenario(scenario)
     steps = scenario.num_steps if budget.literal_steps is None else budget.literal_steps
     out = {}
     for solver in SOLVERS:
@@ -379,7 +365,7 @@ def horizon_series(
     scenario: Scenario, solver: str, start: tuple[np.ndarray, np.ndarray], steps: int, horizons: tuple[int, ...]
 ) -> list[dict]:
     """The project's program warm-started along ``steps`` closed-loop steps from ``start`` (state, blocks), per N."""
-    loop = NumpyLoop(scenario)
+    loop = ReferenceLoop.from_scenario(scenario)
     rows = []
     for N in horizons:
         program = make_program(scenario, solver, horizon=N)
@@ -494,7 +480,7 @@ def safety_features(scenario: Scenario, budget: Budget) -> dict:
     # The fallback re-check with every feature off: what each step pays beyond the solve.
     program = make_program(scenario, "snopt")
     state, blocks, previous, times, solves = np.array(scenario.initial_state), initial_blocks(scenario, 8), None, [], []
-    loop = NumpyLoop(scenario)
+    loop = ReferenceLoop.from_scenario(scenario)
     for _ in range(scenario.num_steps):
         solution = solve_warm(program, state, blocks, previous)
         solves.append(solution.solve_time_s)
@@ -528,7 +514,7 @@ def point_scaling(scenario: Scenario, budget: Budget) -> dict:
     channels and the check of all a blocks; the literal: build and solve),
     the solver's share apart.
     """
-    loop = NumpyLoop(scenario)
+    loop = ReferenceLoop.from_scenario(scenario)
     out = {"project_snopt": [], "literal_ipopt": []}
     for count in budget.point_counts:
         points = cube_face_points(scenario.sensor.cube_side_length_km, count)

@@ -18,9 +18,9 @@ from pathlib import Path
 
 from drake_inspect.cli.progress import CountProgress
 from drake_inspect.cli.runner import OneLineErrorParser, add_solver_argument, add_sweep_arguments, run_main
+from drake_inspect.files import lock_output_dir
 from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.studies.feasibility_mesh import MeshRow, make_grid, print_summary, run_mesh, summarize
-from drake_inspect.studies.sweep import lock_output_dir
 from drake_inspect.viz.mesh_figures import write_mesh_figures
 
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"

@@ -24,9 +24,9 @@ from drake_inspect.cli.runner import (
     duration_from_args,
     run_main,
 )
+from drake_inspect.files import lock_output_dir
 from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.studies.monte_carlo import MonteCarloResult, run_monte_carlo
-from drake_inspect.studies.sweep import lock_output_dir
 from drake_inspect.validation import require_positive_int
 from drake_inspect.viz.monte_carlo_figures import write_monte_carlo_figures
 

@@ -12,7 +12,7 @@ import inspection_diagram as diagram_sim
 import pytest
 
 from drake_inspect.cli.runner import OneLineErrorParser, Terminated, require_output_dir, run_main
-from drake_inspect.studies.sweep import WorkerDiedError
+from drake_inspect.studies.workers import WorkerDiedError
 
 
 def _parser() -> OneLineErrorParser:

@@ -8,7 +8,7 @@ import feasibility_mesh as mesh_sim
 import numpy as np
 import pytest
 
-import drake_inspect.studies.sweep as sweep_module
+import drake_inspect.studies.workers as workers_module
 from drake_inspect.mpc.program import InspectionMpcProgram
 from drake_inspect.mpc.solution import SolverStatus
 from drake_inspect.scenario import Scenario
@@ -220,7 +220,7 @@ def test_cli_writes_csv_figures_and_summary(tmp_path, capsys, monkeypatch):
     assert "(first: b_km = 3.0, phi_deg = 0.0)" in error
     assert (out / "mesh.csv").read_bytes() == before
     # A fresh run whose scheduler cannot be reached leaves the last results as they were.
-    monkeypatch.setattr(sweep_module, "DASK_CONNECT_TIMEOUT_S", 0.5)
+    monkeypatch.setattr(workers_module, "DASK_CONNECT_TIMEOUT_S", 0.5)
     assert mesh_sim.main(other[:-1] + ["--dask-scheduler", "tcp://127.0.0.1:1", "--output-dir", str(out)]) == 2
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and "cannot reach the Dask scheduler" in error

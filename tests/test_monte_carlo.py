@@ -9,7 +9,7 @@ import monte_carlo as monte_carlo_sim
 import numpy as np
 import pytest
 
-import drake_inspect.studies.sweep as sweep_module
+import drake_inspect.studies.workers as workers_module
 from drake_inspect.estimation.chi_square import chi_square_quantile
 from drake_inspect.mpc.safety import PlanSource
 from drake_inspect.scenario import Scenario
@@ -163,7 +163,7 @@ def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, message):
 
 
 def test_an_unreachable_dask_scheduler_fails_with_its_one_line_before_any_progress_bar(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(sweep_module, "DASK_CONNECT_TIMEOUT_S", 0.5)
+    monkeypatch.setattr(workers_module, "DASK_CONNECT_TIMEOUT_S", 0.5)
     argv = ["--seeds", "3", "--duration", "120", "--dask-scheduler", "tcp://127.0.0.1:1", "--output-dir", str(tmp_path)]
     assert monte_carlo_sim.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -13,19 +13,12 @@ from pathlib import Path
 
 import pytest
 
-import drake_inspect.studies.sweep as sweep_module
+import drake_inspect.studies.workers as workers_module
+from drake_inspect.files import LOCK_FILE, OutputDirLockedError, lock_output_dir
 from drake_inspect.studies.feasibility_mesh import read_mesh_csv
-from drake_inspect.studies.sweep import (
-    LOCK_FILE,
-    OutputDirLockedError,
-    RowTable,
-    Sweep,
-    WorkerDiedError,
-    lock_output_dir,
-    read_rows,
-    run_sweep,
-    settings_path,
-)
+from drake_inspect.studies.rows import RowTable, read_rows, settings_path
+from drake_inspect.studies.sweep import run_sweep
+from drake_inspect.studies.workers import Sweep, WorkerDiedError
 
 MESH_SCRIPT = Path(__file__).resolve().parents[1] / "sims" / "feasibility_mesh.py"
 
@@ -146,7 +139,7 @@ def test_results_are_untouched_until_the_first_new_row(tmp_path, monkeypatch):
     with pytest.raises(ArithmeticError, match="task 0 failed"):
         run_sweep(toy_sweep(offset=2.0, fail_on=0), range(4), path, workers=1)
     assert snapshot(path) == before
-    monkeypatch.setattr(sweep_module, "DASK_CONNECT_TIMEOUT_S", 0.5)
+    monkeypatch.setattr(workers_module, "DASK_CONNECT_TIMEOUT_S", 0.5)
     progress = []
     with pytest.raises(ValueError, match="cannot reach the Dask scheduler"):
         run_sweep(
@@ -206,7 +199,7 @@ def test_lock_is_reentrant_exclusive_and_taken_over_when_stale(tmp_path, capsys)
         assert lock.read_text() == f"{os.getpid()}\n"
     assert not lock.exists()
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys; from drake_inspect.studies.sweep import lock_output_dir\n"
+        [sys.executable, "-c", "import sys; from drake_inspect.files import lock_output_dir\n"
          f"with lock_output_dir({str(tmp_path)!r}):\n    print('held', flush=True); sys.stdin.read()"],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)  # fmt: skip
     try:
@@ -315,7 +308,7 @@ def test_mesh_workers_exit_with_their_parent(stop, tmp_path, capsys):
 
 def test_worker_state_is_built_once_per_thread_and_never_shared_between_threads():
     """A Dask worker runs tasks on several threads: each needs its own program, whose bounds a solve moves."""
-    _cached_state = sweep_module._cached_state
+    _cached_state = workers_module._cached_state
     here = _cached_state(list, ((1, 2),))
     assert _cached_state(list, ((1, 2),)) is here
     elsewhere = []

@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from drake_inspect.mpc.solvers import SOLVERS
-from drake_inspect.studies.sweep import WorkerDiedError
+from drake_inspect.studies.workers import WorkerDiedError
 
 #: A sweep's worker process died abruptly (sweep.WorkerDiedError).
 WORKER_DIED_EXIT_CODE = 4

@@ -32,7 +32,9 @@ from drake_inspect.mpc.program import InspectionMpcProgram
 from drake_inspect.mpc.solution import SolverStatus
 from drake_inspect.scenario import Scenario
 from drake_inspect.sensing.model import MeasurementModel
-from drake_inspect.studies.sweep import RowTable, Sweep, read_rows, run_sweep
+from drake_inspect.studies.rows import RowTable, read_rows
+from drake_inspect.studies.sweep import run_sweep
+from drake_inspect.studies.workers import Sweep
 from drake_inspect.validation import require_positive, require_positive_int
 
 #: The constraints the paper maps one by one (its Fig. 10), as constraint_violations keys.

@@ -31,11 +31,14 @@ import numpy as np
 
 from drake_inspect.estimation.chi_square import chi_square_quantile
 from drake_inspect.estimation.kalman import error_covariance_step, joseph_update, predict
+from drake_inspect.files import lock_output_dir
 from drake_inspect.mpc.safety import PlanSource
 from drake_inspect.scenario import Scenario
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.sim.closed_loop import ClosedLoopRun, run_closed_loop
-from drake_inspect.studies.sweep import RowTable, Sweep, lock_output_dir, run_sweep
+from drake_inspect.studies.rows import RowTable
+from drake_inspect.studies.sweep import run_sweep
+from drake_inspect.studies.workers import Sweep
 from drake_inspect.validation import require_positive_int
 
 #: Degrees of freedom of one point's NEES term (a 3-vector position error).
