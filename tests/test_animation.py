@@ -265,6 +265,9 @@ def _screenshot(browser: str, page: Path, png: Path, virtual_time_ms: int, profi
         f"--user-data-dir={profile}",
         "--window-size=800,600",
         f"--virtual-time-budget={virtual_time_ms}",
+        # Every compositor stage runs before a frame is drawn, so the screenshot shows the frame at the
+        # virtual time, not a stale one from a loaded machine (a second pytest worker, say).
+        "--run-all-compositor-stages-before-draw",
         f"--screenshot={png}",
         page.resolve().as_uri(),
     ]
@@ -277,6 +280,7 @@ def _screenshot(browser: str, page: Path, png: Path, virtual_time_ms: int, profi
     return np.asarray(Image.open(png).convert("RGB")).astype(int)
 
 
+@pytest.mark.slow  # Chromium's start and two screenshots: about 30 s
 def test_page_plays_offline_in_a_real_browser(run, tmp_path):
     browser = _find_browser()
     if browser is None:

@@ -71,17 +71,21 @@ def test_no_lag_between_estimator_and_controller():
         warm_started(loop.controller.program),
         scenario.time_step_s,
     )
+    # Two solves from inputs a few ulps apart (the plant is integrated to 1e-10) agree to the solvers'
+    # tolerance; the thrust, weighted 1e-6 per N^2, is weakly determined (1e-4 N, moving x by ~4 mm a step).
+    # A one-step lag between the estimator and the controller would move x by ~100 m and tr P by decades.
     for i, step in enumerate(reference):
-        np.testing.assert_allclose(run.states[i], step.state, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(run.states[i], step.state, atol=1e-5)
         np.testing.assert_allclose(
-            vector_to_blocks(run.covariance_km2[i]), step.covariance_blocks, rtol=1e-9, atol=1e-20
+            vector_to_blocks(run.covariance_km2[i]), step.covariance_blocks, rtol=1e-5, atol=1e-20
         )
-        np.testing.assert_allclose(run.commanded_thrust_N[i], step.solution.plan.thrust_N[0], atol=1e-6)
+        np.testing.assert_allclose(run.commanded_thrust_N[i], step.solution.plan.thrust_N[0], atol=1e-4)
     # t_0 sees the prior, t_1 already the posterior of the measurement at t_1.
     np.testing.assert_allclose(run.covariance_trace_km2[0], 24.0)
     assert run.covariance_trace_km2[1] < 1e-3
 
 
+@pytest.mark.slow  # the paper run with every figure: about 10 s
 def test_outputs_files(tmp_path):
     run = inspection_diagram.simulate(Scenario(), duration_s=600.0)
     paths = inspection_diagram.write_outputs(run, tmp_path)

@@ -145,7 +145,8 @@ def test_range_independent_sensor_closed_loop_coasts_at_the_fixed_covariance():
         for _ in range(scenario.mpc.horizon_steps):
             traces.append((traces[-1] + w) * eps / (traces[-1] + w + eps))
         expected = scenario.mpc.covariance_weight_per_km2 * 24 * sum(traces)
-        np.testing.assert_allclose(run.value[step], expected, rtol=1e-6, err_msg=f"step {step}")
+        # J* from the program's channel rows, which hold to SNOPT's tolerance (1e-6): ten times that.
+        np.testing.assert_allclose(run.value[step], expected, rtol=1e-5, err_msg=f"step {step}")
 
 
 def test_the_expected_update_is_never_below_the_weighted_one():

@@ -180,6 +180,7 @@ def test_a_seed_whose_dispersion_enters_the_keep_out_sphere_stops_before_any_run
     assert not (tmp_path / "runs.csv").exists()
 
 
+@pytest.mark.slow  # a local Dask cluster's start: about 5 s
 def test_dask_cluster_gives_the_rows_of_a_local_run(tmp_path):
     import distributed
 

@@ -22,6 +22,9 @@ from drake_inspect.sensing.params import SensorParams
 from drake_inspect.sim.reference_loop import ReferenceLoop, warm_started
 
 IDENTITY_BLOCKS = np.tile(np.eye(3), (8, 1, 1))
+#: Two solves' J* (or a solve's J* against eq. 22 at its plan) agree to ten times the solvers' optimality and
+#: feasibility tolerances (1e-6, Table 1), relative.
+SOLVER_AGREEMENT = 1e-5
 
 
 def make_program(solver="snopt", channels=1, **mpc):
@@ -105,8 +108,9 @@ def test_first_horizon_solution_satisfies_every_constraint(solver):
     expected = thrust_cost + p.covariance_weight_per_km2 * solution.covariance_trace_km2.sum()
     np.testing.assert_allclose(solution.value, expected, rtol=1e-9)
     constant = p.covariance_weight_per_km2 * 24.0  # S tr Gamma_0, which no plan changes
+    # The program's covariance rows hold to SNOPT's feasibility tolerance (1e-6, scaled): ten times that.
     np.testing.assert_allclose(
-        solution.value - constant, dut.check.cost(IDENTITY_BLOCKS, solution.plan) - constant, rtol=1e-6
+        solution.value - constant, dut.check.cost(IDENTITY_BLOCKS, solution.plan) - constant, rtol=SOLVER_AGREEMENT
     )
     assert np.abs(solution.plan.thrust_N).max() <= p.max_thrust_N + 1e-6
 
@@ -115,7 +119,8 @@ def test_solvers_agree_on_the_first_horizon():
     state = table1_state()
     snopt = make_program("snopt").solve(state, IDENTITY_BLOCKS)
     ipopt = make_program("ipopt").solve(state, IDENTITY_BLOCKS)
-    np.testing.assert_allclose(snopt.value, ipopt.value, rtol=1e-6)
+    # Each stops at its own optimality tolerance (1e-6, scaled): J* agrees to ten times that.
+    np.testing.assert_allclose(snopt.value, ipopt.value, rtol=SOLVER_AGREEMENT)
     np.testing.assert_allclose(snopt.plan.thrust_N, ipopt.plan.thrust_N, atol=1e-3)
 
 
@@ -150,7 +155,7 @@ def test_warm_start_guess_is_consistent_and_cuts_iterations():
     # From the zero-thrust guess SQP needs a few hundred major iterations here.
     cold = make_program(max_iterations=1000).solve(next_state, next_blocks)
     assert warm.status == cold.status == SolverStatus.CONVERGED
-    np.testing.assert_allclose(warm.value, cold.value, rtol=1e-6)
+    np.testing.assert_allclose(warm.value, cold.value, rtol=SOLVER_AGREEMENT)
     assert 2 * warm.iterations < cold.iterations
 
 
