@@ -18,6 +18,18 @@ from drake_inspect.systems.faults import FaultParams
 from drake_inspect.validation import check_types, require_positive, require_vector, use_builtin_numbers
 
 
+#: r_min must exceed the cube's circumradius R_c = sqrt(3)/2 d by a margin of one R_c more (r_min > 2 R_c):
+#: the paper's keep-out holds at the samples only, and paper.yaml's continuous trajectory dips to 0.87 r_min
+#: between them (43.6 m of 50 m); with the margin even a dip to half of r_min stays outside the sphere
+#: about the cube.  Table 1: R_c = 0.87 m against r_min = 50 m.
+KEEP_OUT_CIRCUMRADII = 2.0
+
+
+def circumradius_km(side_length_km: float) -> float:
+    """R_c = sqrt(3)/2 d, km: the radius of the sphere through the cube's corners."""
+    return 0.5 * math.sqrt(3.0) * side_length_km
+
+
 def _table1_initial_state() -> list[float]:
     # Table 1's x(t_0) is the NMC with b = 0.5 km, phi = 0 at the unrounded n.
     return natural_motion_circumnavigation(0.5, 0.0, HcwPlantParams().mean_motion_rad_s).tolist()
@@ -61,6 +73,13 @@ class Scenario:
         self.mpc.validate("mpc")
         self.faults.validate("faults")
         self.dispersion.validate("dispersion")
+        reach = KEEP_OUT_CIRCUMRADII * circumradius_km(self.sensor.cube_side_length_km)
+        if not self.mpc.min_distance_km > reach:
+            raise ValueError(
+                f"mpc.min_distance_km must be > {KEEP_OUT_CIRCUMRADII:g} x the target's circumradius "
+                f"sqrt(3)/2 sensor.cube_side_length_km = {reach:.6g} km (the keep-out sphere must hold the cube "
+                f"with a margin), got {self.mpc.min_distance_km!r}"
+            )
         state = require_vector("initial_state", self.initial_state, 6)
         distance = float(np.linalg.norm(state[:3]))
         if distance < self.mpc.min_distance_km:
@@ -99,7 +118,7 @@ class Scenario:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Reads a scenario YAML file; fields left out keep Table 1's value.
+    """Reads a scenario YAML file; fields left out keep Table 1's value (an empty or comment-only file: Table 1).
 
     Raises ValueError for an unknown or misspelled key, a value of the wrong
     type, or a value that breaks its rule.
@@ -110,10 +129,12 @@ def load_scenario(path: str | Path) -> Scenario:
     try:
         text = path.read_text()
         data = yaml.safe_load(text)
-        if data is not None:
+        if data is None:  # nothing but comments or blanks: every field keeps Table 1's value
+            scenario = Scenario()
+        else:
             # Before yaml_load_typed, whose type errors do not name the whole field.
             check_types(data, Scenario, from_yaml=True)
-        scenario = yaml_load_typed(schema=Scenario, data=text)
+            scenario = yaml_load_typed(schema=Scenario, data=text)
     except yaml.MarkedYAMLError as error:
         mark = error.problem_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""

@@ -199,7 +199,7 @@ def test_smooth_weights_tend_to_the_hard_gates_away_from_the_boundaries():
     "field, value, message",
     [
         ("noise_model", "lidar", r"sensor.noise_model must be one of \['isotropic', 'range_bearing'\]"),
-        ("max_emission_angle_deg", 0.0, r"sensor.max_emission_angle_deg must be in \(0, 180\) deg"),
+        ("max_emission_angle_deg", 0.0, r"sensor.max_emission_angle_deg must be in \(0, 90\) deg"),
         ("sun_elevation_deg", 91.0, r"sensor.sun_elevation_deg must be in \[-90, 90\] deg"),
         ("range_variance_scale", -1.0, "sensor.range_variance_scale must be >= 0"),
     ],

@@ -8,7 +8,8 @@ from pydrake.common.yaml import yaml_load_typed
 
 from drake_inspect.scenario import Scenario, load_scenario
 
-PAPER = Path(__file__).resolve().parents[1] / "sims" / "scenarios" / "paper.yaml"
+SCENARIOS = Path(__file__).resolve().parents[1] / "sims" / "scenarios"
+PAPER = SCENARIOS / "paper.yaml"
 
 
 def test_paper_yaml_has_every_field_and_equals_the_defaults():
@@ -82,7 +83,35 @@ BAD = [
     ("mpc:\n  max_trust_N: 1.0\n", r"\['max_trust_N'\] were unknown"),
     ("horizon: 8\n", r"\['horizon'\] were unknown"),
     ("mpc:\n  solver: fmincon\n", "mpc.solver must be one of"),
+    # Angles from a normal or the boresight past 90 deg: a face seen or lit through the cube.
+    ("sensor:\n  max_emission_angle_deg: 120\n", r"sensor.max_emission_angle_deg must be in \(0, 90\) deg, got 120"),
+    ("sensor:\n  max_emission_angle_deg: 90\n", r"sensor.max_emission_angle_deg must be in \(0, 90\) deg"),
+    ("sensor:\n  max_sun_incidence_deg: 150\n", r"sensor.max_sun_incidence_deg must be in \(0, 90\) deg"),
+    ("sensor:\n  field_of_view_half_angle_deg: 90\n", r"sensor.field_of_view_half_angle_deg must be in \(0, 90\)"),
+    ("sensor:\n  field_of_view_half_angle_deg: 120\n", r"sensor.field_of_view_half_angle_deg must be in \(0, 90\)"),
+    ("sensor:\n  field_of_view_half_angle_deg: 0\n", r"sensor.field_of_view_half_angle_deg must be in \(0, 90\)"),
+    # A 200 m cube (R_c = 173 m) inside the 50 m keep-out sphere; and a 50 m one, R_c = 43 m, 2 R_c > 50 m.
+    ("sensor:\n  cube_side_length_km: 0.2\n", r"mpc.min_distance_km must be > 2 x the target's circumradius"),
+    ("sensor:\n  cube_side_length_km: 0.03\n", r"circumradius sqrt\(3\)/2 sensor.cube_side_length_km = 0.0519615 km"),
 ]
+
+
+def test_the_keep_out_margin_is_one_circumradius_beyond_the_cube(tmp_path):
+    # r_min = 50 m holds a cube of side d iff 50 m > 2 sqrt(3)/2 d, d < 28.87 m.
+    assert load_scenario(_write(tmp_path, "sensor:\n  cube_side_length_km: 0.0288\n")).mpc.min_distance_km == 0.05
+    with pytest.raises(ValueError, match="circumradius"):
+        load_scenario(_write(tmp_path, "sensor:\n  cube_side_length_km: 0.0289\n"))
+
+
+@pytest.mark.parametrize("text", ["", "\n\n", "# nothing but a comment\n", "# one\n\n  # two\n", "---\n"])
+def test_an_empty_or_comment_only_file_is_table_1(tmp_path, text):
+    assert load_scenario(_write(tmp_path, text)) == Scenario()
+
+
+@pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_scenario_validates(path):
+    scenario = load_scenario(path)
+    scenario.validate()
 
 
 @pytest.mark.parametrize("text, message", BAD)

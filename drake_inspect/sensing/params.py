@@ -63,11 +63,13 @@ class SensorParams:
         require_positive(f"{prefix}.min_variance_km2", self.min_variance_km2)
         require_non_negative(f"{prefix}.range_variance_scale", self.range_variance_scale)
         require_non_negative(f"{prefix}.cross_range_variance_scale", self.cross_range_variance_scale)
+        # Angles from a face's normal or the boresight: at 90 deg or more a face would be seen (or lit)
+        # from behind, through the cube, and a field of view would take in the half-space behind the camera.
         for name in ("max_emission_angle_deg", "max_sun_incidence_deg", "field_of_view_half_angle_deg"):
             value = getattr(self, name)
             require_finite(f"{prefix}.{name}", value)
-            if not 0 < value < 180:
-                raise ValueError(f"{prefix}.{name} must be in (0, 180) deg, got {value!r}")
+            if not 0 < value < 90:
+                raise ValueError(f"{prefix}.{name} must be in (0, 90) deg, got {value!r}")
         require_finite(f"{prefix}.sun_exclusion_angle_deg", self.sun_exclusion_angle_deg)
         if not 0 <= self.sun_exclusion_angle_deg < 180:
             raise ValueError(
