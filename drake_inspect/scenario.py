@@ -17,7 +17,6 @@ from drake_inspect.sensing.target import TargetParams
 from drake_inspect.systems.faults import FaultParams
 from drake_inspect.validation import check_types, require_positive, require_vector, use_builtin_numbers
 
-
 #: r_min must exceed the cube's circumradius R_c = sqrt(3)/2 d by a margin of one R_c more (r_min > 2 R_c):
 #: the paper's keep-out holds at the samples only, and paper.yaml's continuous trajectory dips to 0.87 r_min
 #: between them (43.6 m of 50 m); with the margin even a dip to half of r_min stays outside the sphere

@@ -18,9 +18,17 @@ from pathlib import Path
 
 from drake_inspect.cli.progress import CountProgress
 from drake_inspect.cli.runner import OneLineErrorParser, add_solver_argument, add_sweep_arguments, run_main
-from drake_inspect.files import lock_output_dir
+from drake_inspect.files import lock_output_dir, staged_outputs
 from drake_inspect.scenario import Scenario, load_scenario
-from drake_inspect.studies.feasibility_mesh import MeshRow, make_grid, print_summary, run_mesh, summarize
+from drake_inspect.studies.feasibility_mesh import (
+    FIGURE_FILES,
+    MeshRow,
+    make_grid,
+    print_summary,
+    run_mesh,
+    summarize,
+)
+from drake_inspect.validation import require_positive_int
 from drake_inspect.viz.mesh_figures import write_mesh_figures
 
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
@@ -51,7 +59,10 @@ def simulate(
 ) -> MeshResult:
     """Runs the mesh (Table 1 unless ``scenario``) and writes its CSV and figures into ``output_dir``."""
     scenario = dataclasses.replace(scenario) if scenario is not None else Scenario()
+    scenario.validate()
     grid = make_grid(b_range_km, b_points, phi_range_deg, phi_points)
+    if workers is not None:
+        require_positive_int("workers", workers)
     output_dir = Path(output_dir)
     csv_path = output_dir / "mesh.csv"
     start = time.perf_counter()
@@ -70,8 +81,10 @@ def simulate(
         summary = summarize(rows, scenario.mpc.max_thrust_N)
         summary["wall_time_s"] = time.perf_counter() - start
         paths = [csv_path]
-        if plots:
-            paths += write_mesh_figures(rows, output_dir, scenario.mpc.max_thrust_N)
+        # The maps appear together once every row is in (mesh.csv's earlier maps went with its earlier rows).
+        with staged_outputs(output_dir, FIGURE_FILES) as staging:
+            drawn = write_mesh_figures(rows, staging, scenario.mpc.max_thrust_N) if plots else []
+        paths += [output_dir / path.name for path in drawn]
     return MeshResult(rows=rows, summary=summary, paths=paths)
 
 

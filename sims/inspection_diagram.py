@@ -9,11 +9,18 @@ directory and prints a short summary.  --meshcat also writes animation.html, a
 3-D Meshcat animation of the run that opens from disk with no server and no
 network; --meshcat-live draws the run in a Meshcat server while it goes, prints
 its URL and, on a terminal, waits for Enter before exiting.
-Exit codes: 0 done; 2 bad input (one line on stderr); 3 the run was unsafe
-(ClosedLoopRun.safety_failures: the agent inside r_min at a sample; recovery
-plans at more than 10% of the steps; with mpc.keep_out_between_samples > 0,
-the continuous trajectory more than 1 m inside r_min): every output is written,
-then one line on stderr says why.
+The outputs are written into a fresh directory inside the output directory and
+moved into it when complete (drake_inspect.files.staged_outputs): an interrupted
+run leaves the last complete run's files as they were, and a finished one
+removes the earlier run's files it did not write anew.
+Exit codes: 0 done; 2 bad input (one line on stderr; nothing created on disk);
+3 the run was unsafe (ClosedLoopRun.safety_failures: the agent inside r_min at
+a sample; recovery plans at more than 10% of the steps; with
+mpc.keep_out_between_samples > 0, the continuous trajectory more than 1 m inside
+r_min); 5 the run missed the inspection (ClosedLoopRun.inspection_failures:
+points never seen, or a final covariance trace more than 10 times Gamma_f);
+for 3 and 5 every output is written, then one line on stderr says why (3 wins
+where both hold); 130 / 143 interrupted by SIGINT / SIGTERM.
 """
 
 from __future__ import annotations
@@ -26,21 +33,26 @@ from pydrake.geometry import Meshcat
 
 from drake_inspect.cli.progress import CountProgress
 from drake_inspect.cli.runner import (
+    INSPECTION_MISSED_EXIT_CODE,
+    UNSAFE_EXIT_CODE,
     OneLineErrorParser,
     add_duration_arguments,
     add_solver_argument,
     duration_from_args,
     run_main,
 )
+from drake_inspect.files import staged_outputs
 from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.sim.closed_loop import ClosedLoopRun, run_closed_loop
-from drake_inspect.sim.outputs import write_run
+from drake_inspect.sim.outputs import RUN_FILES, write_run
 from drake_inspect.viz.animation import record_animation, scene_legend_lines, write_animation_html
 from drake_inspect.viz.meshcat_live import AddLiveInspectionScene
-from drake_inspect.viz.plots import write_figures
+from drake_inspect.viz.plots import FIGURES, write_figures
 from drake_inspect.viz.scene import AnimationParams, InspectionScene
 
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
+#: Every file a run may write into the output directory.
+OUTPUT_FILES = (*RUN_FILES, *FIGURES, "animation.html")
 
 
 def simulate(
@@ -126,6 +138,8 @@ def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
         ("max |thrust| per axis [N]", f"{s['max_thrust_N']:.6f}"),
         ("final measurement variance [km^2]", f"{s['final_measurement_variance_km2']:.4g}"),
         ("final covariance trace [km^2]", f"{s['final_covariance_trace_km2']:.4g}"),
+        ("largest final per-point trace [km^2]", f"{s['max_final_point_trace_km2']:.4g}"),
+        ("points never seen", ", ".join(map(str, s["points_never_seen"])) or "none"),
         ("wall time [s] (building the diagram apart)", f"{s['wall_time_s']:.2f} ({s['build_time_s']:.2f})"),
     ]
     width = max(len(name) for name, _ in rows)
@@ -156,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
         "--target-scale", type=float, default=defaults.target_scale, metavar="K",
         help=f"target cube and points drawn K times true size (default {defaults.target_scale:g})",
     )  # fmt: skip
-    return run_main(parser, argv, _run)
+    return run_main(parser, argv, _run, _interrupted)
 
 
 def _run(args) -> int:
@@ -165,13 +179,23 @@ def _run(args) -> int:
     )
     animation_params.validate("animation")
     scenario = load_scenario(args.scenario)
-    duration = duration_from_args(args, scenario.plant.orbital_period_s)
+    # Every input checked before anything is created on disk.
+    scenario = scenario.with_overrides(args.solver, duration_from_args(args, scenario.plant.orbital_period_s))
     live = _live_meshcat() if args.meshcat_live else None
-    run = simulate(scenario, args.solver, duration, progress=True, meshcat=live, animation_params=animation_params)
-    # One scene and one recording serve the page and the live replay.
-    scene = InspectionScene.from_run(run) if args.meshcat or live is not None else None
-    page_params = animation_params if args.meshcat else None
-    paths = write_outputs(run, args.output_dir, not args.no_plots, page_params, scene=scene, meshcat=live)
+    page_error = None
+    with staged_outputs(args.output_dir, OUTPUT_FILES) as staging:
+        run = simulate(scenario, progress=True, meshcat=live, animation_params=animation_params)
+        # One scene and one recording serve the page and the live replay.
+        scene = InspectionScene.from_run(run) if args.meshcat or live is not None else None
+        page_params = animation_params if args.meshcat else None
+        try:
+            written = write_outputs(run, staging, not args.no_plots, page_params, scene=scene, meshcat=live)
+        except ValueError as error:  # the page could not be recorded: the run's data and figures are kept
+            page_error = error
+            written = sorted(staging.iterdir())
+    if page_error is not None:
+        raise page_error
+    paths = [args.output_dir / path.name for path in written]
     print_summary(run, paths)
     if live is not None:
         if not args.meshcat:  # else the page's recording, made in the live Meshcat, is the replay
@@ -180,11 +204,21 @@ def _run(args) -> int:
         print("\n".join(scene_legend_lines(scene, animation_params)))
         if sys.stdin.isatty():
             input("Press Enter to exit (the Meshcat server stops). ")
-    failures = run.safety_failures()
-    if failures:
-        print("unsafe: " + "; ".join(failures), file=sys.stderr)
-        return 3
-    return 0
+    return outcome(run)
+
+
+def outcome(run: ClosedLoopRun) -> int:
+    """The run's exit code, with one line on stderr for each way it failed: unsafe (3), the inspection missed (5)."""
+    unsafe, missed = run.safety_failures(), run.inspection_failures()
+    if unsafe:
+        print("unsafe: " + "; ".join(unsafe), file=sys.stderr)
+    if missed:
+        print("inspection incomplete: " + "; ".join(missed), file=sys.stderr)
+    return UNSAFE_EXIT_CODE if unsafe else INSPECTION_MISSED_EXIT_CODE if missed else 0
+
+
+def _interrupted(args) -> str:
+    return f"interrupted; nothing written: {args.output_dir} keeps the last complete run's files, if any"
 
 
 def _live_meshcat() -> Meshcat:

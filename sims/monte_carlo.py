@@ -26,7 +26,7 @@ from drake_inspect.cli.runner import (
 )
 from drake_inspect.files import lock_output_dir
 from drake_inspect.scenario import Scenario, load_scenario
-from drake_inspect.studies.monte_carlo import MonteCarloResult, run_monte_carlo
+from drake_inspect.studies.monte_carlo import MonteCarloResult, check_seeds, run_monte_carlo
 from drake_inspect.validation import require_positive_int
 from drake_inspect.viz.monte_carlo_figures import write_monte_carlo_figures
 
@@ -51,20 +51,25 @@ def simulate(
     if isinstance(first_seed, bool) or not isinstance(first_seed, int) or first_seed < 0:
         raise ValueError(f"first seed must be an integer >= 0, got {first_seed!r}")
     scenario = (scenario if scenario is not None else Scenario()).with_overrides(solver, duration_s)
-    # The lock covers the figures too: a second run into the directory stops at once.
+    if workers is not None:
+        require_positive_int("workers", workers)
+    # Every seed's scenario valid before the output directory is created.
+    seed_list = check_seeds(scenario, range(first_seed, first_seed + seeds))
+
+    def figures(rows, table, directory):
+        return write_monte_carlo_figures(rows, table, directory, scenario)
+
     with lock_output_dir(output_dir), CountProgress("Monte Carlo seeds") as bar:
-        result = run_monte_carlo(
+        return run_monte_carlo(
             scenario,
-            range(first_seed, first_seed + seeds),
+            seed_list,
             output_dir,
             workers=workers,
             dask_scheduler=dask_scheduler,
             resume=resume,
             on_progress=bar if progress else None,
+            figures=figures if plots else None,
         )
-        if plots:
-            result.paths += write_monte_carlo_figures(result.rows, result.nees, output_dir, scenario)
-        return result
 
 
 def print_summary(result: MonteCarloResult, stream=None) -> None:
@@ -78,14 +83,23 @@ def print_summary(result: MonteCarloResult, stream=None) -> None:
             return "none"
         return f"{scale * d['mean']:.4g} mean, {scale * d['min']:.4g} .. {scale * d['max']:.4g}{unit}"
 
+    if s["nees_share_inside_expected_band"] is None:
+        against_truth = "unknown (no expectation for a tumbling target)"
+    else:
+        against_truth = (
+            f"median {s['expected_nees_median']:.4g}, mean NEES - expected {s['nees_minus_expected_mean']:+.3g}; "
+            f"{100 * s['nees_share_inside_expected_band']:.1f}% of the steps inside the 95% band about it, "
+            f"{s['nees_steps_above_expected_band']} above, {s['nees_steps_below_expected_band']} below"
+        )
     rows = [
         ("seeds x points", f"{s['seeds']} x {s['points']}"),
-        ("mean NEES 95% band", f"[{lower:.4f}, {upper:.4f}] (expected 3)"),
+        ("mean NEES 95% band about 3", f"[{lower:.4f}, {upper:.4f}] (a filter whose model is the truth)"),
         (
             "mean NEES after t_0",
             f"median {s['nees_median']:.4g}; {100 * s['nees_share_inside_band']:.1f}% of {s['nees_steps_after_t0']} "
-            f"steps inside the band, {s['nees_steps_above_band']} above, {s['nees_steps_below_band']} below",
+            f"steps inside the band about 3, {s['nees_steps_above_band']} above, {s['nees_steps_below_band']} below",
         ),
+        ("expected NEES for this truth", against_truth),
         ("max mean NEES / upper edge", f"{s['nees_max_over_upper']:.4g}"),
         ("total delta-v [m/s]", spread("total_delta_v_m_s")),
         ("min distance at samples [m]", spread("min_distance_at_samples_km", 1e3)),

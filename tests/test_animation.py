@@ -15,6 +15,7 @@ from PIL import Image
 from pydrake.geometry import Meshcat, MeshcatParams
 
 import drake_inspect.viz.animation as animation_module
+from drake_inspect.cli.runner import INSPECTION_MISSED_EXIT_CODE
 from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.viz.animation import animation_html, step_updates, write_animation_html
 from drake_inspect.viz.scene import AnimationParams, InspectionScene, SceneGeometry
@@ -200,7 +201,8 @@ def test_live_scene_draws_the_run_and_changes_no_data(run):
 
 def test_cli_writes_the_page_and_serves_the_run_live(tmp_path, capsys):
     argv = ["--duration", "120", "--no-plots", "--meshcat", "--meshcat-live", "--output-dir", str(tmp_path)]
-    assert inspection_diagram.main(argv) == 0  # stdin is no terminal here: no wait for Enter
+    # stdin is no terminal here: no wait for Enter.  Two minutes do not finish the inspection: exit 5.
+    assert inspection_diagram.main(argv) == INSPECTION_MISSED_EXIT_CODE
     assert (tmp_path / "animation.html").stat().st_size > 1e6
     out = capsys.readouterr().out
     assert re.search(r"drawn live at http://\S+:\d+", out) and re.search(r"replays at http://\S+:\d+", out)
@@ -224,7 +226,7 @@ def test_page_and_live_replay_share_one_scene_and_one_recording(tmp_path, capsys
     monkeypatch.setattr(animation_module, "record_animation", counted_record)
     monkeypatch.setattr(inspection_diagram, "record_animation", counted_record)
     argv = ["--duration", "120", "--no-plots", "--meshcat", "--meshcat-live", "--output-dir", str(tmp_path)]
-    assert inspection_diagram.main(argv) == 0
+    assert inspection_diagram.main(argv) == INSPECTION_MISSED_EXIT_CODE
     assert len(scenes) == 1 and len(recordings) == 1
     assert "replays at" in capsys.readouterr().out
     # The page, taken from the live Meshcat, is the offline page of that scene (object uuids aside).

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import feasibility_mesh as mesh_sim
 import inspection_diagram as diagram_sim
+import monte_carlo as monte_carlo_sim
 import pytest
 
 from drake_inspect.cli.runner import OneLineErrorParser, Terminated, require_output_dir, run_main
@@ -78,7 +79,9 @@ def test_unusable_output_dirs_fail_before_the_run(tmp_path, capsys):
         error = capsys.readouterr().err
         assert error.count("\n") == 1 and message in error and str(directory) in error, error
     shutil.rmtree(shared)
-    assert require_output_dir(tmp_path / "new" / "dir").is_dir()
+    # A usable directory that does not exist yet is not created by the check.
+    assert require_output_dir(tmp_path / "new" / "dir") == tmp_path / "new" / "dir"
+    assert not (tmp_path / "new").exists()
 
 
 @pytest.mark.parametrize("sim", [diagram_sim, mesh_sim], ids=["inspection_diagram", "feasibility_mesh"])
@@ -99,3 +102,39 @@ def test_sims_fail_at_once_with_one_line(sim, case, tmp_path, capsys, monkeypatc
         "output dir under a file": "cannot be created or written: Not a directory",
     }[case]
     assert expected in error, error
+
+
+_BAD_INPUTS = {
+    "emission 120 deg": (
+        "sensor:\n  max_emission_angle_deg: 120\n",
+        [],
+        "sensor.max_emission_angle_deg must be in (0, 90)",
+    ),
+    "cube in the keep-out sphere": (
+        "sensor:\n  cube_side_length_km: 0.2\n",
+        [],
+        "mpc.min_distance_km must be > 2 x the target's circumradius",
+    ),
+    "broken YAML": ("mpc:\n  horizon_steps: [8\n", [], "not valid YAML"),
+    "no workers": ("", ["--workers", "0"], "workers must be an integer >= 1"),
+    "negative duration": ("", ["--duration", "-5"], "duration must be > 0"),
+}
+# The one-run sim takes no --workers; the mesh solves first horizons only, with no --duration.
+_CASES = [
+    pytest.param(sim, case, id=f"{sim.__name__}-{case}")
+    for sim in (diagram_sim, mesh_sim, monte_carlo_sim)
+    for case in _BAD_INPUTS
+    if not (sim is diagram_sim and case == "no workers") and not (sim is mesh_sim and case == "negative duration")
+]
+
+
+@pytest.mark.parametrize("sim, case", _CASES)
+def test_bad_input_creates_nothing_on_disk(sim, case, tmp_path, capsys):
+    scenario_text, flags, message = _BAD_INPUTS[case]
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(scenario_text)
+    output = tmp_path / "not" / "yet"
+    assert sim.main(["--scenario", str(scenario), *flags, "--output-dir", str(output)]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and message in error, error
+    assert not (tmp_path / "not").exists()

@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 import test_scenario
 
+from drake_inspect.cli.runner import INSPECTION_MISSED_EXIT_CODE
 from drake_inspect.estimation.kalman import vector_to_blocks
 from drake_inspect.mpc.safety import PlanSource
 from drake_inspect.mpc.solution import SolverStatus
 from drake_inspect.scenario import Scenario, load_scenario
-from drake_inspect.sim.closed_loop import MAX_RECOVERY_SHARE
+from drake_inspect.sim.closed_loop import MAX_RECOVERY_SHARE, MAX_TERMINAL_COVARIANCE_MISS
 from drake_inspect.sim.diagram import BuildInspectionDiagram
 from drake_inspect.sim.outputs import TRAJECTORY_COLUMNS
 from drake_inspect.sim.reference_loop import ReferenceLoop, warm_started
@@ -117,10 +118,47 @@ def test_outputs_files(tmp_path):
 
 
 def test_cli_runs_and_reports(tmp_path, capsys):
-    code = inspection_diagram.main(["--duration", "180", "--no-plots", "--output-dir", str(tmp_path)])
+    # Ten minutes of the paper's run reach the terminal covariance bound (the approach takes six).
+    code = inspection_diagram.main(["--duration", "600", "--no-plots", "--output-dir", str(tmp_path)])
     assert code == 0
-    assert "CONVERGED=3" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "CONVERGED=10" in captured.out and "points never seen                           none" in captured.out
+    assert _stderr_after_progress_text(captured.err) == []
     assert (tmp_path / "trajectory.csv").exists() and not (tmp_path / "thrust.png").exists()
+
+
+def test_cli_exits_5_after_writing_everything_when_the_inspection_is_incomplete(tmp_path, capsys):
+    """Three minutes leave the agent 850 m out: the final trace is 20 times Gamma_f, more than the factor 10."""
+    code = inspection_diagram.main(["--duration", "180", "--no-plots", "--output-dir", str(tmp_path)])
+    assert code == INSPECTION_MISSED_EXIT_CODE == 5
+    captured = capsys.readouterr()
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    final = summary["final_covariance_trace_km2"]
+    gamma_f = summary["scenario"]["mpc"]["terminal_covariance_trace_km2"]
+    assert final > MAX_TERMINAL_COVARIANCE_MISS * gamma_f and summary["inspection_failures"]
+    err = _stderr_after_progress_text(captured.err)
+    assert len(err) == 1 and err[0] == "inspection incomplete: " + "; ".join(summary["inspection_failures"])
+    assert f"final covariance trace {final:.3g} km^2 is {final / gamma_f:.3g} times the terminal bound" in err[0]
+    assert f"largest final per-point trace [km^2]        {summary['max_final_point_trace_km2']:.4g}" in captured.out
+    assert {p.name for p in tmp_path.iterdir()} == {"trajectory.csv", "summary.json", "points.csv"}
+
+
+def test_inspection_failures_name_the_points_never_seen_and_the_factor_is_the_boundary():
+    run = inspection_diagram.simulate(Scenario(), duration_s=600.0)
+    assert run.inspection_failures() == []
+    visible = run.visible.copy()
+    visible[:, [0, 1, 2, 5]] = 0.0
+    hidden = dataclasses.replace(run, visible=visible)
+    traces = hidden.final_point_traces_km2
+    assert hidden.points_never_seen == [0, 1, 2, 5]
+    assert hidden.inspection_failures() == [
+        f"4 of 8 points never seen (points 0-2, 5; final tr P_j up to {traces[[0, 1, 2, 5]].max():.3g} km^2)"
+    ]
+    gamma_f = run.scenario.mpc.terminal_covariance_trace_km2
+    for factor, fails in ((MAX_TERMINAL_COVARIANCE_MISS, False), (1.001 * MAX_TERMINAL_COVARIANCE_MISS, True)):
+        trace = run.covariance_trace_km2.copy()
+        trace[-1] = factor * gamma_f
+        assert bool(dataclasses.replace(run, covariance_trace_km2=trace).inspection_failures()) == fails
 
 
 @pytest.mark.parametrize(
@@ -184,7 +222,11 @@ def test_every_new_scenario_keeps_out_between_samples():
 
 def _stderr_after_progress(capsys):
     """stderr without the progress bar's final line (the script's terminal UI, drawn before the outputs)."""
-    lines = capsys.readouterr().err.strip().splitlines()
+    return _stderr_after_progress_text(capsys.readouterr().err)
+
+
+def _stderr_after_progress_text(err: str) -> list[str]:
+    lines = err.strip().splitlines()
     assert lines[0].startswith("closed loop: [")
     return lines[1:]
 
@@ -197,9 +239,11 @@ def test_cli_exits_3_after_writing_everything_when_recovery_dominates(tmp_path, 
     code = inspection_diagram.main(
         ["--scenario", str(scenario), "--duration", "600", "--no-plots", "--output-dir", str(out)]
     )
+    # Recovery never meets the bound either: both lines, and the unsafe run's code wins.
     assert code == 3
     err = _stderr_after_progress(capsys)
-    assert len(err) == 1 and err[0].startswith("unsafe: recovery or last-resort plans at")
+    assert len(err) == 2 and err[0].startswith("unsafe: recovery or last-resort plans at")
+    assert err[1].startswith("inspection incomplete: final covariance trace")
     summary = json.loads((out / "summary.json").read_text())
     counts = summary["plan_source_counts"]
     assert sum(counts.values()) == summary["steps"] == 10
@@ -222,7 +266,7 @@ def test_cli_exits_3_when_the_agent_is_inside_r_min_at_a_sample(tmp_path, capsys
         return dataclasses.replace(run, states=states)
 
     monkeypatch.setattr(inspection_diagram, "simulate", inside_at_one_sample)
-    code = inspection_diagram.main(["--duration", "180", "--no-plots", "--output-dir", str(tmp_path)])
+    code = inspection_diagram.main(["--duration", "600", "--no-plots", "--output-dir", str(tmp_path)])
     assert code == 3
     err = _stderr_after_progress(capsys)
     assert len(err) == 1 and err[0] == "unsafe: 1 sample(s) inside r_min = 50 m (closest 45.0 m)"

@@ -4,6 +4,7 @@ import copy
 import csv
 import dataclasses
 import json
+import re
 
 import monte_carlo as monte_carlo_sim
 import numpy as np
@@ -19,13 +20,19 @@ from drake_inspect.studies.monte_carlo import (
     RUN_COLUMNS,
     RUNS_TABLE,
     expected_nees,
+    moment_band,
     nees_band,
+    nees_moments,
     nees_table,
     run_monte_carlo,
     run_seed,
     seed_scenario,
 )
-from drake_inspect.viz.monte_carlo_figures import write_monte_carlo_figures
+from drake_inspect.viz.monte_carlo_figures import histogram_bins, write_monte_carlo_figures
+
+
+def _refuse_constant(constant):
+    raise ValueError(f"not strict JSON: {constant}")
 
 
 def _short(duration_s: float = 300.0, **sensor) -> Scenario:
@@ -42,6 +49,38 @@ def test_band_is_the_chi_square_band_of_the_mean():
     assert lower < 3 < upper
     narrow = nees_band(8000)
     assert lower < narrow[0] < 3 < narrow[1] < upper
+
+
+def test_the_band_about_the_expectation_is_the_band_about_3_for_a_consistent_filter():
+    # Each term chi-square(3): mean 3, variance 6; the mean of 800 terms has variance 6 / 800.
+    # chi_square_quantile converges to 1e-13 relative: the two computations agree to 1e-12.
+    np.testing.assert_allclose(moment_band(3.0, 6.0 / 800), nees_band(800), rtol=1e-12)
+    assert all(np.isnan(moment_band(float("nan"), 1.0))) and all(np.isnan(moment_band(3.0, 0.0)))
+
+
+def test_the_band_about_the_expectation_holds_95_percent_of_means_of_a_conservative_filter():
+    """e ~ N(0, Sigma) with Sigma below P (a rigid truth under the filter's W): the NEES terms are not chi-square(3)."""
+    rng = np.random.default_rng(17)
+    P = np.diag([1.0, 2.0, 4.0])
+    sigma = np.diag([0.5, 1.9, 2.0])
+    ratio = np.linalg.solve(P, sigma)
+    terms = 40  # K a terms in each mean
+    mean, variance = np.trace(ratio), 2.0 * np.trace(ratio @ ratio) / terms
+    lower, upper = moment_band(mean, variance)
+    draws = rng.multivariate_normal(np.zeros(3), sigma, size=(20000, terms))
+    means = np.einsum("ska,ab,skb->sk", draws, np.linalg.inv(P), draws).mean(axis=1)
+    inside = np.mean((means >= lower) & (means <= upper))
+    # 20000 means: the share's standard deviation is 0.0015; the two-moment fit is good to a few 1e-3 here.
+    assert abs(inside - 0.95) < 0.006, inside
+    # The band about 3 would call this filter inconsistent at most steps (tr A = 1.85: below its lower edge).
+    assert np.mean(means >= nees_band(terms)[0]) < 0.2
+
+
+def test_histogram_bins_hold_every_value_when_all_seeds_agree():
+    for values, log in ((np.full(30, 8.125e-7), True), (np.full(5, 14.1), False), (np.array([1e-7, 3e-5]), True)):
+        edges = histogram_bins(values, 10, log)
+        counts, _ = np.histogram(values, edges)
+        assert counts.sum() == len(values) and len(edges) == 11
 
 
 def test_seed_scenario_varies_every_seed_field_and_nothing_else():
@@ -72,6 +111,8 @@ def test_nees_is_consistent_when_the_truth_takes_the_filters_random_walk():
 def test_expected_nees_is_3_where_the_truth_has_the_filters_w_and_below_for_a_rigid_truth():
     walking = run_closed_loop(seed_scenario(_short(600.0, point_random_walk_km2=1e-6), 1))
     np.testing.assert_allclose(expected_nees(walking), 3.0, rtol=1e-9)
+    # Sigma = P: A = I, variance 2 tr(I) = 6, a chi-square(3) term's.
+    np.testing.assert_allclose(nees_moments(walking)[1], 6.0, rtol=1e-9)
     rigid = run_closed_loop(seed_scenario(_short(600.0), 1))
     expected = expected_nees(rigid)
     np.testing.assert_allclose(expected[:2], 3.0, rtol=1e-9)  # P(t_0), then one update from the same prior
@@ -120,7 +161,18 @@ def test_run_writes_runs_nees_summary_and_figures_and_resumes(tmp_path):
     np.testing.assert_allclose([float(r["t_s"]) for r in nees], 60.0 * np.arange(scenario.num_steps))
     lower, upper = nees_band(3 * 8)
     assert {(float(r["lower_95"]), float(r["upper_95"])) for r in nees} == {(lower, upper)}
-    summary = json.loads((tmp_path / "summary.json").read_text())
+    # The band about the expectation: the seeds' expectation and variance of their mean.
+    expected = np.array([[float(v) for v in r["expected_nees_per_step"].split()] for r in runs]).mean(axis=0)
+    variance = np.array([[float(v) for v in r["nees_variance_per_step"].split()] for r in runs]).sum(axis=0) / 9
+    np.testing.assert_allclose([float(r["expected_nees"]) for r in nees], expected, rtol=1e-14)
+    bands = np.array([moment_band(m, v) for m, v in zip(expected, variance)])
+    np.testing.assert_allclose([[float(r["expected_lower_95"]), float(r["expected_upper_95"])] for r in nees], bands)
+    summary = json.loads((tmp_path / "summary.json").read_text(), parse_constant=_refuse_constant)
+    after = np.arange(scenario.num_steps) > 0
+    mean_nees = np.array([float(r["mean_nees"]) for r in nees])[after]
+    inside = (mean_nees >= bands[after, 0]) & (mean_nees <= bands[after, 1])
+    assert summary["nees_share_inside_expected_band"] == pytest.approx(inside.mean())
+    assert summary["nees_steps_below_expected_band"] == int(np.sum(mean_nees < bands[after, 0]))
     assert summary["seeds"] == 3 and summary["nees_steps_after_t0"] == scenario.num_steps - 1
     assert summary["seeds_with_non_finite_values"] == 0
     for path in result.paths:
@@ -143,7 +195,8 @@ def test_cli_runs_on_two_workers_and_reports(tmp_path, capsys):
     )
     assert code == 0
     out = capsys.readouterr().out
-    assert "mean NEES 95% band" in out and "2 x 8" in out
+    assert "mean NEES 95% band about 3" in out and "2 x 8" in out
+    assert re.search(r"expected NEES for this truth +median [0-9.]+, mean NEES - expected [-+][0-9.e-]+; ", out)
     assert len(_read(tmp_path / "runs.csv")) == 2 and not (tmp_path / "nees.png").exists()
 
 
@@ -191,3 +244,14 @@ def test_dask_cluster_gives_the_rows_of_a_local_run(tmp_path):
         remote = run_monte_carlo(scenario, range(2), tmp_path / "dask", dask_scheduler=cluster.scheduler_address)
     assert [RUNS_TABLE.to_csv(r) for r in remote.rows] == [RUNS_TABLE.to_csv(r) for r in local.rows]
     assert (tmp_path / "dask" / "nees.csv").read_text() == (tmp_path / "local" / "nees.csv").read_text()
+
+
+def test_a_tumbling_study_writes_strict_json_with_null_where_no_expectation_exists(tmp_path):
+    scenario = _short(120.0)
+    scenario.target.spin_rate_deg_s = 0.2
+    result = run_monte_carlo(scenario, range(2), tmp_path, workers=1)
+    text = (tmp_path / "summary.json").read_text()
+    summary = json.loads(text, parse_constant=_refuse_constant)  # no NaN, Infinity
+    assert summary["expected_nees_median"] is None and summary["nees_share_inside_expected_band"] is None
+    assert result.summary["nees_share_inside_expected_band"] is None
+    assert np.all(np.isnan(result.nees.expected_lower_95))

@@ -1,29 +1,40 @@
 """What the sims' command lines share: input errors, the output directory, interruption.
 
-Exit codes of every sim: 0 done, 3 (sims/inspection_diagram.py) an unsafe
-run (ClosedLoopRun.safety_failures; every output written), 2 an input error (one line on stderr: a
-bad flag, scenario file or output directory, or an output directory in use),
-4 a sweep's worker process died abruptly (one line on stderr naming the task; the finished rows
-are kept, --resume computes the rest), 130 interrupted by Ctrl-C (SIGINT), 143 stopped by SIGTERM (handled like
-Ctrl-C: the run stops cleanly and keeps what it has written).
+Exit codes of every sim: 0 done; 2 an input error (one line on stderr: a bad flag, scenario file or
+output directory, or an output directory in use; nothing is created on disk before the input is
+valid); 3 (sims/inspection_diagram.py) an unsafe run (ClosedLoopRun.safety_failures; every output
+written, then one line on stderr); 4 a sweep's worker process died abruptly (one line on stderr naming
+the task; the finished rows are kept, --resume computes the rest); 5 (sims/inspection_diagram.py) a
+safe run that missed the inspection (ClosedLoopRun.inspection_failures: points never seen, or the
+final covariance trace far above the terminal bound; every output written, then one line on stderr;
+3 wins where both hold); 130 interrupted by Ctrl-C (SIGINT), 143 stopped by SIGTERM (handled like
+Ctrl-C, also inside a solver's Python cost: drake_inspect.interrupts; the run stops cleanly and
+keeps what it has written).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import signal
 import sys
-import tempfile
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from drake_inspect.interrupts import Terminated, interrupt_exit_code
 from drake_inspect.mpc.solvers import SOLVERS
 from drake_inspect.studies.workers import WorkerDiedError
 
+#: An input error (a ValueError): a bad flag, scenario field or output directory.
+INPUT_ERROR_EXIT_CODE = 2
+#: sims/inspection_diagram.py: the run was unsafe (ClosedLoopRun.safety_failures).
+UNSAFE_EXIT_CODE = 3
 #: A sweep's worker process died abruptly (sweep.WorkerDiedError).
 WORKER_DIED_EXIT_CODE = 4
+#: sims/inspection_diagram.py: a safe run that missed the inspection (ClosedLoopRun.inspection_failures).
+INSPECTION_MISSED_EXIT_CODE = 5
 
 
 class OneLineErrorParser(argparse.ArgumentParser):
@@ -35,19 +46,6 @@ class OneLineErrorParser(argparse.ArgumentParser):
 
     def error(self, message: str):
         raise ValueError(message)
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where Ctrl-C raises KeyboardInterrupt so that both stop a run the same way."""
-
-    def __init__(self, signum: int):
-        super().__init__(f"signal {signum}")
-        self.signum = signum
-
-
-def interrupt_exit_code(error: KeyboardInterrupt) -> int:
-    """128 + the signal number: 130 for Ctrl-C, 143 for SIGTERM."""
-    return 128 + getattr(error, "signum", signal.SIGINT)
 
 
 @contextlib.contextmanager
@@ -100,20 +98,30 @@ def duration_from_args(args: argparse.Namespace, orbital_period_s: float) -> flo
 
 
 def require_output_dir(path: str | Path) -> Path:
-    """Creates ``path`` if needed and checks that files can be written in it, before any long work.
+    """Checks, before any long work and without creating anything, that ``path`` can be created and written.
 
+    ``path`` itself if it exists, else its nearest existing ancestor, must be a directory this process
+    (its effective ids) may write and enter; the run creates the directory once its input is valid.
     Raises ValueError (one line) for a file in the way, a missing permission or a read-only file system.
     """
     path = Path(path)
-    try:
-        if path.exists() and not path.is_dir():
-            raise ValueError(f"output directory {str(path)!r} is not a directory (a file is in the way)")
-        path.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=path):
-            pass
-    except OSError as error:
-        raise ValueError(f"output directory {str(path)!r} cannot be created or written: {error.strerror}") from None
-    return path
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"output directory {str(path)!r} is not a directory (a file is in the way)")
+    existing = path.absolute()
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        reason = "Not a directory"
+    elif not os.access(existing, os.W_OK | os.X_OK, effective_ids=os.access in os.supports_effective_ids):
+        # access(2) answers EROFS on a read-only file system and EACCES without permission.
+        reason = "Read-only file system" if _read_only(existing) else "Permission denied"
+    else:
+        return path
+    raise ValueError(f"output directory {str(path)!r} cannot be created or written: {reason}")
+
+
+def _read_only(directory: Path) -> bool:
+    return bool(os.statvfs(directory).f_flag & os.ST_RDONLY)
 
 
 def run_main(
@@ -124,7 +132,7 @@ def run_main(
 ) -> int:
     """Parses ``argv`` and runs a sim, turning its failures into the exit codes above.
 
-    An ``output_dir`` argument is checked (require_output_dir) before ``run``
+    An ``output_dir`` argument is checked (require_output_dir, which creates nothing) before ``run``
     starts, so an unusable directory fails at once rather than after the run.
 
     Args:
@@ -143,7 +151,7 @@ def run_main(
             return run(args)
         except ValueError as error:
             print("error: " + " ".join(str(error).split()), file=sys.stderr)
-            return 2
+            return INPUT_ERROR_EXIT_CODE
         except WorkerDiedError as error:
             print("error: " + " ".join(str(error).split()), file=sys.stderr)
             return WORKER_DIED_EXIT_CODE

@@ -14,6 +14,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus
 
 from drake_inspect.dynamics.zoh import dense_trajectory
 from drake_inspect.estimation.kalman import normalized_estimation_error_squared
+from drake_inspect.interrupts import deferred_interrupts, raise_pending_interrupt
 from drake_inspect.mpc.check import CHECK_TOLERANCES
 from drake_inspect.mpc.params import terminal_slack
 from drake_inspect.mpc.safety import PlanSource
@@ -31,6 +32,12 @@ MAX_RECOVERY_SHARE = 0.10
 #: trajectory more than this inside r_min (km) counts as unsafe (K too small for dt, the sub-samples
 #: too far apart at the speeds flown; or a plant that does not fly the plan: faults, navigation error).
 CONTINUOUS_KEEP_OUT_MARGIN_KM = 1e-3
+#: A run whose final covariance trace tr P(t_M-1) exceeds this many times the terminal bound Gamma_f
+#: (mpc.terminal_covariance_trace_km2) has missed the inspection (ClosedLoopRun.inspection_failures).  An order
+#: of magnitude: the soft terminal bound lets the geometry scenarios end above Gamma_f (2-4.4 times on one orbit),
+#: and a sample lost at the end adds W per point (5 times in the dispersed Monte Carlo); a point left unmeasured
+#: for k steps adds 3 k W to the trace (W = 1e-6 km^2 per step: 30 steps are 18 times a Gamma_f of 5e-6).
+MAX_TERMINAL_COVARIANCE_MISS = 10.0
 #: Sub-steps per dt for the continuous trajectory between samples (1 s at dt = 60 s).
 _DENSE_SUBSTEPS = 60
 #: The plant is integrated to this relative accuracy (the MPC's model is exact).
@@ -115,7 +122,7 @@ class ClosedLoopRun:
             "non_finite_values": self.non_finite_count(),
             "time_to_within_1pct_of_r_min_s": float(self.times_s[near[0]]) if near.size else None,
             "final_covariance_trace_km2": float(self.covariance_trace_km2[-1]),
-            "points_never_seen": [int(j) for j in np.flatnonzero(self.visible.max(axis=0) == 0)],
+            "points_never_seen": self.points_never_seen,
             "max_final_point_trace_km2": float(self.final_point_traces_km2.max()),
             "max_terminal_slack": float(self.terminal_slack.max()) if self.terminal_slack.size else 0.0,
             "final_measurement_variance_km2": float(self.measurement_variance_km2[-1]),
@@ -128,6 +135,7 @@ class ClosedLoopRun:
             "samples_inside_r_min": self.samples_inside_r_min,
             "final_distance_km": float(distances[-1]),
             "safety_failures": self.safety_failures(),
+            "inspection_failures": self.inspection_failures(),
             "solve_time_median_s": float(np.median(self.solve_time_s)),
             "solve_time_max_s": float(np.max(self.solve_time_s)),
             "wall_time_s": self.wall_time_s,
@@ -182,6 +190,34 @@ class ClosedLoopRun:
             )
         return failures
 
+    @property
+    def points_never_seen(self) -> list[int]:
+        """Indices j of the points no posterior absorbed a measurement of."""
+        return [int(j) for j in np.flatnonzero(self.visible.max(axis=0) == 0)]
+
+    def inspection_failures(self) -> list[str]:
+        """How this run missed the inspection, one phrase each (empty if it did not): points never
+        seen, or a final covariance trace above MAX_TERMINAL_COVARIANCE_MISS times Gamma_f."""
+        failures = []
+        traces = self.final_point_traces_km2
+        never = self.points_never_seen
+        if never:
+            failures.append(
+                f"{len(never)} of {len(traces)} points never seen ({_index_list(never)}; final tr P_j up to "
+                f"{traces[never].max():.3g} km^2)"
+            )
+        final, bound = float(self.covariance_trace_km2[-1]), self.scenario.mpc.terminal_covariance_trace_km2
+        if final > MAX_TERMINAL_COVARIANCE_MISS * bound:
+            worst = int(np.argmax(traces))
+            seen = np.flatnonzero(self.visible[:, worst] > 0)
+            last = f"last measured at t = {self.times_s[seen[-1]]:.0f} s" if seen.size else "never measured"
+            failures.append(
+                f"final covariance trace {final:.3g} km^2 is {final / bound:.3g} times the terminal bound "
+                f"Gamma_f = {bound:.3g} km^2 (more than {MAX_TERMINAL_COVARIANCE_MISS:g}); the largest per point "
+                f"{traces[worst]:.3g} km^2, point {worst}, {last}"
+            )
+        return failures
+
     def non_finite_count(self) -> int:
         """NaN or infinite entries in the per-step data (states, thrust, covariance, estimates, values)."""
         arrays = (
@@ -193,6 +229,18 @@ class ClosedLoopRun:
             self.solve_time_s,
         )
         return int(sum(np.count_nonzero(~np.isfinite(a)) for a in arrays))
+
+
+def _index_list(indices: list[int]) -> str:
+    """ "point 3", "points 0-2, 5, 7-9": every index, runs of consecutive ones as ranges."""
+    runs = []
+    for j in indices:
+        if runs and j == runs[-1][1] + 1:
+            runs[-1][1] = j
+        else:
+            runs.append([j, j])
+    words = ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
+    return f"point{'s' if len(indices) > 1 else ''} {words}"
 
 
 def run_closed_loop(
@@ -215,18 +263,22 @@ def run_closed_loop(
     dt = scenario.time_step_s
     ResetIntegratorFromFlags(simulator, "runge_kutta5", dt)
     simulator.get_mutable_integrator().set_target_accuracy(_INTEGRATOR_ACCURACY)
-    if monitor is not None:
 
-        def _monitor(context):
+    def _monitor(context):
+        # Between two steps: where a Ctrl-C or SIGTERM held back during the step's solves is raised.
+        raise_pending_interrupt()
+        if monitor is not None:
             monitor(context.get_time())
-            return EventStatus.Succeeded()
+        return EventStatus.Succeeded()
 
-        simulator.set_monitor(_monitor)
+    simulator.set_monitor(_monitor)
     context = simulator.get_mutable_context()
     end_time = scenario.duration_s
     start = time.perf_counter()
     build = start - build_start
-    simulator.AdvanceTo(end_time)
+    # A KeyboardInterrupt raised inside the solvers' Python costs would reach us as a RuntimeError.
+    with deferred_interrupts():
+        simulator.AdvanceTo(end_time)
     diagram.ForcedPublish(context)
     wall = time.perf_counter() - start
 

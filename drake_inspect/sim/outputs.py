@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import csv
-import json
 from pathlib import Path
 
+from drake_inspect.files import write_json
 from drake_inspect.sim.closed_loop import ClosedLoopRun
+
+#: The files :func:`write_run` writes, in order.
+RUN_FILES = ("trajectory.csv", "summary.json", "points.csv")
 
 #: Columns of trajectory.csv, in order.
 TRAJECTORY_COLUMNS = (
@@ -56,16 +59,15 @@ def write_points_csv(run: ClosedLoopRun, path: Path) -> None:
 
 
 def write_summary(run: ClosedLoopRun, path: Path) -> None:
-    """summary.json: :meth:`ClosedLoopRun.summary`."""
-    with open(path, "w") as stream:
-        json.dump(run.summary(), stream, indent=2)
+    """summary.json: :meth:`ClosedLoopRun.summary`, strict JSON (NaN and inf as null)."""
+    write_json(path, run.summary())
 
 
 def write_run(run: ClosedLoopRun, output_dir: Path) -> list[Path]:
     """trajectory.csv, summary.json and points.csv into ``output_dir`` (created if missing); returns their paths."""
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
-    paths = [output_dir / "trajectory.csv", output_dir / "summary.json", output_dir / "points.csv"]
+    paths = [output_dir / name for name in RUN_FILES]
     write_trajectory_csv(run, paths[0])
     write_summary(run, paths[1])
     write_points_csv(run, paths[2])

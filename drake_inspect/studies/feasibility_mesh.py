@@ -39,6 +39,8 @@ from drake_inspect.validation import require_positive, require_positive_int
 
 #: The constraints the paper maps one by one (its Fig. 10), as constraint_violations keys.
 CONSTRAINTS = ("thrust", "min_distance", "terminal_distance", "terminal_covariance")
+#: The maps drawn from mesh.csv (drake_inspect.viz.mesh_figures): removed when new rows replace it.
+FIGURE_FILES = ("value_function.png", "solver_status.png", "constraint_feasibility.png", "min_thrust_needed.png")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -228,6 +230,7 @@ def run_mesh(
         evaluate=evaluate_point,
         table=MESH_TABLE,
         settings=_settings_key(scenario, solver),
+        derived=FIGURE_FILES,
     )
     return run_sweep(
         sweep,

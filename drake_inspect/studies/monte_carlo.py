@@ -14,6 +14,13 @@ term is chi-square with 3 degrees of freedom, and the mean of K seeds times a
 points is chi-square with 3 K a degrees of freedom divided by K a: its
 two-sided 95% band is [chi2_{0.025}(3Ka), chi2_{0.975}(3Ka)] / (K a).
 
+Where the truth differs from the filter's model (a rigid target under the
+filter's W > 0), e ~ N(0, Sigma) with Sigma the true error covariance, and a
+term has mean tr(A) and variance 2 tr(A^2), A = P^-1 Sigma (:func:`nees_moments`).
+The band about that expectation is the scaled chi-square c chi2(k) with the mean
+and variance of the mean of the K a terms (c = v / (2 mu), k = 2 mu^2 / v;
+exact where Sigma is a multiple of P, and then the band about 3 where Sigma = P).
+
 The sweep over seeds runs on :mod:`drake_inspect.sweep` (local processes or
 Dask, resume, a lock on the output directory); progress is reported through
 callbacks.
@@ -31,7 +38,7 @@ import numpy as np
 
 from drake_inspect.estimation.chi_square import chi_square_quantile
 from drake_inspect.estimation.kalman import error_covariance_step, joseph_update, predict
-from drake_inspect.files import lock_output_dir
+from drake_inspect.files import lock_output_dir, staged_outputs, write_json
 from drake_inspect.mpc.safety import PlanSource
 from drake_inspect.scenario import Scenario
 from drake_inspect.sensing.model import MeasurementModel
@@ -47,7 +54,8 @@ NEES_DOF = 3
 BAND_PROBABILITY = 0.95
 #: runs.csv columns, in order: one row per seed; nees_per_step holds the seed's NEES, mean
 #: over the points, at every t_i (space-separated), which nees.csv averages over the seeds;
-#: expected_nees_per_step its expectation tr(P^-1 Sigma) for the truth the run simulates.
+#: expected_nees_per_step its expectation tr(P^-1 Sigma) for the truth the run simulates and
+#: nees_variance_per_step its variance (of the mean over the points: sum_j 2 tr(A_j^2) / a^2).
 RUN_COLUMNS: dict[str, type] = {
     "seed": int,
     "total_delta_v_m_s": float,
@@ -61,9 +69,14 @@ RUN_COLUMNS: dict[str, type] = {
     "non_finite_values": int,
     "nees_per_step": tuple[float, ...],
     "expected_nees_per_step": tuple[float, ...],
+    "nees_variance_per_step": tuple[float, ...],
 }
-#: nees.csv columns, in order.
-NEES_COLUMNS = ("t_s", "mean_nees", "lower_95", "upper_95")
+#: nees.csv columns, in order: the mean NEES, the band about 3 (a filter consistent with the truth) and,
+#: per step, its expectation for the simulated truth with the band about that.
+NEES_COLUMNS = ("t_s", "mean_nees", "lower_95", "upper_95", "expected_nees", "expected_lower_95", "expected_upper_95")
+#: The study's files computed from runs.csv (written when it completes): summary, NEES table and figures.
+FIGURE_FILES = ("nees.png", "distributions.png")
+DERIVED_FILES = ("nees.csv", "summary.json", *FIGURE_FILES)
 
 
 def seed_scenario(scenario: Scenario, seed: int) -> Scenario:
@@ -80,6 +93,8 @@ def run_seed(scenario: Scenario, seed: int) -> dict:
     """One seed's closed loop, reduced to its runs.csv row (a dict with the keys of RUN_COLUMNS)."""
     run = run_closed_loop(seed_scenario(scenario, seed))
     summary = run.summary()
+    expected, variance = nees_moments(run)
+    points = expected.shape[1]
     reach = summary["time_to_within_1pct_of_r_min_s"]
     return {
         "seed": int(seed),
@@ -93,12 +108,19 @@ def run_seed(scenario: Scenario, seed: int) -> dict:
         "samples_lost": int(summary["samples_lost"]),
         "non_finite_values": int(summary["non_finite_values"]),
         "nees_per_step": tuple(float(v) for v in run.nees().mean(axis=1)),
-        "expected_nees_per_step": tuple(float(v) for v in expected_nees(run).mean(axis=1)),
+        "expected_nees_per_step": tuple(float(v) for v in expected.mean(axis=1)),
+        "nees_variance_per_step": tuple(float(v) for v in variance.sum(axis=1) / points**2),
     }
 
 
 def expected_nees(run: ClosedLoopRun) -> np.ndarray:
-    """E[e^T P^-1 e] = tr(P^-1 Sigma) per step and point, (M, a), for the truth the run simulates.
+    """E[e^T P^-1 e] = tr(P^-1 Sigma) per step and point, (M, a): :func:`nees_moments`' first."""
+    return nees_moments(run)[0]
+
+
+def nees_moments(run: ClosedLoopRun) -> tuple[np.ndarray, np.ndarray]:
+    """Mean tr(A) and variance 2 tr(A^2) of e^T P^-1 e, A = P^-1 Sigma, per step and point, (M, a) each,
+    for the truth the run simulates (e ~ N(0, Sigma)).
 
     Sigma is the true error covariance of the filter's estimate: it starts at
     P(t_0) (the initial estimate is drawn from it) and follows the filter's own
@@ -114,17 +136,19 @@ def expected_nees(run: ClosedLoopRun) -> np.ndarray:
     steps = len(run.times_s)
     blocks = run.covariance_km2.reshape(steps, -1, 3, 3)
     if MeasurementModel.from_scenario(scenario).target.tumbling:
-        return np.full(blocks.shape[:2], np.nan)
+        return np.full(blocks.shape[:2], np.nan), np.full(blocks.shape[:2], np.nan)
     noise = run.noise_covariance_km2.reshape(steps, -1, 3, 3)
     sigma = blocks[0].copy()
-    expected = np.empty(blocks.shape[:2])
-    expected[0] = np.trace(np.linalg.solve(blocks[0], sigma), axis1=1, axis2=2)
-    for i in range(1, steps):
-        gain, _ = joseph_update(predict(blocks[i - 1], w), noise[i])
-        gain = np.where(run.visible[i][:, None, None] == 1, gain, 0.0)
-        sigma = error_covariance_step(sigma, gain, q, noise[i])
-        expected[i] = np.trace(np.linalg.solve(blocks[i], sigma), axis1=1, axis2=2)
-    return expected
+    expected, variance = np.empty(blocks.shape[:2]), np.empty(blocks.shape[:2])
+    for i in range(steps):
+        if i > 0:
+            gain, _ = joseph_update(predict(blocks[i - 1], w), noise[i])
+            gain = np.where(run.visible[i][:, None, None] == 1, gain, 0.0)
+            sigma = error_covariance_step(sigma, gain, q, noise[i])
+        ratio = np.linalg.solve(blocks[i], sigma)
+        expected[i] = np.trace(ratio, axis1=1, axis2=2)
+        variance[i] = 2.0 * np.einsum("jab,jba->j", ratio, ratio)
+    return expected, variance
 
 
 #: How runs.csv rows are written and read back (the task key is the seed).
@@ -139,6 +163,16 @@ def nees_band(terms: int, probability: float = BAND_PROBABILITY) -> tuple[float,
     return chi_square_quantile(tail, dof) / terms, chi_square_quantile(1.0 - tail, dof) / terms
 
 
+def moment_band(mean: float, variance: float, probability: float = BAND_PROBABILITY) -> tuple[float, float]:
+    """Two-sided band of a statistic with this mean and variance, taken as c chi2(k): c = v / (2 mu),
+    k = 2 mu^2 / v (the scaled chi-square with these two moments); (NaN, NaN) where either is not finite."""
+    if not (np.isfinite(mean) and np.isfinite(variance) and mean > 0 and variance > 0):
+        return float("nan"), float("nan")
+    tail = 0.5 * (1.0 - probability)
+    scale, dof = variance / (2.0 * mean), 2.0 * mean**2 / variance
+    return scale * chi_square_quantile(tail, dof), scale * chi_square_quantile(1.0 - tail, dof)
+
+
 @dataclasses.dataclass
 class NeesTable:
     """Mean NEES over seeds and points at each t_i, with its 95% band (nees.csv)."""
@@ -146,16 +180,21 @@ class NeesTable:
     times_s: np.ndarray  # (M,) t_i, s
     mean_nees: np.ndarray  # (M,) mean over K seeds and a points of e^T P^-1 e
     expected_nees: np.ndarray  # (M,) its expectation for the simulated truth (3 where the filter's W is the truth's)
-    lower_95: float  # lower edge of the band for the mean of K a terms
+    lower_95: float  # lower edge of the band about 3 for the mean of K a terms
     upper_95: float  # upper edge
     seeds: int  # K
     points: int  # a
+    # (M,) the band about expected_nees (moment_band of the mean's expectation and variance); NaN where unknown.
+    expected_lower_95: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    expected_upper_95: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
     def write_csv(self, path: str | Path) -> None:
         with open(path, "w") as stream:
             stream.write(",".join(NEES_COLUMNS) + "\n")
-            for t, value in zip(self.times_s, self.mean_nees):
-                stream.write(f"{float(t)!r},{float(value)!r},{float(self.lower_95)!r},{float(self.upper_95)!r}\n")
+            for i, t in enumerate(self.times_s):
+                values = (t, self.mean_nees[i], self.lower_95, self.upper_95, self.expected_nees[i])
+                values += (self.expected_lower_95[i], self.expected_upper_95[i])
+                stream.write(",".join(repr(float(v)) for v in values) + "\n")
 
 
 def nees_table(rows: list[dict], scenario: Scenario) -> NeesTable:
@@ -165,14 +204,20 @@ def nees_table(rows: list[dict], scenario: Scenario) -> NeesTable:
     per_seed = np.array([row["nees_per_step"] for row in rows])
     points = MeasurementModel.from_scenario(scenario).num_points
     lower, upper = nees_band(len(rows) * points)
+    expected = np.array([row["expected_nees_per_step"] for row in rows]).mean(axis=0)
+    # The seeds are independent: the variance of their mean is the sum of theirs over K^2.
+    variance = np.array([row["nees_variance_per_step"] for row in rows]).sum(axis=0) / len(rows) ** 2
+    band = np.array([moment_band(m, v) for m, v in zip(expected, variance)]).reshape(-1, 2)
     return NeesTable(
         times_s=scenario.time_step_s * np.arange(per_seed.shape[1]),
         mean_nees=per_seed.mean(axis=0),
-        expected_nees=np.array([row["expected_nees_per_step"] for row in rows]).mean(axis=0),
+        expected_nees=expected,
         lower_95=lower,
         upper_95=upper,
         seeds=len(rows),
         points=points,
+        expected_lower_95=band[:, 0],
+        expected_upper_95=band[:, 1],
     )
 
 
@@ -212,6 +257,8 @@ def summarize(rows: list[dict], table: NeesTable) -> dict:
         "expected_nees_min": float(table.expected_nees[after].min()) if mean.size else float("nan"),
         # The measured mean minus its expectation, over the steps after t_0: sampling noise if the model holds.
         "nees_minus_expected_mean": float(np.mean(mean - table.expected_nees[after])) if mean.size else float("nan"),
+        # Against the band about the expectation for the simulated truth (null where it is unknown: tumbling).
+        **_against_expected_band(mean, table.expected_lower_95[after], table.expected_upper_95[after]),
         "total_delta_v_m_s": spread("total_delta_v_m_s"),
         "time_to_within_1pct_of_r_min_s": spread("time_to_within_1pct_of_r_min_s"),
         "seeds_never_within_1pct_of_r_min": int(
@@ -227,6 +274,19 @@ def summarize(rows: list[dict], table: NeesTable) -> dict:
     }
 
 
+def _against_expected_band(mean: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> dict:
+    known = np.isfinite(lower) & np.isfinite(upper)
+    if not known.any():
+        return {"nees_share_inside_expected_band": None, "nees_steps_above_expected_band": None,
+                "nees_steps_below_expected_band": None}  # fmt: skip
+    mean, lower, upper = mean[known], lower[known], upper[known]
+    return {
+        "nees_share_inside_expected_band": float(np.mean((mean >= lower) & (mean <= upper))),
+        "nees_steps_above_expected_band": int(np.sum(mean > upper)),
+        "nees_steps_below_expected_band": int(np.sum(mean < lower)),
+    }
+
+
 @dataclasses.dataclass
 class MonteCarloResult:
     """What :func:`run_monte_carlo` returns."""
@@ -234,7 +294,7 @@ class MonteCarloResult:
     rows: list[dict]  # runs.csv, one per seed, in seed order
     nees: NeesTable  # nees.csv
     summary: dict  # see summarize
-    paths: list[Path]  # runs.csv, nees.csv, summary.json
+    paths: list[Path]  # runs.csv, nees.csv, summary.json, then the figures
 
 
 def check_seeds(scenario: Scenario, seeds: Iterable[int]) -> list[int]:
@@ -257,10 +317,13 @@ def run_monte_carlo(
     dask_scheduler: str | None = None,
     resume: bool = False,
     on_progress: Callable[[int, int], None] | None = None,
+    figures: Callable[[list[dict], NeesTable, Path], list[Path]] | None = None,
 ) -> MonteCarloResult:
-    """Runs every seed (rows appended to runs.csv as they finish), then writes nees.csv and summary.json.
+    """Runs every seed (rows appended to runs.csv as they finish), then writes nees.csv, summary.json and the figures.
 
-    The figures are :mod:`drake_inspect.viz.monte_carlo_figures`' (the script draws them).
+    The derived files (:data:`DERIVED_FILES`) are removed when the first new row replaces runs.csv and
+    written, all together, once every seed is in (:func:`~drake_inspect.files.staged_outputs`): an
+    interrupted run leaves runs.csv's finished rows and no summary of other rows beside them.
 
     Args:
         scenario: the magnitudes (noise, faults, dispersion) every seed shares.
@@ -270,6 +333,8 @@ def run_monte_carlo(
         dask_scheduler: address of a Dask distributed scheduler.
         resume: keep the seeds already in runs.csv (same settings) and run only the others.
         on_progress: called with (seeds done, seeds to run), first with (0, total).
+        figures: writes the figures (:data:`FIGURE_FILES`) of (rows, NEES table) into the directory it
+            is given and returns their paths, e.g. :mod:`drake_inspect.viz.monte_carlo_figures`'; none if None.
     """
     scenario.validate()
     seeds = check_seeds(scenario, seeds)
@@ -282,6 +347,7 @@ def run_monte_carlo(
         evaluate=run_seed,
         table=RUNS_TABLE,
         settings=json.dumps({"scenario": dataclasses.asdict(scenario)}, sort_keys=True),
+        derived=DERIVED_FILES,
     )
     # The lock covers the derived files too: a second run into the directory stops at once.
     with lock_output_dir(output_dir):
@@ -296,7 +362,10 @@ def run_monte_carlo(
         )
         table = nees_table(rows, scenario)
         summary = summarize(rows, table)
-        paths = [output_dir / "runs.csv", output_dir / "nees.csv", output_dir / "summary.json"]
-        table.write_csv(paths[1])
-        paths[2].write_text(json.dumps({"scenario": dataclasses.asdict(scenario), **summary}, indent=2))
+        with staged_outputs(output_dir, DERIVED_FILES) as staging:
+            table.write_csv(staging / "nees.csv")
+            write_json(staging / "summary.json", {"scenario": dataclasses.asdict(scenario), **summary})
+            drawn = figures(rows, table, staging) if figures is not None else []
+        paths = [output_dir / name for name in ("runs.csv", "nees.csv", "summary.json")]
+        paths += [output_dir / path.name for path in drawn]
     return MonteCarloResult(rows=rows, nees=table, summary=summary, paths=paths)

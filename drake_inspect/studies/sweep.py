@@ -49,7 +49,9 @@ What :func:`run_sweep` guarantees:
   rewritten atomically (temporary file, then rename);
 * the results file is not touched until the first new row is ready: a Dask
   scheduler that cannot be reached or an early error leaves an earlier run's
-  CSV and settings as they were;
+  CSV and settings as they were; when it is, the files derived from the earlier
+  rows (``Sweep.derived``: summaries, figures) are removed, so that none of
+  them can pass for a summary of the rows the CSV now holds;
 * ``resume=True`` keeps the rows already in the CSV (their tasks are skipped)
   when the settings match; it refuses (ValueError) if the settings differ or
   if the CSV holds a finished row whose task is not in this run, so finished
@@ -84,7 +86,13 @@ from drake_inspect.validation import require_positive_int
 
 
 def _start_results(csv_path: Path, sweep: Sweep, kept: Iterable) -> io.TextIOBase:
-    """Replaces the results with ``kept`` and this run's settings; returns the CSV open for appending."""
+    """Replaces the results with ``kept`` and this run's settings; returns the CSV open for appending.
+
+    The files derived from the earlier rows go first: they describe rows the CSV no longer holds alone.
+    """
+    for name in sweep.derived:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(csv_path.parent / name)
     settings_file = settings_path(csv_path)
     # Without a settings file a resume refuses, so no crash point pairs rows with settings they were not made with.
     with contextlib.suppress(FileNotFoundError):

@@ -23,6 +23,7 @@ import time
 from collections.abc import Callable, Hashable, Iterator
 from typing import Any, Generic, TypeVar
 
+from drake_inspect.interrupts import deferred_interrupts
 from drake_inspect.studies.rows import RowTable
 
 Task = TypeVar("Task", bound=Hashable)
@@ -42,6 +43,9 @@ class Sweep(Generic[Task, Row]):
     evaluate: Callable[[Any, Task], Row]  # module-level; evaluate(state, task) -> row
     table: RowTable  # the rows' CSV form and task key
     settings: str  # JSON text of everything the rows depend on; a resumed run must match it
+    # Files beside the CSV computed from its rows (summaries, figures): removed when the rows are first
+    # replaced, so that they never describe other rows than the CSV's; the study writes them anew at its end.
+    derived: tuple[str, ...] = ()
 
 
 # The state this thread built last, keyed by its setup and arguments.  Per thread, not per process:
@@ -161,7 +165,10 @@ def run_local(sweep: Sweep, tasks: list, workers: int) -> Iterator[tuple[Any, An
     if workers == 1:
         state = _cached_state(sweep.setup, sweep.setup_args)
         for task in tasks:
-            yield task, sweep.evaluate(state, task)
+            # In this process: a Ctrl-C inside a solver's Python cost is raised between two tasks.
+            with deferred_interrupts():
+                row = sweep.evaluate(state, task)
+            yield task, row
         return
     # Drake is not fork-safe (its threads and solver state); spawned workers import it afresh.
     context = multiprocessing.get_context("spawn")
