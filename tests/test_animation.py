@@ -1,6 +1,7 @@
 """The Meshcat animation of a run: its data, its offline page, and the page in a real browser."""
 
 import base64
+import dataclasses
 import os
 import re
 import shutil
@@ -17,7 +18,7 @@ from pydrake.geometry import Meshcat, MeshcatParams
 import drake_inspect.viz.animation as animation_module
 from drake_inspect.cli.runner import INSPECTION_MISSED_EXIT_CODE
 from drake_inspect.scenario import Scenario, load_scenario
-from drake_inspect.viz.animation import animation_html, step_updates, write_animation_html
+from drake_inspect.viz.animation import animation_html, scene_legend_lines, step_updates, write_animation_html
 from drake_inspect.viz.scene import AnimationParams, InspectionScene, SceneGeometry
 
 #: .ci/run sets this: there, a missing browser fails the browser test instead of skipping it.
@@ -92,7 +93,8 @@ def test_ellipsoids_colours_and_attitude_of_one_step():
         max_terminal_distance_km=1.5,
         trace_range_km2=(1e-6, 1e-2),
     )
-    params = AnimationParams(ellipsoid_scale=10.0, target_scale=2.0)
+    # The one point's ellipsoid is capped at half the cube's side drawn x2: 1 m; sigma x 0.1 stays below.
+    params = AnimationParams(ellipsoid_scale=0.1, target_scale=2.0)
     # Principal variances 1e-6, 4e-6, 9e-6 km^2 along z, x, y: sigma = 1, 2, 3 m.
     block = np.diag([4e-6, 9e-6, 1e-6])
     quarter_turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # +x -> +y
@@ -102,7 +104,11 @@ def test_ellipsoids_colours_and_attitude_of_one_step():
         (u.path, u.property): u.value
         for u in step_updates(geometry, params, block.ravel(), quarter_turn, true_km, estimate_km, None)
     }
-    np.testing.assert_allclose(updates[("/drake/ellipsoids/0/axes", "scale")], [10.0, 20.0, 30.0])
+    np.testing.assert_allclose(updates[("/drake/ellipsoids/0/axes", "scale")], [0.1, 0.2, 0.3])
+    magnified = step_updates(geometry, dataclasses.replace(params, ellipsoid_scale=1.5), block.ravel(), quarter_turn,
+                             true_km, estimate_km, None)  # fmt: skip
+    scales = {u.path: u.value for u in magnified if u.property == "scale"}
+    np.testing.assert_allclose(scales["/drake/ellipsoids/0/axes"], [1.0, 1.0, 1.0])  # 1.5, 3, 4.5 m capped
     ellipsoid = updates[("/drake/ellipsoids/0", "transform")]
     axes = ellipsoid.rotation().matrix()
     np.testing.assert_allclose(np.abs(axes), np.abs(np.eye(3)[:, [2, 0, 1]]), atol=1e-12)
@@ -119,6 +125,26 @@ def test_ellipsoids_colours_and_attitude_of_one_step():
     low, high = geometry.trace_rgba(np.array([1e-9, 1.0]))
     np.testing.assert_allclose(low, matplotlib.colormaps["viridis"](0.0))
     np.testing.assert_allclose(high, matplotlib.colormaps["viridis"](1.0))
+
+
+def test_ellipsoids_at_the_start_leave_the_cube_in_sight(run):
+    """Table 1's prior (1 km) drawn x10 would bury the cube; capped at half the distance between the corners
+    (0.5 m), no two ellipsoids overlap and the centre of every face lies outside all of them."""
+    scene = InspectionScene.from_run(run)
+    params = AnimationParams()
+    updates = step_updates(
+        scene.geometry, params, scene.covariance_km2[0], scene.rotation(0), scene.points_km(0), scene.estimate_km(0),
+        None,
+    )  # fmt: skip
+    by_path = {(u.path, u.property): u.value for u in updates}
+    faces_m = 500.0 * np.vstack([np.eye(3), -np.eye(3)])
+    for j in range(8):
+        semi_axes = np.array(by_path[(f"/drake/ellipsoids/{j}/axes", "scale")])
+        np.testing.assert_allclose(semi_axes, 0.5)  # every axis capped: the prior's sigma x 10 is 10 km
+        pose = by_path[(f"/drake/ellipsoids/{j}", "transform")]
+        local = (faces_m - pose.translation()) @ pose.rotation().matrix()
+        assert np.all(np.sum((local / semi_axes) ** 2, axis=1) > 1.9), j  # (0.707 / 0.5)^2 = 2
+    assert "each semi-axis at most 0.5 m" in " ".join(scene_legend_lines(scene, params))
 
 
 def test_page_is_self_contained_and_carries_the_animation(run, page):
@@ -252,7 +278,8 @@ def _find_browser() -> str | None:
     return next((path for path in _BROWSER_PATHS if os.access(path, os.X_OK)), None)
 
 
-def _screenshot(browser: str, page: Path, png: Path, virtual_time_ms: int, profile: Path) -> np.ndarray:
+def _screenshot(browser: str, page: Path, png: Path, virtual_time_ms: int, profile: Path) -> tuple[np.ndarray, float]:
+    """The page after ``virtual_time_ms`` of (virtual) time: its pixels and the simulation time it reads out, s."""
     command = [
         browser,
         "--headless",
@@ -271,6 +298,7 @@ def _screenshot(browser: str, page: Path, png: Path, virtual_time_ms: int, profi
         # virtual time, not a stale one from a loaded machine (a second pytest worker, say).
         "--run-all-compositor-stages-before-draw",
         f"--screenshot={png}",
+        "--dump-dom",
         page.resolve().as_uri(),
     ]
     if hasattr(os, "geteuid") and os.geteuid() == 0:
@@ -279,7 +307,9 @@ def _screenshot(browser: str, page: Path, png: Path, virtual_time_ms: int, profi
     assert result.returncode == 0 and png.is_file(), result.stderr[-2000:]
     console = [line for line in result.stderr.splitlines() if ":CONSOLE" in line]
     assert not [line for line in console if "Uncaught" in line or "Error" in line], console
-    return np.asarray(Image.open(png).convert("RGB")).astype(int)
+    readout = re.search(r'id="drake-inspect-time"[^>]*>simulation time t = (\d+) s of (\d+) s<', result.stdout)
+    assert readout is not None, "the page has no simulation-time readout"
+    return np.asarray(Image.open(png).convert("RGB")).astype(int), float(readout.group(1))
 
 
 @pytest.mark.slow  # Chromium's start and two screenshots: about 30 s
@@ -294,8 +324,10 @@ def test_page_plays_offline_in_a_real_browser(run, tmp_path):
     # 300 s at 60 s per second play in 5 s.  (Budgets under a second can take Chromium longer.)
     params = AnimationParams(time_scale=60.0, target_scale=20.0, ellipsoid_scale=1.0, camera_distance_km=0.15)
     page = write_animation_html(run, tmp_path / "animation.html", params)
-    first = _screenshot(browser, page, tmp_path / "middle.png", 2000, tmp_path / "profile")
-    last = _screenshot(browser, page, tmp_path / "end.png", 7000, tmp_path / "profile")
+    first, first_time_s = _screenshot(browser, page, tmp_path / "middle.png", 2000, tmp_path / "profile")
+    last, last_time_s = _screenshot(browser, page, tmp_path / "end.png", 7000, tmp_path / "profile")
+    # The readout follows the animation: simulation seconds = 60 per animation second, up to t_f = 300 s.
+    assert 0 < first_time_s < last_time_s <= 300.0, (first_time_s, last_time_s)
     for image in (first, last):
         assert image.shape == (600, 800, 3)
         assert image.std() > 10 and len(np.unique(image.reshape(-1, 3), axis=0)) > 200, "blank canvas"

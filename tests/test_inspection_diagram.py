@@ -286,3 +286,29 @@ def test_a_continuous_dip_counts_as_unsafe_only_where_between_samples_was_asked_
         and "45.0 m, inside r_min between samples despite 4" in asked.safety_failures()[0]
     )
     assert {s.word for s in PlanSource} == {"solved", "fallback", "recovery", "last_resort"}
+
+
+@pytest.mark.slow
+def test_a_sun_that_lights_only_plus_z_leaves_the_minus_z_corners_unseen_and_exits_5(tmp_path, capsys):
+    """sunlit.yaml with theta_0 = 90 deg, beta = 80 deg: n . s > cos 60 deg only for +z (sin 80 deg = 0.98), so
+    the -z corners are never lit (the +z ones need the agent 30 deg above them, which two minutes do not reach)."""
+    scenario = tmp_path / "high_sun.yaml"
+    text = (SCENARIOS / "sunlit.yaml").read_text()
+    scenario.write_text(text.replace("sun_initial_angle_deg: 0.0", "sun_initial_angle_deg: 90.0")
+                        .replace("sun_elevation_deg: 0.0", "sun_elevation_deg: 80.0"))  # fmt: skip
+    assert load_scenario(scenario).sensor.sun_elevation_deg == 80.0
+    out = tmp_path / "out"
+    code = inspection_diagram.main(["--scenario", str(scenario), "--duration", "120", "--output-dir", str(out)])
+    assert code == INSPECTION_MISSED_EXIT_CODE
+    captured = capsys.readouterr()
+    summary = json.loads((out / "summary.json").read_text())
+    never = summary["points_never_seen"]
+    assert {0, 2, 4, 6} <= set(never)  # the -z corners (z is the last, fastest index)
+    err = _stderr_after_progress_text(captured.err)
+    assert len(err) == 1 and err[0] == "inspection incomplete: " + "; ".join(summary["inspection_failures"])
+    assert err[0].startswith(f"inspection incomplete: {len(never)} of 8 points never seen (point")
+    assert "points never seen                           " + ", ".join(map(str, never)) in captured.out
+    # Every output written first, the figures too.
+    assert {"trajectory.csv", "summary.json", "points.csv", "geometry.png", "point_traces.png"} <= {
+        p.name for p in out.iterdir()
+    }

@@ -274,3 +274,23 @@ def test_a_position_that_is_not_finite_gives_weights_no_check_accepts():
     assert np.isnan(dut.visibility_weight([np.nan, 0.0, 0.0], 0.0, 0.05)).all()
     with pytest.raises(ValueError, match="undefined at the target's centre"):
         dut.visibility_weight([0.0, 0.0, 0.0], 0.0, 0.05)
+
+
+@pytest.mark.parametrize("points", ["corners", "face_points"])
+def test_visible_through_faces_is_per_face_and_its_or_is_visible(points):
+    gates = dict(self_occlusion=True, illumination=True, field_of_view=True, sun_exclusion=True)
+    sensor = SensorParams(sun_initial_angle_deg=30.0, sun_elevation_deg=20.0, **gates)
+    dut = table1_model(sensor, TargetParams(points=points, num_face_points=26, spin_rate_deg_s=0.3))
+    rng = np.random.default_rng(3)
+    mask = dut.target.face_mask
+    for _ in range(40):
+        direction = rng.normal(size=3)
+        position, time = 0.06 * direction / np.linalg.norm(direction), float(rng.uniform(0, 3000))
+        faces = dut.visible_through_faces(position, time)
+        np.testing.assert_array_equal(faces.any(axis=1), dut.visible(position, time))
+        assert not np.any(faces & ~mask)  # padding faces never
+        # A face passes iff its own self-occlusion and illumination margins do (and the point's camera gates).
+        margins = dut.margins(position, time)
+        camera = (margins["field_of_view"] > 0) & (margins["sun_exclusion"] > 0)
+        own = (margins["self_occlusion"] > 0) & (margins["illumination"] > 0) & mask & camera[:, None]
+        np.testing.assert_array_equal(faces, own)

@@ -147,6 +147,20 @@ class MeasurementModel:
             return np.ones(self.num_points, dtype=bool)
         return self.gates.combine(self.margins(position_km, time_s), lambda m: m > 0) > 0.5
 
+    def visible_through_faces(self, position_km, time_s: float) -> np.ndarray:
+        """Hard gates face by face: (a, F) booleans, point j visible through its own face f (the face gates
+        on f, and the field-of-view and exclusion gates; padding faces never).  :meth:`visible` is their OR."""
+        mask = self.target.face_mask
+        if not self.gated:
+            return mask.copy()
+        margins = self.margins(position_km, time_s)
+        faces = np.zeros(mask.shape, dtype=bool)
+        for f in range(mask.shape[1]):
+            # The gates of a target whose points keep face f alone: the OR over faces has one term.
+            alone = Gates(self.sensor, mask & (np.arange(mask.shape[1]) == f))
+            faces[:, f] = alone.combine(margins, lambda m: m > 0) > 0.5
+        return faces
+
     def visibility_weight(self, position_km, time_s: float, smoothing: float) -> np.ndarray:
         """The MPC's smooth gamma_j in [0, 1], (a,): each gate sig(m / delta), delta = ``smoothing``."""
         if not self.gated:

@@ -69,13 +69,20 @@ def _rotation_from_z(direction: np.ndarray) -> RotationMatrix:
     return RotationMatrix(np.column_stack([x, np.cross(z, x), z]))
 
 
-def _ellipsoid(block_km2: np.ndarray, scale: float) -> tuple[RotationMatrix, list[float]]:
-    """The 1-sigma ellipsoid of a 3x3 covariance block: its axes and semi-axes (m), magnified."""
+def _ellipsoid(block_km2: np.ndarray, scale: float, cap_km: float) -> tuple[RotationMatrix, list[float]]:
+    """The 1-sigma ellipsoid of a 3x3 covariance block: its axes and semi-axes (m), magnified, each at most cap_km."""
     eigenvalues, eigenvectors = np.linalg.eigh(0.5 * (block_km2 + block_km2.T))
     if np.linalg.det(eigenvectors) < 0:
         eigenvectors[:, 0] = -eigenvectors[:, 0]
-    semi_axes = scale * M_PER_KM * np.sqrt(np.maximum(eigenvalues, 0.0))
+    semi_axes = M_PER_KM * np.minimum(scale * np.sqrt(np.maximum(eigenvalues, 0.0)), cap_km)
     return RotationMatrix(eigenvectors), [float(s) for s in semi_axes]
+
+
+def ellipsoid_cap_km(geometry: SceneGeometry, params: AnimationParams) -> float:
+    """The longest semi-axis an ellipsoid is drawn with, km: half the distance between the two nearest points
+    as drawn (target_scale times their true distance), so that no two drawn ellipsoids overlap and the cube
+    shows between them.  (Table 1's prior, 1 km, drawn x10 would hide the whole scene at the start.)"""
+    return 0.5 * params.target_scale * geometry.nearest_point_distance_km
 
 
 def point_path(j: int) -> str:
@@ -111,8 +118,9 @@ def step_updates(
     points_m = _km_to_m(drawn_km(params, points_km))
     centres_m = _km_to_m(drawn_km(params, estimates_km))
     updates = [Update("/drake/target", "transform", RigidTransform(RotationMatrix(np.asarray(rotation)), [0, 0, 0]))]
+    cap = ellipsoid_cap_km(geometry, params)
     for j, block in enumerate(blocks):
-        axes, semi_axes = _ellipsoid(block, params.ellipsoid_scale)
+        axes, semi_axes = _ellipsoid(block, params.ellipsoid_scale, cap)
         updates += [
             Update(point_path(j), "transform", RigidTransform(points_m[j])),
             Update(f"{point_path(j)}/<object>", "color", colors[j].tolist()),
@@ -199,6 +207,7 @@ def legend_lines(
 ) -> list[str]:
     """What the page says about its units, scales and colours."""
     low, high = geometry.trace_range_km2
+    cap_m = M_PER_KM * ellipsoid_cap_km(geometry, params)
     target = "true size" if params.target_scale == 1 else f"drawn x{params.target_scale:g} about its centre"
     return [
         "Meshcat world in metres; axes = target LVLH: x radial (red), y along-track (green), z cross-track (blue).",
@@ -207,7 +216,8 @@ def legend_lines(
         f"Target: {M_PER_KM * geometry.cube_side_length_km:g} m cube, orange, {target}.",
         f"Points of interest (markers at the true points): colour = tr P_j on a log scale (viridis), {low:.2g} km^2 "
         f"(purple) to {high:.2g} km^2 (yellow), clamped outside; 1-sigma ellipsoids about the estimates, "
-        f"magnified x{params.ellipsoid_scale:g}.",
+        f"magnified x{params.ellipsoid_scale:g}, each semi-axis at most {cap_m:.3g} m "
+        "(half the distance between the nearest points: larger ones are drawn at that size, so the cube shows).",
         f"Agent: white sphere (marker, radius {M_PER_KM * params.agent_radius_km:g} m); past path cyan; "
         "planned horizon made at the current step magenta.",
         f"Keep-out sphere r_min = {M_PER_KM * geometry.min_distance_km:g} m (red); terminal-distance sphere "
@@ -322,6 +332,30 @@ _LEGEND_STYLE = (
 )
 
 
+#: The page's simulation-time readout: animation time (s) x time_scale (frame k is at k / fps x time_scale s of
+#: simulation, see _frame), read from Meshcat's animator at every browser frame.
+_TIME_READOUT = """<div id="drake-inspect-time" style="{style}">simulation time t = {start:.0f} s of {end:.0f} s</div>
+<script>
+(function () {{
+  var readout = document.getElementById("drake-inspect-time");
+  function show() {{
+    var animator = (typeof viewer !== "undefined") ? viewer.animator : null;
+    if (animator) {{
+      var t = Math.min({scale!r} * animator.time, {end!r});
+      readout.textContent = "simulation time t = " + t.toFixed(0) + " s of {end:.0f} s";
+    }}
+    window.requestAnimationFrame(show);
+  }}
+  window.requestAnimationFrame(show);
+}})();
+</script>
+"""
+_TIME_STYLE = (
+    "position:fixed;left:8px;bottom:8px;padding:6px 9px;background:rgba(0,0,0,0.6);color:#fff;"
+    "font:bold 14px/1.3 monospace;border-radius:4px;pointer-events:none"
+)
+
+
 def legend_html(scene: InspectionScene, params: AnimationParams) -> str:
     geometry = scene.geometry
     stops = ",".join(
@@ -334,7 +368,9 @@ def legend_html(scene: InspectionScene, params: AnimationParams) -> str:
         f'background:linear-gradient(to right,{stops})"></span> {high:.2g} km^2 (tr P_j, log)</div>'
     )
     lines = "".join(f"<div>{html.escape(line)}</div>" for line in scene_legend_lines(scene, params))
-    return f'<div id="drake-inspect-legend" style="{_LEGEND_STYLE}">{lines}{bar}</div>\n'
+    start, end = float(scene.times_s[0]), float(scene.end_time_s)
+    clock = _TIME_READOUT.format(style=_TIME_STYLE, start=start, end=end, scale=float(params.time_scale))
+    return f'<div id="drake-inspect-legend" style="{_LEGEND_STYLE}">{lines}{bar}</div>\n{clock}'
 
 
 def animation_html(

@@ -85,6 +85,15 @@ class SceneGeometry:
         require_positive("trace_range_km2[0]", low)
         require_less("trace_range_km2[0]", low, "trace_range_km2[1]", high)
 
+    @property
+    def nearest_point_distance_km(self) -> float:
+        """The distance between the two nearest points of interest, km (the cube's side for a single point)."""
+        points = np.asarray(self.points_km, dtype=float)
+        if len(points) < 2:
+            return self.cube_side_length_km
+        distances = np.linalg.norm(points[:, None] - points[None], axis=-1)
+        return float(distances[~np.eye(len(points), dtype=bool)].min())
+
     def trace_rgba(self, traces_km2: np.ndarray, alpha: float = 1.0) -> np.ndarray:
         """(a,) per-point traces, km^2 -> (a, 4) colours on the log scale (clamped at its ends)."""
         low, high = np.log10(self.trace_range_km2)
