@@ -298,8 +298,8 @@ def test_a_sun_that_lights_only_plus_z_leaves_the_minus_z_corners_unseen_and_exi
                         .replace("sun_elevation_deg: 0.0", "sun_elevation_deg: 80.0"))  # fmt: skip
     assert load_scenario(scenario).sensor.sun_elevation_deg == 80.0
     out = tmp_path / "out"
-    code = inspection_diagram.main(["--scenario", str(scenario), "--duration", "120", "--output-dir", str(out)])
-    assert code == INSPECTION_MISSED_EXIT_CODE
+    argv = ["--scenario", str(scenario), "--duration", "120", "--no-plots", "--output-dir", str(out)]
+    assert inspection_diagram.main(argv) == INSPECTION_MISSED_EXIT_CODE
     captured = capsys.readouterr()
     summary = json.loads((out / "summary.json").read_text())
     never = summary["points_never_seen"]
@@ -308,7 +308,4 @@ def test_a_sun_that_lights_only_plus_z_leaves_the_minus_z_corners_unseen_and_exi
     assert len(err) == 1 and err[0] == "inspection incomplete: " + "; ".join(summary["inspection_failures"])
     assert err[0].startswith(f"inspection incomplete: {len(never)} of 8 points never seen (point")
     assert "points never seen                           " + ", ".join(map(str, never)) in captured.out
-    # Every output written first, the figures too.
-    assert {"trajectory.csv", "summary.json", "points.csv", "geometry.png", "point_traces.png"} <= {
-        p.name for p in out.iterdir()
-    }
+    assert {p.name for p in out.iterdir()} == {"trajectory.csv", "summary.json", "points.csv"}  # written first
