@@ -11,8 +11,8 @@ SIGINT handler, :class:`Terminated` for the sims' SIGTERM handler.  The delay is
 (its solves).  A second signal of the same kind while one is held ends the process at once, by that
 signal (the default action), as a user who insists expects.
 
-Only a signal whose handler raises is held back (one that ignores it or ends the process keeps doing
-so), and only in the main thread, where Python runs signal handlers.
+Only a signal with a Python handler is held back (one ignored or left to its default action stays so),
+and only in the main thread, where Python runs signal handlers.
 """
 
 from __future__ import annotations
@@ -64,13 +64,13 @@ def deferred_interrupts() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = {}
+    previous, holders = {}, {}
     if _depth == 0:
         for signum in SIGNALS:
             handler = signal.getsignal(signum)
             if callable(handler):
-                previous[signum] = handler
-                signal.signal(signum, _holder(handler))
+                previous[signum], holders[signum] = handler, _holder(handler)
+                signal.signal(signum, holders[signum])
     _depth += 1
     try:
         yield
@@ -78,7 +78,9 @@ def deferred_interrupts() -> Iterator[None]:
         _depth -= 1
         if _depth == 0:
             for signum, handler in previous.items():
-                signal.signal(signum, handler)
+                # Unless the held handler, run meanwhile, chose another (the sims' SIGTERM one: the default).
+                if signal.getsignal(signum) is holders[signum]:
+                    signal.signal(signum, handler)
             # Also over an exception leaving the block: the interrupt is what the user asked for.
             raise_pending_interrupt()
 

@@ -138,3 +138,21 @@ def test_summary_json_is_strict_json(tmp_path):
         raise ValueError(f"not strict JSON: {constant}")
 
     assert json.loads(text, parse_constant=refuse) == {"nan": None, "inf": [None, 1.5], "nested": {"x": -0.0}}
+
+
+def test_a_handler_run_at_the_safe_point_keeps_the_disposition_it_chose():
+    """The sims' SIGTERM handler sets the default action when it runs (a second SIGTERM kills at once)."""
+
+    def terminate_once(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        raise Terminated(signum)
+
+    before = signal.signal(signal.SIGTERM, terminate_once)
+    try:
+        with pytest.raises(Terminated):
+            with deferred_interrupts():
+                os.kill(os.getpid(), signal.SIGTERM)
+                raise_pending_interrupt()
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    finally:
+        signal.signal(signal.SIGTERM, before)

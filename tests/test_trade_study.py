@@ -1,5 +1,6 @@
 """The propellant trade study (drake_inspect/studies/trade_study.py, sims/trade_study.py) and docs/propellant.md."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -19,6 +20,8 @@ from drake_inspect.studies.trade_study import (
     weight_grid,
     weighted_scenario,
 )
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
 def _refuse_constant(constant):
@@ -91,3 +94,17 @@ def test_the_study_writes_rows_summary_doc_and_figure_and_resumes(tmp_path, caps
     more = run_trade_study(scenario, weight_grid([1, 1000, 1e6], [10]), tmp_path, workers=1, resume=True)
     assert [TRADE_TABLE.to_csv(row) for row in more.rows[:2]] == [TRADE_TABLE.to_csv(row) for row in rows]
     assert more.rows[2].control_weight_per_kN2 == 1e6 and not (tmp_path / "propellant_pareto.png").exists()
+
+
+def test_docs_propellant_md_is_its_studys_rendering():
+    """docs/propellant.md is propellant_markdown of the study run it keeps beside it: no number typed by hand."""
+    rows = read_rows(DOCS / "propellant_trade.csv", TRADE_TABLE)
+    summary = json.loads((DOCS / "propellant_summary.json").read_text(), parse_constant=_refuse_constant)
+    assert (DOCS / "propellant.md").read_text() == propellant_markdown(rows, summary)
+    assert summary["pareto_front"] == [list(row.weights) for row in pareto_front(rows)]
+    assert summary["scenario_name"] == "camera.yaml" and summary["duration_orbits"] == 1.0
+    assert summary["shipped_in_grid"] and (DOCS / "propellant_pareto.png").is_file()
+    # The runs are of camera.yaml as shipped, but for the two weights; one orbit of 93 steps each.
+    camera = Path(trade_sim.__file__).parent / "scenarios" / "camera.yaml"
+    assert summary["scenario"] == dataclasses.asdict(trade_sim.load_scenario(camera))
+    assert {row.steps for row in rows} == {93}

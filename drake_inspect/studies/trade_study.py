@@ -284,20 +284,27 @@ def propellant_markdown(rows: list[TradeRow], summary: dict) -> str:
             f"({row.max_final_point_trace_km2 / base.max_final_point_trace_km2:.3g} times the shipped trace; sigma "
             f"{_sigma_m(row.max_final_point_trace_km2):.2g} m){_outcome_note(row)}."
         )
-    better = [
-        row
-        for row in rows
-        if row.weights in front
-        and row.delta_v_per_orbit_m_s <= base.delta_v_per_orbit_m_s
-        and row.max_final_point_trace_km2 <= base.max_final_point_trace_km2
-        and row.weights != base.weights
-    ]
-    for row in better:
-        lines.append(
-            f"* R = {row.control_weight_per_kN2:g}, S = {row.covariance_weight_per_km2:g} does better on both: "
-            f"{row.delta_v_per_orbit_m_s:.1f} m/s per orbit for {row.max_final_point_trace_km2:.3g} km^2 "
-            "(the shipped weights are not on the Pareto front)."
-        )
+    done = [row for row in cheaper if not row.inspection_missed]
+    if done:
+        cheapest = min(done, key=lambda row: row.delta_v_per_orbit_m_s)
+        lines += [
+            "",
+            f"So the cheapest run here that completes the inspection (exit 0) is R = "
+            f"{cheapest.control_weight_per_kN2:g}, at {cheapest.delta_v_per_orbit_m_s:.1f} m/s per orbit: the shipped "
+            f"weights' further {base.delta_v_per_orbit_m_s - cheapest.delta_v_per_orbit_m_s:.1f} m/s per orbit buy a "
+            f"final largest per-point trace {cheapest.max_final_point_trace_km2 / base.max_final_point_trace_km2:.3g} "
+            f"times smaller (sigma {_sigma_m(base.max_final_point_trace_km2):.2g} m against "
+            f"{_sigma_m(cheapest.max_final_point_trace_km2):.2g} m per axis).",
+        ]
+    beaten = [row for row in rows if not row.unsafe and row.weights not in front]
+    if beaten:
+        names = ", ".join(f"R = {row.control_weight_per_kN2:g}" for row in beaten)
+        lines += [
+            "",
+            f"Off the front: {names}, each beaten on both counts by another weight. The trace is one instant's (the "
+            "last step's), which depends on when each point was last measured, and the closed loop is not monotonic "
+            "in R: read neighbouring weights as a band, not a ranking.",
+        ]
     return "\n".join(lines) + "\n"
 
 
