@@ -131,7 +131,7 @@ def plot_geometry(run, path: Path) -> np.ndarray:
             corner[others[0]], corner[others[1]] = a * half, b * half
             corners.append(corner)
         ax.add_collection3d(Poly3DCollection([corners], facecolor=cmap(fraction), edgecolor="k", alpha=0.8))
-        ax.text(*(1.25 * normal * half), f"{name} {fraction:.2f}", fontsize=7, ha="center")
+        ax.text(*(2.2 * normal * half), f"{name} {fraction:.2f}", fontsize=7, ha="center")
     if run.sun_directions is not None:
         sun = run.sun_directions[0] * limit
         ax.quiver(0, 0, 0, *sun, color="orange", lw=2, label="sun at t_0")

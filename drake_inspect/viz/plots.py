@@ -174,7 +174,10 @@ def plot_covariance_ellipsoids(run, path: Path, num_snapshots: int = 4) -> list[
         ax.set(xlim=(-extent, extent), ylim=(-extent, extent), zlim=(-extent, extent))
         ax.set_box_aspect((1, 1, 1))
         unmeasured = int(np.sum(~measured))
-        note = f"\n{unmeasured} not yet measured (x, prior not drawn)" if measured.any() and unmeasured else ""
+        if not measured.any():
+            note = "\nno point measured yet: the prior"
+        else:
+            note = f"\n{unmeasured} not yet measured (x, prior not drawn)" if unmeasured else ""
         ax.set_title(f"t = {panel['time_s']:.0f} s{note}", fontsize=9)
         ax.set_xlabel("x [km]", fontsize=8)
         ax.set_ylabel("y [km]", fontsize=8)
