@@ -317,3 +317,20 @@ def test_worker_state_is_built_once_per_thread_and_never_shared_between_threads(
     thread.join()
     assert elsewhere[0] is elsewhere[1]
     assert elsewhere[0] is not here and elsewhere[0] == here
+
+
+def test_files_derived_from_the_rows_go_when_new_rows_replace_them_and_not_before(tmp_path):
+    sweep = dataclasses.replace(toy_sweep(), derived=("summary.json", "figure.png"))
+    csv_path = tmp_path / "rows.csv"
+    run_sweep(sweep, range(3), csv_path, workers=1)
+    for name in sweep.derived:
+        (tmp_path / name).write_text("of the three rows")
+    # An error before the first new row leaves the rows and what was derived from them.
+    failing = dataclasses.replace(toy_sweep(fail_on=3), derived=sweep.derived)
+    with pytest.raises(ArithmeticError, match="task 3 failed"):
+        run_sweep(failing, range(4), csv_path, workers=1, resume=True)
+    assert (tmp_path / "summary.json").read_text() == "of the three rows"
+    # New rows replace the CSV: the summary of the old ones goes with them.
+    run_sweep(sweep, range(4), csv_path, workers=1, resume=True)
+    assert not (tmp_path / "summary.json").exists() and not (tmp_path / "figure.png").exists()
+    assert len(read_rows(csv_path, TOY_TABLE)) == 4
