@@ -47,26 +47,27 @@ def closed_loop_header(title: str) -> list[str]:
     return ["", header, "-" * len(header)]
 
 
-def closed_loop_line(name: str, r: ClosedLoopTiming) -> str:
+def closed_loop_lines(name: str, r: ClosedLoopTiming) -> list[str]:
+    """One row of a closed-loop table, and a line naming its safety failures if it had any."""
     plans = ", ".join(f"{word} {count}" for word, count in r.plan_source_counts.items() if count)
-    return (
+    row = (
         f"{name:<28}{r.solve.median_ms:>10.1f}{r.solve.p90_ms:>10.1f}{r.solve.max_ms:>10.1f}"
         f"{r.solve.median_iterations:>6.0f}  {r.converged_share:>6.0%} of {r.solve.steps:<4} "
         f"{r.samples_inside_r_min:<12}  {plans}"
     )
+    return [row] + [f"  UNSAFE: {failure}" for failure in r.safety_failures]
 
 
 def scenario_lines(timing: ScenarioTiming) -> list[str]:
     lines = [f"scenario {timing.path}: {timing.steps} steps, {timing.duration_s:g} s"]
     lines += closed_loop_header("closed loop")
     for solver, r in timing.loops.items():
-        lines.append(closed_loop_line(f"project {solver}", r))
+        lines += closed_loop_lines(f"project {solver}", r)
     for solver, r in timing.loops.items():
         lines.append(
             f"{solver}: wall {r.closed_loop_wall_s:.2f} s (build {1e3 * r.build_s:.0f} ms before), "
             f"status {r.status_counts}, min distance samples / continuous {1e3 * r.min_distance_at_samples_km:.2f} / "
             f"{1e3 * r.min_distance_continuous_km:.2f} m"
-            + (f"; UNSAFE: {'; '.join(r.safety_failures)}" if r.safety_failures else "")
         )
     return lines
 
@@ -75,7 +76,7 @@ def geometry_lines(geometry: GeometrySection) -> list[str]:
     lines = closed_loop_header("geometry closed loop")
     for name, scenario in geometry.scenarios.items():
         for solver, r in scenario.project.items():
-            lines.append(closed_loop_line(f"{name} project {solver}", r))
+            lines += closed_loop_lines(f"{name} project {solver}", r)
     for name, scenario in geometry.scenarios.items():
         literal = scenario.literal
         lines.append(
