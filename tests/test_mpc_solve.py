@@ -12,6 +12,7 @@ import io
 import json
 import math
 import operator
+import re
 from contextlib import redirect_stdout
 
 import mpc_solve
@@ -361,3 +362,14 @@ def test_a_budget_that_cannot_measure_names_its_field():
 def test_spread_steps_take_the_middle_of_equal_parts():
     assert spread_steps(2, 93) == [23, 69]
     assert spread_steps(5, 3) == [0, 1, 2]
+
+
+def test_the_docs_list_every_target_as_the_table_says():
+    text = (mpc_solve.SCENARIOS.parents[1] / "docs" / "benchmark.md").read_text()
+    table = re.search(r"<!-- targets-table -->\n(.*?)<!-- /targets-table -->", text, re.S)
+    assert table is not None, "docs/benchmark.md lost its targets table"
+    rows = [
+        [cell.strip().strip("`") for cell in line.strip("|").split("|")] for line in table.group(1).splitlines()[2:]
+    ]
+    listed = [(name, field, holds.split()[0], float(holds.split()[1]), meaning) for name, field, holds, meaning in rows]
+    assert listed == [(t.name, t.field, t.comparison, t.threshold, t.meaning) for t in TARGETS]
