@@ -11,8 +11,10 @@ features; "geometry", camera.yaml and sunlit.yaml.  --quick runs every part on t
 measure it (the tests' budget).  --scenario FILE times the closed loop of any scenario file instead, with
 every registered solver (or --solver's): solve time median / p90 / max, iterations, status counts and the
 plans followed.  Writes bench.json into the output directory and prints a table.
-Exit codes: 0 done (a missed target is reported in the table and bench.json, not as a failure of the run);
-2 bad input (one line on stderr); 130 / 143 interrupted.
+Exit codes: 0 done: the benchmark measured what it was asked (a missed target, or a timed run that was
+unsafe or missed the inspection, is reported in the table and bench.json; sims/inspection_diagram.py is
+the one whose exit code judges a run); 2 bad input (one line on stderr; nothing created on disk);
+130 / 143 interrupted.
 """
 
 from __future__ import annotations
@@ -72,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
         solvers = SOLVERS if args.solver is None else (args.solver,)
         with CountProgress("closed-loop steps") as progress:
             report = run_scenario_timing(scenario, solvers, str(args.scenario), progress)
+    args.output_dir.mkdir(parents=True, exist_ok=True)  # the input was valid: now something goes on disk
     path = write_bench_json(report, args.output_dir)
     print("\n".join(report_lines(report)))
     print(f"wrote {path} ({report.benchmark_wall_s:.0f} s)")

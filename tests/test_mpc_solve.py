@@ -325,7 +325,10 @@ def test_scenario_times_the_closed_loop_of_a_scenario_file(tmp_path):
         assert loop.solve.steps == 3 == sum(loop.status_counts.values()) == sum(loop.plan_source_counts.values())
         assert loop.converged_share == loop.status_counts[SolverStatus.CONVERGED.name] / 3
         assert loop.solve.median_ms <= loop.solve.p90_ms <= loop.solve.max_ms
-        assert loop.safety_failures == []
+        # A short run may be unsafe or miss the inspection: the benchmark still measured it (exit 0), and
+        # the table says so under the loop's row.
+        for failure in loop.safety_failures + loop.inspection_failures:
+            assert failure in printed.getvalue()
     for solver in REGISTERED_SOLVERS:
         assert any(line.startswith(f"project {solver}") for line in printed.getvalue().splitlines())
     with redirect_stdout(io.StringIO()):
@@ -345,9 +348,11 @@ def test_scenario_times_the_closed_loop_of_a_scenario_file(tmp_path):
     ],
 )
 def test_the_command_line_refuses_bad_input_with_one_line(argv, message, tmp_path, capsys):
-    assert mpc_solve.main([*argv, "--output-dir", str(tmp_path)]) == 2
+    output_dir = tmp_path / "bench"
+    assert mpc_solve.main([*argv, "--output-dir", str(output_dir)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+    assert not output_dir.exists()  # nothing on disk before the input is valid
 
 
 def test_a_budget_that_cannot_measure_names_its_field():

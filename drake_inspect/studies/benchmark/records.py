@@ -90,6 +90,7 @@ class ClosedLoopTiming:
     min_distance_continuous_km: float  # between samples too (the ZOH trajectory at 1 s)
     points_never_seen: list[int]
     safety_failures: list[str]  # ClosedLoopRun.safety_failures: empty for a safe run
+    inspection_failures: list[str]  # ClosedLoopRun.inspection_failures: empty where the inspection was done
     closed_loop_wall_s: float  # simulating [0, t_f]
     build_s: float  # building the diagram and the Simulator, before the clock starts
 
@@ -106,8 +107,9 @@ class ClosedLoopTiming:
             samples_inside_r_min=run.samples_inside_r_min,
             min_distance_at_samples_km=summary["min_distance_at_samples_km"],
             min_distance_continuous_km=summary["min_distance_continuous_km"],
-            points_never_seen=summary["points_never_seen"],
+            points_never_seen=run.points_never_seen,
             safety_failures=run.safety_failures(),
+            inspection_failures=run.inspection_failures(),
             closed_loop_wall_s=run.wall_time_s,
             build_s=run.build_time_s,
         )

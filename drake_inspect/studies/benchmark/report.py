@@ -48,14 +48,17 @@ def closed_loop_header(title: str) -> list[str]:
 
 
 def closed_loop_lines(name: str, r: ClosedLoopTiming) -> list[str]:
-    """One row of a closed-loop table, and a line naming its safety failures if it had any."""
+    """One row of a closed-loop table, and a line for each way the run was unsafe or missed the inspection."""
     plans = ", ".join(f"{word} {count}" for word, count in r.plan_source_counts.items() if count)
     row = (
         f"{name:<28}{r.solve.median_ms:>10.1f}{r.solve.p90_ms:>10.1f}{r.solve.max_ms:>10.1f}"
         f"{r.solve.median_iterations:>6.0f}  {r.converged_share:>6.0%} of {r.solve.steps:<4} "
         f"{r.samples_inside_r_min:<12}  {plans}"
     )
-    return [row] + [f"  UNSAFE: {failure}" for failure in r.safety_failures]
+    failures = [f"  UNSAFE: {f}" for f in r.safety_failures] + [
+        f"  INSPECTION MISSED: {f}" for f in r.inspection_failures
+    ]
+    return [row, *failures]
 
 
 def scenario_lines(timing: ScenarioTiming) -> list[str]:
