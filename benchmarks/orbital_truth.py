@@ -18,36 +18,36 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.analysis import Simulator
 
-from drake_inspect.dynamics.hcw import HcwPlantParams, clohessy_wiltshire_stm, natural_motion_circumnavigation
-from drake_inspect.dynamics.orbit import OrbitParams
-from drake_inspect.systems.orbital_plant import INTEGRATOR_ACCURACY, INTEGRATOR_SCHEME, OrbitalPlant
+from drake_inspect.dynamics.hcw import clohessy_wiltshire_stm, natural_motion_circumnavigation
+from drake_inspect.dynamics.params import PlantParams
+from drake_inspect.systems.integrator import INTEGRATOR_ACCURACY, INTEGRATOR_SCHEME, configure_integrator
+from drake_inspect.systems.orbital_plant import OrbitalPlant
 
 #: The cases: name, the orbit's changes from the paper's.
 CASES = (
-    ("two_body", {"gravity_model": "two_body"}),
-    ("j2", {"gravity_model": "j2"}),
-    ("two_body_e0.01", {"gravity_model": "two_body", "eccentricity": 0.01}),
-    ("j2_e0.01", {"gravity_model": "j2", "eccentricity": 0.01}),
+    ("two_body", {"model": "two_body"}),
+    ("j2", {"model": "j2"}),
+    ("two_body_e0.01", {"model": "two_body", "eccentricity": 0.01}),
+    ("j2_e0.01", {"model": "j2", "eccentricity": 0.01}),
 )
 
 
-def departure_per_orbit(orbit: OrbitParams, semi_minor_axis_km: float, orbits: int, sample_s: float = 60.0) -> dict:
+def departure_per_orbit(orbit: PlantParams, semi_minor_axis_km: float, orbits: int, sample_s: float = 60.0) -> dict:
     """The natural motion from the HCW NMC of semi-minor axis b under ``orbit``, against HCW's prediction.
 
     Per orbit k: the departure x(kT) - x(0) (HCW closes the NMC) and the largest |x(t) - Phi(t) x(0)|
     over the orbit, sampled every ``sample_s``.  Positions in km; the run's wall time in s.
     """
-    plant = HcwPlantParams()
-    n, period = plant.mean_motion_rad_s, plant.orbital_period_s
+    # HCW about the circular orbit of radius a (the MPC's model whatever the truth).
+    n, period = orbit.mean_motion_rad_s, orbit.orbital_period_s
     x0 = natural_motion_circumnavigation(semi_minor_axis_km, 0.0, n)
-    dut = OrbitalPlant(orbit, plant.gravitational_parameter_km3_s2, plant.agent_mass_kg, x0)
+    dut = OrbitalPlant(orbit, x0)
     simulator = Simulator(dut)
     context = simulator.get_mutable_context()
     dut.get_thrust_input_port().FixValue(context, np.zeros(3))
-    ResetIntegratorFromFlags(simulator, INTEGRATOR_SCHEME, sample_s)
-    simulator.get_mutable_integrator().set_target_accuracy(INTEGRATOR_ACCURACY)
+    configure_integrator(simulator, sample_s)
     samples = round(period / sample_s)
     departures, largest = [], []
     start = time.perf_counter()
@@ -83,7 +83,7 @@ def main(argv=None) -> None:
         f" {'max dev last orbit m':>21} {'wall s':>7}"
     )
     for name, changes in CASES:
-        orbit = dataclasses.replace(OrbitParams(), **changes)
+        orbit = dataclasses.replace(PlantParams(), **changes)
         for b in args.semi_minor_axis_km:
             run = departure_per_orbit(orbit, b, args.orbits)
             results["cases"][f"{name}/b={b}"] = {"orbit": dataclasses.asdict(orbit), "semi_minor_axis_km": b, **run}

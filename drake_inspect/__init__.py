@@ -4,11 +4,11 @@ Every public name is importable from here (``from drake_inspect import AddInspec
 load on first use, so ``import drake_inspect.scenario`` (reading a scenario file) does not import the
 MPC program, the solvers or the viewers.  Where each name lives shows the architecture:
 
-* ``dynamics``: HCW matrices and the one ZOH propagator;
+* ``dynamics``: HCW matrices, the one ZOH propagator, the plant section, the orbit kernels and ephemeris;
 * ``sensing``: the target, the noise models, the gates, the MeasurementModel;
 * ``estimation``: the Kalman kernels;
 * ``mpc``: parameters, the program, the independent check, the safety policy, the solvers, the literal;
-* ``systems``: the Drake systems (plant, sensor, estimator, faults, controller);
+* ``systems``: the Drake systems (the HCW and orbital plants, sensor, estimator, faults, controller);
 * ``sim``: the diagram, its simulation and outputs;
 * ``studies``: sweeps, the feasibility mesh, the Monte Carlo;
 * ``viz``: figures and the Meshcat animation.
@@ -45,16 +45,20 @@ _EXPORTS = {
     "MpcSolution": "drake_inspect.mpc.solution",
     "NOISE_MODELS": "drake_inspect.sensing.noise",
     "NavigationError": "drake_inspect.systems.faults",
+    "OrbitalPlant": "drake_inspect.systems.orbital_plant",
     "PlanSource": "drake_inspect.mpc.safety",
+    "PlantParams": "drake_inspect.dynamics.params",
     "SafetyRows": "drake_inspect.mpc.keep_out",
     "Scenario": "drake_inspect.scenario",
     "SceneGeometry": "drake_inspect.viz.scene",
     "SensorParams": "drake_inspect.sensing.params",
     "SolverStatus": "drake_inspect.mpc.solution",
     "Target": "drake_inspect.sensing.target",
+    "TargetEphemeris": "drake_inspect.dynamics.ephemeris",
     "TargetParams": "drake_inspect.sensing.target",
     "TargetPointSensor": "drake_inspect.systems.target_sensor",
     "clohessy_wiltshire_stm": "drake_inspect.dynamics.hcw",
+    "configure_integrator": "drake_inspect.systems.integrator",
     "covariance_channels": "drake_inspect.mpc.channels",
     "cube_corner_points": "drake_inspect.sensing.target",
     "cube_face_points": "drake_inspect.sensing.target",
@@ -88,6 +92,7 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # for type checkers and IDEs: the same names, eagerly
     from drake_inspect.dispersion import DispersionParams
+    from drake_inspect.dynamics.ephemeris import TargetEphemeris
     from drake_inspect.dynamics.hcw import (
         HcwPlantParams,
         clohessy_wiltshire_stm,
@@ -95,6 +100,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, eagerly
         hcw_continuous_matrices,
         natural_motion_circumnavigation,
     )
+    from drake_inspect.dynamics.params import PlantParams
     from drake_inspect.estimation.params import EstimatorParams
     from drake_inspect.mpc.channels import covariance_channels
     from drake_inspect.mpc.check import ConstraintCheck
@@ -116,7 +122,9 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, eagerly
     from drake_inspect.systems.covariance_estimator import CovarianceEstimator
     from drake_inspect.systems.faults import FaultParams, NavigationError
     from drake_inspect.systems.hcw_plant import HcwPlant, HcwPlant_
+    from drake_inspect.systems.integrator import configure_integrator
     from drake_inspect.systems.mpc_controller import InspectionMpcController
+    from drake_inspect.systems.orbital_plant import OrbitalPlant
     from drake_inspect.systems.target_sensor import TargetPointSensor
     from drake_inspect.viz.animation import record_animation, write_animation_html
     from drake_inspect.viz.meshcat_live import LiveInspectionScene

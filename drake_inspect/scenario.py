@@ -9,7 +9,8 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from drake_inspect.dispersion import DispersionParams
-from drake_inspect.dynamics.hcw import HcwPlantParams, natural_motion_circumnavigation
+from drake_inspect.dynamics.hcw import natural_motion_circumnavigation
+from drake_inspect.dynamics.params import PlantParams
 from drake_inspect.estimation.params import EstimatorParams
 from drake_inspect.mpc.params import MpcParams
 from drake_inspect.sensing.params import SensorParams
@@ -31,7 +32,7 @@ def circumradius_km(side_length_km: float) -> float:
 
 def _table1_initial_state() -> list[float]:
     # Table 1's x(t_0) is the NMC with b = 0.5 km, phi = 0 at the unrounded n.
-    return natural_motion_circumnavigation(0.5, 0.0, HcwPlantParams().mean_motion_rad_s).tolist()
+    return natural_motion_circumnavigation(0.5, 0.0, PlantParams().mean_motion_rad_s).tolist()
 
 
 @dataclasses.dataclass
@@ -42,9 +43,11 @@ class Scenario:
     time_step_s: float = 60.0
     # t_f, in orbital periods T of the target (Table 1: one period).
     duration_orbits: float = 1.0
-    # x(t_0), km and km/s: [r_x, r_y, r_z, v_x, v_y, v_z] in LVLH.
+    # x(t_0), km and km/s: [r_x, r_y, r_z, v_x, v_y, v_z] in LVLH (the target's true LVLH frame under an
+    # orbital truth).
     initial_state: list[float] = dataclasses.field(default_factory=_table1_initial_state)
-    plant: HcwPlantParams = dataclasses.field(default_factory=HcwPlantParams)
+    # The truth plant (hcw, two_body, j2), the target's orbit and the agent's mass.
+    plant: PlantParams = dataclasses.field(default_factory=PlantParams)
     sensor: SensorParams = dataclasses.field(default_factory=SensorParams)
     # The target's points of interest and its spin.
     target: TargetParams = dataclasses.field(default_factory=TargetParams)

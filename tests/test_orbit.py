@@ -1,3 +1,4 @@
+import dataclasses
 import math
 from decimal import Decimal, getcontext
 
@@ -6,12 +7,10 @@ import orbit_reference as ref
 import pytest
 from support import table1_model
 
-from drake_inspect.dynamics.hcw import HcwPlantParams
+from drake_inspect.dynamics.ephemeris import TargetEphemeris
 from drake_inspect.dynamics.orbit import (
     EARTH_J2,
     EARTH_RADIUS_KM,
-    OrbitParams,
-    TargetEphemeris,
     differential_gravity,
     gravity_acceleration,
     inertial_sun_direction,
@@ -21,11 +20,13 @@ from drake_inspect.dynamics.orbit import (
     offset_from_relative,
     relative_from_offset,
 )
+from drake_inspect.dynamics.params import PlantParams
 from drake_inspect.sensing.params import SensorParams
 
-MU = HcwPlantParams().gravitational_parameter_km3_s2
+MU = PlantParams().gravitational_parameter_km3_s2
 #: An orbit with every element away from its special value, so that no term vanishes by symmetry.
-GENERAL_ORBIT = OrbitParams(
+GENERAL_ORBIT = PlantParams(
+    model="j2",
     semi_major_axis_km=7000.0,
     eccentricity=0.05,
     inclination_deg=51.6,
@@ -35,39 +36,12 @@ GENERAL_ORBIT = OrbitParams(
 )
 
 
-def test_constants_and_paper_orbit():
+def test_constants():
     assert EARTH_RADIUS_KM == 6378.137 and EARTH_J2 == 1.08262668e-3
-    dut = OrbitParams()
-    dut.validate()
-    assert (dut.semi_major_axis_km, dut.eccentricity, dut.inclination_deg) == (6778.0, 0.0, 51.6)
-    # The circular orbit's period is the HCW plant's.
-    np.testing.assert_allclose(dut.period_s(MU), HcwPlantParams().orbital_period_s, rtol=1e-15)
-
-
-@pytest.mark.parametrize(
-    "field, value, rule",
-    [
-        ("semi_major_axis_km", 0.0, "> 0"),
-        ("semi_major_axis_km", 6000.0, "perigee"),
-        ("eccentricity", -0.1, r"\[0, 1\)"),
-        ("eccentricity", 1.0, r"\[0, 1\)"),
-        ("eccentricity", 0.06, "perigee"),  # a (1 - e) = 6371 km < R_E
-        ("inclination_deg", 181.0, r"\[0, 180\]"),
-        ("raan_deg", math.nan, "finite"),
-        ("argument_of_perigee_deg", math.inf, "finite"),
-        ("true_anomaly_deg", "10", "number"),
-        ("gravity_model", "j4", "one of"),
-    ],
-)
-def test_validate_names_the_field_and_rule(field, value, rule):
-    dut = OrbitParams(**{field: value})
-    with pytest.raises(ValueError, match=rule) as error:
-        dut.validate("orbit")
-    assert str(error.value).startswith("orbit.") and f"orbit.{field}" in str(error.value)
 
 
 def test_keplerian_elements_place_the_orbit():
-    dut = keplerian_to_inertial(GENERAL_ORBIT, MU)
+    dut = keplerian_to_inertial(GENERAL_ORBIT)
     R, V = dut[:3], dut[3:]
     a, e = GENERAL_ORBIT.semi_major_axis_km, GENERAL_ORBIT.eccentricity
     i, Om, w, nu = np.deg2rad([51.6, 40.0, 70.0, 10.0])
@@ -99,7 +73,7 @@ def test_gravity_is_the_gradient_of_the_j2_potential():
         rn = np.sqrt(r @ r)
         return -MU / rn * EARTH_J2 * (EARTH_RADIUS_KM / rn) ** 2 * (3 * (r[2] / rn) ** 2 - 1) / 2
 
-    for state in (keplerian_to_inertial(GENERAL_ORBIT, MU), np.array([100.0, -6500.0, 3000.0, 0, 0, 0])):
+    for state in (keplerian_to_inertial(GENERAL_ORBIT), np.array([100.0, -6500.0, 3000.0, 0, 0, 0])):
         R = state[:3]
         two_body = gravity_acceleration(R, MU, "two_body")
         np.testing.assert_allclose(two_body, _complex_step_gradient(point_mass, R), rtol=1e-13)
@@ -138,7 +112,7 @@ def test_differential_gravity_keeps_full_precision(gravity_model, separation_km)
     # at 50 m, 3e-8 at 0.1 m): this is what integrating the two spacecraft apart would throw away.
     getcontext().prec = 40
     rng = np.random.default_rng(1)
-    R = keplerian_to_inertial(GENERAL_ORBIT, MU)[:3]
+    R = keplerian_to_inertial(GENERAL_ORBIT)[:3]
     naive_errors = []
     for _ in range(20):
         rho = rng.normal(size=3)
@@ -158,7 +132,7 @@ def test_differential_gravity_keeps_full_precision(gravity_model, separation_km)
 
 
 def test_lvlh_rotation_axes():
-    X = keplerian_to_inertial(GENERAL_ORBIT, MU)
+    X = keplerian_to_inertial(GENERAL_ORBIT)
     dut = lvlh_rotation(X)
     np.testing.assert_allclose(dut.T @ dut, np.eye(3), atol=1e-15)
     np.testing.assert_allclose(np.linalg.det(dut), 1.0, atol=1e-15)
@@ -174,7 +148,7 @@ def test_lvlh_rotation_axes():
 
 def test_relative_offset_round_trip():
     rng = np.random.default_rng(2)
-    X = keplerian_to_inertial(GENERAL_ORBIT, MU)
+    X = keplerian_to_inertial(GENERAL_ORBIT)
     A = gravity_acceleration(X[:3], MU, "j2")
     relative = rng.normal(size=(5, 6)) * np.array([0.1, 0.1, 0.1, 1e-4, 1e-4, 1e-4])
     offset = offset_from_relative(X, A, relative)
@@ -188,7 +162,7 @@ def test_relative_offset_round_trip():
 
 @pytest.fixture(scope="module")
 def eccentric_j2_ephemeris():
-    return TargetEphemeris(GENERAL_ORBIT, MU, GENERAL_ORBIT.period_s(MU))
+    return TargetEphemeris(GENERAL_ORBIT, GENERAL_ORBIT.orbital_period_s)
 
 
 def _skew_vector(S):
@@ -232,10 +206,10 @@ def test_ephemeris_matches_kepler_over_ten_orbits(eccentricity):
     # h^6 max|R^(6)| / 46080 ~ 1.5e-8 km for the circular orbit (measured 1.7e-8; 2.4e-8 at e = 0.05 where
     # perigee raises the sixth derivative); the nodes' own error (order-10 extrapolation, rounding
     # accumulated over 926 intervals) measured 1e-8 km.  5e-8 km and 5e-9 km/s bound both.
-    orbit = OrbitParams(**{**GENERAL_ORBIT.__dict__, "eccentricity": eccentricity, "gravity_model": "two_body"})
-    duration = 10 * orbit.period_s(MU)
-    dut = TargetEphemeris(orbit, MU, duration)
-    x0 = keplerian_to_inertial(orbit, MU)
+    orbit = dataclasses.replace(GENERAL_ORBIT, eccentricity=eccentricity, model="two_body")
+    duration = 10 * orbit.orbital_period_s
+    dut = TargetEphemeris(orbit, duration)
+    x0 = keplerian_to_inertial(orbit)
     times = np.linspace(0.0, duration, 97)
     expected = np.array([ref.kepler_propagate(x0, t) for t in times])
     actual = dut.inertial_state(times)
@@ -246,9 +220,9 @@ def test_ephemeris_matches_kepler_over_ten_orbits(eccentricity):
 def test_ephemeris_under_j2_keeps_energy_and_polar_angular_momentum():
     # J2's field is static and axisymmetric: v^2/2 - U(r) and h_z are constants of the motion, to the
     # propagation's accuracy (position 2e-8 km ~ 3e-12 of |R|, 1e-9 km/s of |V|: relative ~1e-10).
-    orbit = OrbitParams(eccentricity=0.01)
-    duration = 10 * orbit.period_s(MU)
-    dut = TargetEphemeris(orbit, MU, duration)
+    orbit = PlantParams(model="j2", eccentricity=0.01)
+    duration = 10 * orbit.orbital_period_s
+    dut = TargetEphemeris(orbit, duration)
     states = dut.inertial_state(np.linspace(0.0, duration, 101))
     energies = np.array([ref.energy(s, j2=True) for s in states])
     np.testing.assert_allclose(energies, energies[0], rtol=1e-9)
@@ -259,8 +233,10 @@ def test_ephemeris_under_j2_keeps_energy_and_polar_angular_momentum():
     assert np.ptp(kepler) > 1e3 * 1e-9 * abs(kepler[0])
 
 
-def test_ephemeris_rejects_times_outside_its_span():
-    dut = TargetEphemeris(OrbitParams(), MU, 600.0)
+def test_ephemeris_rejects_times_outside_its_span_and_the_hcw_plant():
+    with pytest.raises(ValueError, match="plant.model must be one of"):
+        TargetEphemeris(PlantParams(), 600.0)
+    dut = TargetEphemeris(PlantParams(model="j2"), 600.0)
     dut.inertial_state([0.0, 600.0])
     for bad in (-1.0, 600.1, math.nan):
         with pytest.raises(ValueError, match="time_s"):
@@ -272,9 +248,9 @@ def test_inertial_sun_reproduces_the_circular_sun_model(beta_deg, theta0_deg):
     # About the paper's circular two-body orbit the LVLH frame turns at n about z, so the fixed ECI sun is
     # today's s(t).  Differences are the ephemeris' direction error, 2e-8 km / 6778 km ~ 3e-12 rad, and
     # n t rounding: atol 1e-10.
-    orbit = OrbitParams(gravity_model="two_body")
-    duration = 3 * orbit.period_s(MU)
-    dut = TargetEphemeris(orbit, MU, duration)
+    orbit = PlantParams(model="two_body")
+    duration = 3 * orbit.orbital_period_s
+    dut = TargetEphemeris(orbit, duration)
     sun = dut.inertial_sun_direction(beta_deg, theta0_deg)
     np.testing.assert_allclose(sun, inertial_sun_direction(dut.lvlh_rotation(0.0), beta_deg, theta0_deg))
     np.testing.assert_allclose(np.linalg.norm(sun), 1.0, rtol=1e-15)

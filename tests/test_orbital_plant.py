@@ -1,22 +1,30 @@
+import dataclasses
 import math
 
 import numpy as np
 import orbit_reference as ref
 import pytest
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from drake_inspect.dynamics.hcw import HcwPlantParams, clohessy_wiltshire_stm, natural_motion_circumnavigation
-from drake_inspect.dynamics.orbit import OrbitParams, keplerian_to_inertial
-from drake_inspect.systems.orbital_plant import INTEGRATOR_ACCURACY, INTEGRATOR_SCHEME, OrbitalPlant
+from drake_inspect.dynamics.hcw import clohessy_wiltshire_stm, natural_motion_circumnavigation
+from drake_inspect.dynamics.orbit import keplerian_to_inertial
+from drake_inspect.dynamics.params import PlantParams
+from drake_inspect.systems.integrator import INTEGRATOR_ACCURACY, configure_integrator
+from drake_inspect.systems.orbital_plant import OrbitalPlant
 
-PLANT = HcwPlantParams()
+PLANT = PlantParams()
 MU, MASS = PLANT.gravitational_parameter_km3_s2, PLANT.agent_mass_kg
 #: The NMC of Table 1 at b = 0.1 km: 100 m radial, 200 m along-track.
 NMC = natural_motion_circumnavigation(0.1, 0.0, PLANT.mean_motion_rad_s)
 #: Every element away from its special value; e = 0.01 as issue 18's eccentric scenario.
-ECCENTRIC = OrbitParams(
-    eccentricity=0.01, inclination_deg=51.6, raan_deg=30.0, argument_of_perigee_deg=60.0, true_anomaly_deg=20.0
+ECCENTRIC = PlantParams(
+    model="j2",
+    eccentricity=0.01,
+    inclination_deg=51.6,
+    raan_deg=30.0,
+    argument_of_perigee_deg=60.0,
+    true_anomaly_deg=20.0,
 )
 #: The thrust segments of the tests with thrust, s (the closed loop's dt).
 SEGMENT_S = 60.0
@@ -44,8 +52,7 @@ def _simulator(dut: OrbitalPlant, thrust_N: np.ndarray | None = None):
     schedule = builder.AddSystem(_ThrustSchedule(np.zeros((1, 3)) if thrust_N is None else thrust_N, SEGMENT_S))
     builder.Connect(schedule.get_output_port(), dut.get_thrust_input_port())
     simulator = Simulator(builder.Build())
-    ResetIntegratorFromFlags(simulator, INTEGRATOR_SCHEME, SEGMENT_S)
-    simulator.get_mutable_integrator().set_target_accuracy(INTEGRATOR_ACCURACY)
+    configure_integrator(simulator, SEGMENT_S)
     return simulator, dut.GetMyMutableContextFromRoot(simulator.get_mutable_context())
 
 
@@ -72,15 +79,15 @@ def test_ports_and_sizes():
     assert context.get_continuous_state().num_q() == 6 and context.get_continuous_state().num_v() == 6
     # Outputs depend on the state only, so the plant closes a loop through the controller.
     assert not dut.HasAnyDirectFeedthrough()
-    assert dut.orbit == OrbitParams() and dut.orbit.gravity_model == "j2"
+    assert dut.params == PlantParams(model="j2")
 
 
 @pytest.mark.parametrize("gravity_model", ["two_body", "j2"])
 def test_initial_state_is_placed_in_the_true_lvlh_frame(gravity_model):
-    orbit = OrbitParams(**{**ECCENTRIC.__dict__, "gravity_model": gravity_model})
-    dut = OrbitalPlant(orbit, MU, MASS, NMC)
+    orbit = dataclasses.replace(ECCENTRIC, model=gravity_model)
+    dut = OrbitalPlant(orbit, NMC)
     state, target, agent = _outputs(dut, dut.CreateDefaultContext())
-    np.testing.assert_allclose(target, keplerian_to_inertial(orbit, MU), rtol=0, atol=0)
+    np.testing.assert_allclose(target, keplerian_to_inertial(orbit), rtol=0, atol=0)
     np.testing.assert_allclose(state, NMC, rtol=0, atol=1e-16)
     # The independent reference's LVLH frame and rate read the initial state back from the two ECI states.
     # Their rounding at 6778 km and 7.7 km/s (1e-12 km, 1e-15 km/s) bounds the agreement.
@@ -90,7 +97,7 @@ def test_initial_state_is_placed_in_the_true_lvlh_frame(gravity_model):
 
 
 def test_derivatives_are_the_force_model():
-    dut = OrbitalPlant(ECCENTRIC, MU, MASS, NMC)
+    dut = OrbitalPlant(ECCENTRIC, NMC)
     context = dut.CreateDefaultContext()
     thrust = np.array([0.3, -0.5, 0.2])
     dut.get_thrust_input_port().FixValue(context, thrust)
@@ -108,7 +115,7 @@ def test_derivatives_are_the_force_model():
 
 
 def test_set_relative_state_keeps_the_target():
-    dut = OrbitalPlant(ECCENTRIC, MU, MASS, NMC)
+    dut = OrbitalPlant(ECCENTRIC, NMC)
     simulator, context = _simulator(dut)
     simulator.AdvanceTo(1000.0)
     _, target_before, _ = _outputs(dut, context)
@@ -122,10 +129,12 @@ def test_set_relative_state_keeps_the_target():
 
 
 def test_rejects_bad_parameters():
-    with pytest.raises(ValueError, match=r"^orbit\.eccentricity"):
-        OrbitalPlant(OrbitParams(eccentricity=1.5))
-    with pytest.raises(ValueError, match="^agent_mass_kg"):
-        OrbitalPlant(agent_mass_kg=0.0)
+    with pytest.raises(ValueError, match=r"^plant\.eccentricity"):
+        OrbitalPlant(PlantParams(model="j2", eccentricity=1.5))
+    with pytest.raises(ValueError, match=r"^plant\.agent_mass_kg"):
+        OrbitalPlant(PlantParams(model="j2", agent_mass_kg=0.0))
+    with pytest.raises(ValueError, match=r"^plant\.model must be two_body or j2"):
+        OrbitalPlant(PlantParams())
     with pytest.raises(ValueError, match="^initial_state"):
         OrbitalPlant(initial_state=[0.0, 1.0])
 
@@ -138,11 +147,11 @@ def test_energy_and_angular_momentum_are_kept(gravity_model):
     # the local errors are far under the tolerance the step size is chosen for).  J2 leaking into two_body,
     # or a wrong J2 term, moves E by ~1e-2 km^2/s^2.
     j2 = gravity_model == "j2"
-    orbit = OrbitParams(**{**ECCENTRIC.__dict__, "gravity_model": gravity_model})
-    dut = OrbitalPlant(orbit, MU, MASS, NMC)
+    orbit = dataclasses.replace(ECCENTRIC, model=gravity_model)
+    dut = OrbitalPlant(orbit, NMC)
     simulator, context = _simulator(dut)
     _, target0, agent0 = _outputs(dut, context)
-    simulator.AdvanceTo(orbit.period_s(MU))
+    simulator.AdvanceTo(orbit.orbital_period_s)
     _, target, agent = _outputs(dut, context)
     steps = simulator.get_integrator().get_num_steps_taken()
     bound = math.sqrt(3) * INTEGRATOR_ACCURACY * steps
@@ -166,11 +175,11 @@ def test_two_body_is_kepler():
     # The relative state is integrated as rho with its own error ~|rho| / |R| = 1.5e-5 of that (2e-10 km)
     # plus the reference's rounding of two 6778 km orbits (~1e-11 km): atol 1e-9 km and 1e-12 km/s
     # (measured 7e-11 km, 1.4e-14 km/s).
-    orbit = OrbitParams(**{**ECCENTRIC.__dict__, "gravity_model": "two_body"})
-    dut = OrbitalPlant(orbit, MU, MASS, NMC)
+    orbit = dataclasses.replace(ECCENTRIC, model="two_body")
+    dut = OrbitalPlant(orbit, NMC)
     simulator, context = _simulator(dut)
     _, target0, agent0 = _outputs(dut, context)
-    duration = 2 * orbit.period_s(MU)
+    duration = 2 * orbit.orbital_period_s
     simulator.AdvanceTo(duration)
     state, target, agent = _outputs(dut, context)
     target_kepler, agent_kepler = ref.kepler_propagate(target0, duration), ref.kepler_propagate(agent0, duration)
@@ -191,7 +200,7 @@ def test_relative_motion_converges_to_hcw_at_second_order():
     relative_errors = []
     for b in (0.2, 0.1, 0.05):
         x0 = natural_motion_circumnavigation(b, 0.3, n)
-        dut = OrbitalPlant(OrbitParams(gravity_model="two_body"), MU, MASS, x0)
+        dut = OrbitalPlant(PlantParams(model="two_body"), x0)
         simulator, context = _simulator(dut)
         errors = []
         for t in times:
@@ -217,9 +226,9 @@ def test_ten_orbits_match_an_independent_propagation(with_thrust):
     # of the 5 s error), is 2e-10 km and 5e-13 km/s; the plant's, against Kepler in test_two_body_is_kepler's
     # setting over ten orbits, <= 2e-10 km (that reference's floor) and 6e-15 km/s (measured here 2e-10 km,
     # 5e-13 km/s apart).  atol 2e-9 km and 5e-12 km/s: five times the sum, and 5e5 below issue 18's 1 m.
-    segments = math.ceil(10 * ECCENTRIC.period_s(MU) / SEGMENT_S)
+    segments = math.ceil(10 * ECCENTRIC.orbital_period_s / SEGMENT_S)
     thrust = _random_thrust(segments) if with_thrust else np.zeros((segments, 3))
-    dut = OrbitalPlant(ECCENTRIC, MU, MASS, NMC)
+    dut = OrbitalPlant(ECCENTRIC, NMC)
     simulator, context = _simulator(dut, thrust)
     _, target0, agent0 = _outputs(dut, context)
     simulator.AdvanceTo(segments * SEGMENT_S)

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 from support import table1_model
 
-from drake_inspect.dynamics.hcw import HcwPlantParams
-from drake_inspect.dynamics.orbit import EARTH_RADIUS_KM, OrbitParams, TargetEphemeris
+from drake_inspect.dynamics.ephemeris import TargetEphemeris
+from drake_inspect.dynamics.orbit import EARTH_RADIUS_KM
+from drake_inspect.dynamics.params import PlantParams
 from drake_inspect.sensing.params import SensorParams
 from drake_inspect.sensing.shadow import (
     ASTRONOMICAL_UNIT_KM,
@@ -17,8 +18,8 @@ from drake_inspect.sensing.shadow import (
     sun_nadir_angle_rad,
 )
 
-PLANT = HcwPlantParams()
-RADIUS_KM = PLANT.orbit_radius_km
+PLANT = PlantParams()
+RADIUS_KM = PLANT.semi_major_axis_km
 #: alpha_E = arcsin(R_E / r): 70.2 deg at 6778 km, the critical beta.
 CRITICAL_BETA_RAD = math.asin(EARTH_RADIUS_KM / RADIUS_KM)
 #: Samples per orbit, uniform in time (= in phase on a circular orbit).  A shadow is one interval, so
@@ -46,9 +47,9 @@ def test_beta_zero_shadow_fraction_is_the_formula():
 def test_beta_zero_shadow_fraction_from_the_orbital_ephemeris():
     # The same through the two-body ephemeris and a sun fixed in ECI: the ephemeris' direction error
     # (3e-12 rad) is far below one sample (2 pi / N = 3e-4 rad), so the bound stays 2 / N.
-    orbit = OrbitParams(gravity_model="two_body")
-    period = orbit.period_s(PLANT.gravitational_parameter_km3_s2)
-    dut = TargetEphemeris(orbit, PLANT.gravitational_parameter_km3_s2, period)
+    orbit = PlantParams(model="two_body")
+    period = orbit.orbital_period_s
+    dut = TargetEphemeris(orbit, period)
     times = np.arange(SAMPLES) * period / SAMPLES
     sun = dut.sun_direction_lvlh(times, dut.inertial_sun_direction(0.0, 0.0))
     fraction = np.mean(in_shadow(sun, dut.radius_km(times), "cylindrical"))

@@ -16,24 +16,25 @@ KM_PER_M = 1e-3
 
 @dataclasses.dataclass
 class HcwPlantParams:
-    """Orbit of the target and mass of the agent (Table 1)."""
+    """Orbit of the target and mass of the agent (Table 1): what the HCW model needs."""
 
     # mu, km^3/s^2: Earth's gravitational parameter.
     gravitational_parameter_km3_s2: float = 398600.4418
-    # Radius of the target's circular orbit, km; sets n = sqrt(mu / radius^3).
-    orbit_radius_km: float = 6778.0
+    # a, km: the target orbit's semi-major axis, the radius of the circular orbit HCW linearizes about;
+    # sets n = sqrt(mu / a^3) (the MPC's and the HCW plant's mean motion under every truth plant).
+    semi_major_axis_km: float = 6778.0
     # m, kg: agent mass, B_c = [0; I_3] / m (thrust F in N).
     agent_mass_kg: float = 50.0
 
     def validate(self, prefix: str = "plant") -> None:
         require_positive(f"{prefix}.gravitational_parameter_km3_s2", self.gravitational_parameter_km3_s2)
-        require_positive(f"{prefix}.orbit_radius_km", self.orbit_radius_km)
+        require_positive(f"{prefix}.semi_major_axis_km", self.semi_major_axis_km)
         require_positive(f"{prefix}.agent_mass_kg", self.agent_mass_kg)
 
     @property
     def mean_motion_rad_s(self) -> float:
-        """n, rad/s: mean motion of the target, sqrt(mu / radius^3)."""
-        return math.sqrt(self.gravitational_parameter_km3_s2 / self.orbit_radius_km**3)
+        """n, rad/s: mean motion of the target, sqrt(mu / a^3)."""
+        return math.sqrt(self.gravitational_parameter_km3_s2 / self.semi_major_axis_km**3)
 
     @property
     def orbital_period_s(self) -> float:

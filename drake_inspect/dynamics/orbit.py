@@ -14,18 +14,22 @@ The target's LVLH frame (the paper's eq. 9): x = R / |R| (radial), z = R x V /
 axes is omega = [|R| a_z / |h|, 0, |h| / |R|^2], h = R x V, a_z the target's
 acceleration along z: with J2 the orbit normal turns (omega_x != 0).
 
-:class:`TargetEphemeris` propagates the target alone once and interpolates it;
-the sun, fixed in ECI, is seen in LVLH through it.
+The target's elements are the scenario's ``plant`` section
+(:class:`~drake_inspect.dynamics.params.PlantParams`);
+:class:`~drake_inspect.dynamics.ephemeris.TargetEphemeris` propagates the target alone.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from drake_inspect.validation import require_choice, require_finite, require_positive
+from drake_inspect.validation import require_choice
+
+if TYPE_CHECKING:
+    from drake_inspect.dynamics.params import PlantParams
 
 #: R_E, km: Earth's equatorial radius (WGS-84).
 EARTH_RADIUS_KM = 6378.137
@@ -35,51 +39,9 @@ EARTH_J2 = 1.08262668e-3
 GRAVITY_MODELS = ("two_body", "j2")
 
 
-@dataclasses.dataclass
-class OrbitParams:
-    """The target's osculating Keplerian elements at t = 0 and the gravity model it moves under."""
-
-    # a, km: semi-major axis (the paper's circular orbit: 6778 km).
-    semi_major_axis_km: float = 6778.0
-    # e: eccentricity, in [0, 1).
-    eccentricity: float = 0.0
-    # i, deg: inclination of the orbit plane to Earth's equator, in [0, 180].
-    inclination_deg: float = 51.6
-    # Omega, deg: right ascension of the ascending node.
-    raan_deg: float = 0.0
-    # omega, deg: argument of perigee (from the ascending node).
-    argument_of_perigee_deg: float = 0.0
-    # nu_0, deg: true anomaly at t = 0 (from perigee).
-    true_anomaly_deg: float = 0.0
-    # Force model: "two_body" (g = -mu R / |R|^3) or "j2" (plus Earth's oblateness, R_E and J2 above).
-    gravity_model: str = "j2"
-
-    def validate(self, prefix: str = "orbit") -> None:
-        require_positive(f"{prefix}.semi_major_axis_km", self.semi_major_axis_km)
-        require_finite(f"{prefix}.eccentricity", self.eccentricity)
-        if not 0 <= self.eccentricity < 1:
-            raise ValueError(f"{prefix}.eccentricity must be in [0, 1), got {self.eccentricity!r}")
-        perigee_km = self.semi_major_axis_km * (1.0 - self.eccentricity)
-        if perigee_km <= EARTH_RADIUS_KM:
-            raise ValueError(
-                f"{prefix}.semi_major_axis_km and {prefix}.eccentricity must put the perigee a (1 - e) above "
-                f"Earth's radius {EARTH_RADIUS_KM} km, got {perigee_km!r} km"
-            )
-        require_finite(f"{prefix}.inclination_deg", self.inclination_deg)
-        if not 0 <= self.inclination_deg <= 180:
-            raise ValueError(f"{prefix}.inclination_deg must be in [0, 180] deg, got {self.inclination_deg!r}")
-        for name in ("raan_deg", "argument_of_perigee_deg", "true_anomaly_deg"):
-            require_finite(f"{prefix}.{name}", getattr(self, name))
-        require_choice(f"{prefix}.gravity_model", self.gravity_model, GRAVITY_MODELS)
-
-    def period_s(self, gravitational_parameter_km3_s2: float) -> float:
-        """T, s: the two-body period 2 pi sqrt(a^3 / mu) of the osculating orbit."""
-        return 2.0 * math.pi * math.sqrt(self.semi_major_axis_km**3 / gravitational_parameter_km3_s2)
-
-
-def keplerian_to_inertial(orbit: OrbitParams, gravitational_parameter_km3_s2: float) -> np.ndarray:
-    """The target's ECI state [R, V] (6,), km and km/s, at t = 0 from its Keplerian elements."""
-    mu, a, e = gravitational_parameter_km3_s2, orbit.semi_major_axis_km, orbit.eccentricity
+def keplerian_to_inertial(orbit: PlantParams) -> np.ndarray:
+    """The target's ECI state [R, V] (6,), km and km/s, at t = 0 from its Keplerian elements and mu."""
+    mu, a, e = orbit.gravitational_parameter_km3_s2, orbit.semi_major_axis_km, orbit.eccentricity
     i, Om, w, nu = np.deg2rad(
         [orbit.inclination_deg, orbit.raan_deg, orbit.argument_of_perigee_deg, orbit.true_anomaly_deg]
     )
@@ -288,143 +250,3 @@ def inertial_sun_direction(
     beta, theta0 = math.radians(sun_elevation_deg), math.radians(sun_initial_angle_deg)
     s0 = np.array([math.cos(beta) * math.cos(theta0), -math.cos(beta) * math.sin(theta0), math.sin(beta)])
     return np.asarray(initial_lvlh_rotation, dtype=float) @ s0
-
-
-def _target_derivatives(state: np.ndarray, mu: float, gravity_model: str) -> np.ndarray:
-    return np.concatenate([state[3:], gravity_acceleration(state[:3], mu, gravity_model)])
-
-
-def _extrapolated_midpoint_step(f, y0: np.ndarray, step: float, substeps: tuple[int, ...]) -> np.ndarray:
-    # Gragg-Bulirsch-Stoer: Gragg's modified midpoint rule over `step` with n substeps has an error
-    # expansion in even powers of h = step / n; Neville's extrapolation in h^2 over the sequence
-    # removes len(substeps) - 1 of them (order 2 len(substeps)).
-    f0 = f(y0)
-    table: list[list[np.ndarray]] = []
-    for n in substeps:
-        h = step / n
-        z_prev, z = y0, y0 + h * f0
-        for _ in range(n - 1):
-            z_prev, z = z, z_prev + 2.0 * h * f(z)
-        j = len(table)
-        row = [0.5 * (z + z_prev + h * f(z))]
-        for k in range(1, j + 1):
-            ratio = (n / substeps[j - k]) ** 2
-            row.append(row[k - 1] + (row[k - 1] - table[j - 1][k - 1]) / (ratio - 1.0))
-        table.append(row)
-    return table[-1][-1]
-
-
-class TargetEphemeris:
-    """The target's ECI state over [0, duration], propagated once and interpolated.
-
-    The target's motion does not depend on the agent, so the sensor, the sun
-    and the shadow read it from here.  Propagation: Gragg-Bulirsch-Stoer
-    extrapolation (order 10) over each node interval; interpolation: the quintic
-    Hermite polynomial matching R, V and A = g(R) at both ends of an interval,
-    V its derivative.  At the default 60 s nodes, over ten orbits of the
-    paper's orbit, |R| is within 2e-8 km and |V| within 1e-9 km/s of the
-    closed-form circular orbit (tests/test_orbit.py).
-
-    Args:
-        orbit: the target's elements at t = 0 (km, deg) and gravity model.
-        gravitational_parameter_km3_s2: mu, km^3/s^2.
-        duration_s: the last time that will be asked for, s (a run's duration
-            plus the MPC's horizon).
-        node_spacing_s: spacing of the stored states, s.
-    """
-
-    #: Modified-midpoint substeps per node interval: order 10 (Deuflhard's even sequence).
-    _SUBSTEPS = (2, 4, 6, 8, 10)
-
-    def __init__(
-        self,
-        orbit: OrbitParams,
-        gravitational_parameter_km3_s2: float,
-        duration_s: float,
-        node_spacing_s: float = 60.0,
-    ):
-        orbit.validate()
-        require_positive("gravitational_parameter_km3_s2", gravitational_parameter_km3_s2)
-        require_positive("duration_s", duration_s)
-        require_positive("node_spacing_s", node_spacing_s)
-        self._orbit = dataclasses.replace(orbit)
-        self._mu = float(gravitational_parameter_km3_s2)
-        self._duration = float(duration_s)
-        intervals = max(1, math.ceil(duration_s / node_spacing_s))
-        self._h = duration_s / intervals
-        states = np.empty((intervals + 1, 6))
-        states[0] = keplerian_to_inertial(orbit, self._mu)
-
-        def f(y):
-            return _target_derivatives(y, self._mu, orbit.gravity_model)
-
-        for k in range(intervals):
-            states[k + 1] = _extrapolated_midpoint_step(f, states[k], self._h, self._SUBSTEPS)
-        self._states = states
-        self._accelerations = gravity_acceleration(states[:, :3], self._mu, orbit.gravity_model)
-
-    @property
-    def orbit(self) -> OrbitParams:
-        return dataclasses.replace(self._orbit)
-
-    @property
-    def gravitational_parameter_km3_s2(self) -> float:
-        return self._mu
-
-    @property
-    def duration_s(self) -> float:
-        return self._duration
-
-    def inertial_state(self, time_s) -> np.ndarray:
-        """[R, V], km and km/s, (..., 6) at times (...) s in [0, duration]."""
-        t = np.asarray(time_s, dtype=float)
-        if np.any(~np.isfinite(t)) or np.any(t < 0) or np.any(t > self._duration):
-            raise ValueError(f"time_s must be in [0, {self._duration}] s, got {t.min()} .. {t.max()}")
-        k = np.minimum((t / self._h).astype(int), len(self._states) - 2)
-        s = (t - k * self._h) / self._h
-        h = self._h
-        y0, y1 = self._states[k], self._states[k + 1]
-        a0, a1 = self._accelerations[k], self._accelerations[k + 1]
-        # Quintic Hermite on s in [0, 1] through (R, h V, h^2 A) at both ends; basis and derivatives.
-        s_ = s[..., None]
-        s2, s3, s4, s5 = s_**2, s_**3, s_**4, s_**5
-        h00 = 1 - 10 * s3 + 15 * s4 - 6 * s5
-        h10 = s_ - 6 * s3 + 8 * s4 - 3 * s5
-        h20 = 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
-        h01 = 10 * s3 - 15 * s4 + 6 * s5
-        h11 = -4 * s3 + 7 * s4 - 3 * s5
-        h21 = 0.5 * (s3 - 2 * s4 + s5)
-        d00 = -30 * s2 + 60 * s3 - 30 * s4
-        d10 = 1 - 18 * s2 + 32 * s3 - 15 * s4
-        d20 = 0.5 * (2 * s_ - 9 * s2 + 12 * s3 - 5 * s4)
-        d01 = -d00
-        d11 = -12 * s2 + 28 * s3 - 15 * s4
-        d21 = 0.5 * (3 * s2 - 8 * s3 + 5 * s4)
-        R0, V0, R1, V1 = y0[..., :3], y0[..., 3:], y1[..., :3], y1[..., 3:]
-        R = h00 * R0 + h10 * h * V0 + h20 * h * h * a0 + h01 * R1 + h11 * h * V1 + h21 * h * h * a1
-        V = (d00 * R0 + d10 * h * V0 + d20 * h * h * a0 + d01 * R1 + d11 * h * V1 + d21 * h * h * a1) / h
-        return np.concatenate([R, V], axis=-1)
-
-    def acceleration(self, time_s) -> np.ndarray:
-        """g(R(t)), km/s^2, (..., 3)."""
-        return gravity_acceleration(self.inertial_state(time_s)[..., :3], self._mu, self._orbit.gravity_model)
-
-    def radius_km(self, time_s) -> np.ndarray:
-        """|R(t)|, km, (...)."""
-        return np.linalg.norm(self.inertial_state(time_s)[..., :3], axis=-1)
-
-    def lvlh_rotation(self, time_s) -> np.ndarray:
-        """C(t), (..., 3, 3): LVLH axes as ECI columns (:func:`lvlh_rotation`)."""
-        return lvlh_rotation(self.inertial_state(time_s))
-
-    def lvlh_angular_velocity(self, time_s) -> np.ndarray:
-        """omega(t), rad/s, (..., 3) in LVLH axes (:func:`lvlh_angular_velocity`)."""
-        return lvlh_angular_velocity(self.inertial_state(time_s), self.acceleration(time_s))
-
-    def inertial_sun_direction(self, sun_elevation_deg: float, sun_initial_angle_deg: float) -> np.ndarray:
-        """The ECI sun (3,) that is today's LVLH sun (beta, theta_0) at t = 0 (:func:`inertial_sun_direction`)."""
-        return inertial_sun_direction(self.lvlh_rotation(0.0), sun_elevation_deg, sun_initial_angle_deg)
-
-    def sun_direction_lvlh(self, time_s, sun_inertial: np.ndarray) -> np.ndarray:
-        """s(t) = C(t)^T s_ECI, unit LVLH vectors (..., 3), for a sun fixed in ECI (3,)."""
-        return np.einsum("...ji,j->...i", self.lvlh_rotation(time_s), np.asarray(sun_inertial, dtype=float))

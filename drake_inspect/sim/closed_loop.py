@@ -9,7 +9,7 @@ from collections.abc import Callable
 from importlib.metadata import version
 
 import numpy as np
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 
 from drake_inspect.dynamics.zoh import dense_trajectory
@@ -22,6 +22,7 @@ from drake_inspect.mpc.solution import SolverStatus
 from drake_inspect.mpc.solvers import resolve_solver
 from drake_inspect.scenario import Scenario
 from drake_inspect.sim.diagram import DECIDED_BEFORE_SAMPLE, BuildInspectionDiagram, InspectionLoop
+from drake_inspect.systems.integrator import configure_integrator
 
 #: A run that follows recovery (or last-resort) plans at more than this share of its steps is not
 #: doing the paper's problem but fighting its way back to it: from a start the horizon cannot reach
@@ -40,8 +41,6 @@ CONTINUOUS_KEEP_OUT_MARGIN_KM = 1e-3
 MAX_TERMINAL_COVARIANCE_MISS = 10.0
 #: Sub-steps per dt for the continuous trajectory between samples (1 s at dt = 60 s).
 _DENSE_SUBSTEPS = 60
-#: The plant is integrated to this relative accuracy (the MPC's model is exact).
-_INTEGRATOR_ACCURACY = 1e-10
 
 
 @dataclasses.dataclass
@@ -261,8 +260,7 @@ def run_closed_loop(
     diagram, loop, loggers = BuildInspectionDiagram(scenario, prebuild)
     simulator = Simulator(diagram)
     dt = scenario.time_step_s
-    ResetIntegratorFromFlags(simulator, "runge_kutta5", dt)
-    simulator.get_mutable_integrator().set_target_accuracy(_INTEGRATOR_ACCURACY)
+    configure_integrator(simulator, dt)
 
     def _monitor(context):
         # Between two steps: where a Ctrl-C or SIGTERM held back during the step's solves is raised.

@@ -14,6 +14,7 @@ from drake_inspect.systems.covariance_estimator import CovarianceEstimator
 from drake_inspect.systems.faults import NavigationError
 from drake_inspect.systems.hcw_plant import HcwPlant
 from drake_inspect.systems.mpc_controller import InspectionMpcController
+from drake_inspect.systems.orbital_plant import OrbitalPlant
 from drake_inspect.systems.target_sensor import TargetPointSensor
 
 #: Loggers of the controller's outputs and of the thrust it commands: a sample at t_i holds what the
@@ -37,7 +38,8 @@ DECIDED_BEFORE_SAMPLE = (
 class InspectionLoop:
     """The systems :func:`AddInspectionLoop` added."""
 
-    plant: HcwPlant
+    # The truth (scenario.plant.model): HcwPlant, or OrbitalPlant for two_body and j2.
+    plant: HcwPlant | OrbitalPlant
     sensor: TargetPointSensor
     estimator: CovarianceEstimator
     controller: InspectionMpcController
@@ -50,6 +52,8 @@ class InspectionLoop:
 def AddInspectionLoop(builder: DiagramBuilder, scenario: Scenario) -> InspectionLoop:
     """Adds and connects the systems of the paper's loop and its faults; returns them.
 
+    The plant is the truth ``scenario.plant.model`` selects: HcwPlant (hcw) or OrbitalPlant (two_body,
+    j2), the same ``thrust`` and ``state`` ports; the MPC plans with HCW either way.
     plant.state -> sensor, navigation -> controller.state; sensor.measurement,
     noise_covariance, visible -> estimator; one MeasurementModel (noise, gates,
     target) for the sensor, the estimator's A_theta and the controller; estimator.covariance ->
@@ -64,7 +68,8 @@ def AddInspectionLoop(builder: DiagramBuilder, scenario: Scenario) -> Inspection
     dt = scenario.time_step_s
     faults = scenario.faults
     initial_state = scenario.dispersion.initial_state(scenario.initial_state)
-    plant = builder.AddNamedSystem("plant", HcwPlant(scenario.plant, initial_state))
+    truth = OrbitalPlant if scenario.plant.orbital else HcwPlant
+    plant = builder.AddNamedSystem("plant", truth(scenario.plant, initial_state))
     # One model of the measurement and the target, shared by the sensor, the estimator and the controller.
     model = MeasurementModel.from_scenario(scenario)
     sensor = builder.AddNamedSystem(
@@ -109,7 +114,8 @@ def BuildInspectionDiagram(
     covariance_trace, estimate, noise_covariance (the sensor's V_j(x(t)), 9a),
     visible and true_points (the sensor's), thrust (commanded), applied_thrust
     (the thruster's output, what the plant receives), value, solver_status,
-    solve_time, iterations, planned_states, planned_thrust, planned_covariance_trace, plan_source.
+    solve_time, iterations, planned_states, planned_thrust, planned_covariance_trace, plan_source; with an
+    OrbitalPlant also target_inertial_state and agent_inertial_state (ECI, km and km/s).
     A sample at t_i holds the values before the updates at t_i: the plant state, the navigation state
     and the estimator's posterior at t_i are what the controller used at t_i; the loggers of
     :data:`DECIDED_BEFORE_SAMPLE` hold the controller's step at t_{i-1}.
@@ -137,6 +143,9 @@ def BuildInspectionDiagram(
         "planned_thrust": loop.controller.get_planned_thrust_output_port(),
         "plan_source": loop.controller.get_plan_source_output_port(),
     }
+    if isinstance(loop.plant, OrbitalPlant):
+        ports["target_inertial_state"] = loop.plant.get_target_inertial_state_output_port()
+        ports["agent_inertial_state"] = loop.plant.get_agent_inertial_state_output_port()
     loggers = {}
     for name, port in ports.items():
         loggers[name] = LogVectorOutput(port, builder, dt)

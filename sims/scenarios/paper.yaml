@@ -8,9 +8,15 @@ duration_orbits: 1.0         # t_f in target orbital periods T = 2 pi / n (5553.
 # velocities with the unrounded n = 1.1314e-3 rad/s.
 initial_state: [0.0, 1.0, 0.0, 0.0005657004776628542, 0.0, 0.00011314009553257084]
 plant:
+  model: hcw                                     # truth: hcw (the MPC's own model) | two_body | j2 (OrbitalPlant)
   gravitational_parameter_km3_s2: 398600.4418   # mu [km^3/s^2]
-  orbit_radius_km: 6778.0                        # target's circular orbit radius [km]
+  semi_major_axis_km: 6778.0                     # a [km] (HCW: the circular orbit radius, n = sqrt(mu / a^3))
   agent_mass_kg: 50.0                            # m [kg]
+  eccentricity: 0.0                              # e [-] (two_body, j2 only)
+  inclination_deg: 51.6                          # i [deg] (two_body, j2 only)
+  raan_deg: 0.0                                  # Omega [deg] (two_body, j2 only)
+  argument_of_perigee_deg: 0.0                   # omega [deg] (two_body, j2 only)
+  true_anomaly_deg: 0.0                          # nu_0 [deg] at t = 0 (two_body, j2 only)
 sensor:
   cube_side_length_km: 0.001       # d [km]: 1 m cube, points of interest at its corners
   noise_model: isotropic           # isotropic (eq. 16) | range_bearing
