@@ -5,7 +5,7 @@ load on first use, so ``import drake_inspect.scenario`` (reading a scenario file
 MPC program, the solvers or the viewers.  Where each name lives shows the architecture:
 
 * ``dynamics``: HCW matrices, the one ZOH propagator, the plant section, the orbit kernels and ephemeris;
-* ``sensing``: the target, the noise models, the gates, the MeasurementModel;
+* ``sensing``: the target, the noise models, the gates, the sun and Earth's shadow, the MeasurementModel;
 * ``estimation``: the Kalman kernels;
 * ``mpc``: parameters, the program, the independent check, the safety policy, the solvers, the literal;
 * ``systems``: the Drake systems (the HCW and orbital plants, sensor, estimator, faults, controller);
@@ -53,6 +53,7 @@ _EXPORTS = {
     "SceneGeometry": "drake_inspect.viz.scene",
     "SensorParams": "drake_inspect.sensing.params",
     "SolverStatus": "drake_inspect.mpc.solution",
+    "Sunlight": "drake_inspect.sensing.sunlight",
     "Target": "drake_inspect.sensing.target",
     "TargetEphemeris": "drake_inspect.dynamics.ephemeris",
     "TargetParams": "drake_inspect.sensing.target",
@@ -116,6 +117,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, eagerly
     from drake_inspect.sensing.model import MeasurementModel
     from drake_inspect.sensing.noise import NOISE_MODELS
     from drake_inspect.sensing.params import SensorParams
+    from drake_inspect.sensing.sunlight import Sunlight
     from drake_inspect.sensing.target import Target, TargetParams, cube_corner_points, cube_face_points
     from drake_inspect.sim.closed_loop import ClosedLoopRun, run_closed_loop
     from drake_inspect.sim.diagram import AddInspectionLoop, BuildInspectionDiagram, InspectionLoop

@@ -82,6 +82,11 @@ class Scenario:
                 f"sqrt(3)/2 sensor.cube_side_length_km = {reach:.6g} km (the keep-out sphere must hold the cube "
                 f"with a margin), got {self.mpc.min_distance_km!r}"
             )
+        if not self.mpc.predict_shadow and self.sensor.shadow_model == "none":
+            raise ValueError(
+                "mpc.predict_shadow: false needs a shadow to be blind to (sensor.shadow_model is 'none'): "
+                "it would change nothing"
+            )
         state = require_vector("initial_state", self.initial_state, 6)
         distance = float(np.linalg.norm(state[:3]))
         if distance < self.mpc.min_distance_km:

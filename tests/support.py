@@ -6,9 +6,6 @@ from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.sensing.params import SensorParams
 from drake_inspect.sensing.target import Target, TargetParams
 
-#: n of Table 1's orbit, rad/s.
-TABLE1_MEAN_MOTION = HcwPlantParams().mean_motion_rad_s
-
 
 def table1_model(sensor: SensorParams | None = None, target: TargetParams | None = None) -> MeasurementModel:
     """The model of Table 1's scenario with ``sensor`` and ``target`` in place of its own (both whole sections)."""
@@ -22,4 +19,4 @@ def table1_model(sensor: SensorParams | None = None, target: TargetParams | None
 
 def model_on(sensor: SensorParams, target: Target) -> MeasurementModel:
     """``sensor`` on an explicit ``target`` (e.g. points given one by one), at Table 1's orbit."""
-    return MeasurementModel(sensor, target, TABLE1_MEAN_MOTION)
+    return MeasurementModel(sensor, target, HcwPlantParams())

@@ -118,8 +118,9 @@ def test_range_bearing_covariance_has_sigma_r_along_the_line_of_sight_and_sigma_
 
 
 def test_the_sun_turns_with_the_mean_motion():
-    n = 1e-3
-    dut = MeasurementModel(SensorParams(sun_initial_angle_deg=30.0, sun_elevation_deg=20.0), Target(), n)
+    plant = HcwPlantParams(semi_major_axis_km=7357.0)
+    n = plant.mean_motion_rad_s
+    dut = MeasurementModel(SensorParams(sun_initial_angle_deg=30.0, sun_elevation_deg=20.0), Target(), plant)
     t = 600.0
     theta, beta = np.deg2rad(30.0) + n * t, np.deg2rad(20.0)
     expected = [np.cos(beta) * np.cos(theta), -np.cos(beta) * np.sin(theta), np.sin(beta)]

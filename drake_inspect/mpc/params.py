@@ -135,6 +135,10 @@ class PredictionParams:
     # sight all along it (gamma_j < 1e-2: no gradient leads to it), solve again from a guess that ends
     # on that point's outward normal and keep the better plan (full-block program only; off = the paper).
     seek_hidden_points: bool = False
+    # true: the prediction, the guesses and the check see Earth's shadow (sensor.shadow_model) where it
+    # will be, so the plan looks before and after it; false: they take the target as always sunlit while
+    # the sensor still loses the shadowed samples (an ablation, to measure what knowing the shadow buys).
+    predict_shadow: bool = True
 
     def validate_prediction(self, prefix: str = "mpc") -> None:
         require_positive(f"{prefix}.visibility_smoothing", self.visibility_smoothing)

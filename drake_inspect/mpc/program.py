@@ -80,9 +80,10 @@ class InspectionMpcProgram:
         plant.validate()
         if not isinstance(model, MeasurementModel):
             raise ValueError(f"model must be a MeasurementModel (MeasurementModel.from_scenario), got {model!r}")
-        self.model = model
         require_non_negative("estimator.process_noise_km2", process_noise_km2)
         params.validate()
+        # With mpc.predict_shadow off the program, its guesses and its check all see no shadow.
+        self.model = model if params.predict_shadow else model.blind_to_shadow()
         require_positive("time_step_s", time_step_s)
         require_positive_int("num_covariance_channels", num_covariance_channels)
         # The margin is applied here, once, so every row, guess, recovery and check of the program sees it.
@@ -92,19 +93,19 @@ class InspectionMpcProgram:
         self._time_step_s = float(time_step_s)
         self._A, self._B = discretize_hcw(plant, time_step_s)
         # The eigenvalue channels where they are exact; full 3x3 blocks per point elsewhere.
-        if model.channels_exact:
-            self.prediction = ChannelCovariance(model, self._w, self.params, num_covariance_channels)
+        if self.model.channels_exact:
+            self.prediction = ChannelCovariance(self.model, self._w, self.params, num_covariance_channels)
         else:
-            self.prediction = BlockCovariance(model, self._w, self.params, time_step_s)
+            self.prediction = BlockCovariance(self.model, self._w, self.params, time_step_s)
         self.full_blocks = self.prediction.full_blocks
         self._safety = safety_rows(plant, self.params, time_step_s)
         self._coast = coast_position_maps(plant) if self.objective.bounds_coast else None
         self.check = ConstraintCheck(
-            (self._A, self._B), model, self._w, self.params, self._safety, time_step_s=time_step_s
+            (self._A, self._B), self.model, self._w, self.params, self._safety, time_step_s=time_step_s
         )
         self.guesses = PlanGuesses(
             (self._A, self._B),
-            model,
+            self.model,
             self.params,
             time_step_s,
             self.prediction.horizon if self.full_blocks else None,

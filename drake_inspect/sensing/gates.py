@@ -7,7 +7,9 @@ m = n_f . s - cos(theta_sun); field of view, m = b . (-u_j) - cos(theta_fov); su
 m = cos(theta_excl) - b . s.  Point j is visible iff one of its faces passes all its face gates that are
 on, and the field-of-view and exclusion gates pass.  The smooth weight replaces each gate by
 sig(m / delta): a face's weight is the product of its gates', gamma_j = (1 - prod_f (1 - face_f))
-sig(m_fov / delta) sig(m_excl / delta).
+sig(m_fov / delta) sig(m_excl / delta).  In Earth's shadow (the geometry's ``sunlit`` = 0) the
+illumination gate is off for every face, hard and smooth alike: the shadow is a function of time alone,
+with no gradient in r to smooth.
 """
 
 import numpy as np
@@ -21,6 +23,11 @@ def logistic(z):
     z = np.asarray(z, dtype=float)
     e = np.exp(-np.abs(z))
     return np.where(z >= 0, 1.0 / (1.0 + e), e / (1.0 + e))
+
+
+def _per_face(sunlit) -> np.ndarray:
+    # A per-instant flag (...) broadcast against per-face arrays (..., a, F).
+    return np.asarray(sunlit, dtype=float)[..., None, None]
 
 
 class Gates:
@@ -78,14 +85,20 @@ class Gates:
         }
         return margins, gradients
 
-    def combine(self, margins: dict[str, np.ndarray], weight) -> np.ndarray:
-        """Hard (``weight`` a step) or smooth (a logistic) gates of :meth:`margins`, combined per point (..., a)."""
+    def combine(self, margins: dict[str, np.ndarray], weight, sunlit=1.0) -> np.ndarray:
+        """Hard (``weight`` a step) or smooth (a logistic) gates of :meth:`margins`, combined per point (..., a).
+
+        ``sunlit`` (the geometry's: 1 lit, 0 in Earth's shadow; (...) or a float) multiplies the
+        illumination gate.
+        """
         gates = self.enabled
         # Padding faces never pass: the OR over a point's faces counts each once.
         face = np.broadcast_to(self._face_mask, margins["self_occlusion"].shape).astype(float)
         for name in ("self_occlusion", "illumination"):
             if gates[name]:
                 face = face * weight(margins[name])
+        if gates["illumination"]:
+            face = face * _per_face(sunlit)
         seen = 1.0 - np.prod(1.0 - face, axis=-1)
         if gates["field_of_view"]:
             seen = seen * weight(margins["field_of_view"])
@@ -109,6 +122,10 @@ class Gates:
                 slope = (weight * (1 - weight) / smoothing)[..., None] * gradients[name]
                 face_gradient = face_gradient * weight[..., None] + face[..., None] * slope
                 face = face * weight
+        if gates["illumination"]:
+            # The shadow's factor is constant in r: it scales the face weight and its gradient alike.
+            lit = _per_face(geometry.sunlit)
+            face, face_gradient = face * lit, face_gradient * lit[..., None]
         missed = 1.0 - face
         missed_all = np.prod(missed, axis=-1)
         # d prod_f (1 - w_f) = - sum_f prod_{g != f} (1 - w_g) dw_f; written without dividing by (1 - w_f).

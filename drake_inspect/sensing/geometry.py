@@ -11,6 +11,9 @@ class Geometry(NamedTuple):
     points: np.ndarray  # (a, 3) km
     normals: np.ndarray  # (a, F, 3) unit incident-face normals
     sun: np.ndarray  # (3,) unit
+    # 1.0 where the target sees the sun, 0.0 in Earth's shadow (sensing.sunlight): the illumination gate's
+    # off-switch, a function of time alone.  A float, (T,) where stacked.
+    sunlit: float | np.ndarray = 1.0
 
 
 def squared_norm(vector):

@@ -6,8 +6,10 @@ the recovery program, :class:`~drake_inspect.mpc.check.ConstraintCheck`,
 the literal transcription and the plots.  The noise models live in
 :mod:`drake_inspect.sensing.noise`, the gates in :mod:`drake_inspect.sensing.gates`.
 For point j at p_j and the agent at r (LVLH, km): l_j = r - p_j, rho_j = |l_j|, u_j = l_j / rho_j; the camera's
-boresight b = -r / |r|; the sun s(t) = [cos(beta) cos(theta), -cos(beta)
-sin(theta), sin(beta)], theta = theta_0 + n t.
+boresight b = -r / |r|; the sun s(t) and Earth's shadow from the model's
+:class:`~drake_inspect.sensing.sunlight.Sunlight` (on the HCW truth's circular orbit, s(t) =
+[cos(beta) cos(theta), -cos(beta) sin(theta), sin(beta)], theta = theta_0 + n t; on an orbital
+truth, a sun fixed in ECI seen from the target's true orbit).
 
 Noise (``sensor.noise_model``, :data:`NOISE_MODELS`):
 
@@ -23,34 +25,39 @@ Point j is visible iff one of its faces passes all its face gates that are on,
 and the field-of-view and exclusion gates pass.  The MPC's smooth weight
 replaces each gate by sig(m / delta): a face's weight is the product of its
 gates', gamma_j = (1 - prod_f (1 - face_f)) sig(m_fov / delta) sig(m_excl / delta).
+In Earth's shadow the illumination gate is off for every point (``sensor.shadow_model``).
 """
 
 import dataclasses
 
 import numpy as np
 
+from drake_inspect.dynamics.ephemeris import TargetEphemeris
+from drake_inspect.dynamics.hcw import HcwPlantParams
 from drake_inspect.sensing.gates import Gates, logistic
 from drake_inspect.sensing.geometry import Geometry, squared_norm
 from drake_inspect.sensing.noise import NOISE_MODELS
 from drake_inspect.sensing.params import SensorParams
+from drake_inspect.sensing.sunlight import Sunlight
 from drake_inspect.sensing.target import Target
-from drake_inspect.validation import require_positive
 
 
 class MeasurementModel:
     """The one owner of the measurement model: gates, noise covariance, the sun and the target.
 
     Built from a scenario (:meth:`from_scenario`) or from explicit parts, never from sensor parameters
-    alone: the target and the orbit's mean motion are the scenario's too.
+    alone: the target and the orbit the sun is seen from are the scenario's too.
 
     Args:
-        sensor: noise model (dimensionless scales, eps km^2), gates (deg), sun (deg).
+        sensor: noise model (dimensionless scales, eps km^2), gates (deg), sun (deg), shadow model.
         target: points, incident-face normals and attitude; its side must be the sensor's
             ``cube_side_length_km``.
-        mean_motion_rad_s: n of the sun's apparent motion theta = theta_0 + n t, rad/s.
+        orbit: the target's orbit, which the sun is seen from (:class:`~drake_inspect.sensing.sunlight.Sunlight`):
+            the HCW truth's plant parameters (a circular orbit, n and a), or an orbital truth's
+            :class:`~drake_inspect.dynamics.ephemeris.TargetEphemeris`.
     """
 
-    def __init__(self, sensor: SensorParams, target: Target, mean_motion_rad_s: float):
+    def __init__(self, sensor: SensorParams, target: Target, orbit: HcwPlantParams | TargetEphemeris):
         self.sensor = dataclasses.replace(sensor)
         self.sensor.validate()
         if not isinstance(target, Target):
@@ -60,18 +67,35 @@ class MeasurementModel:
                 f"the target's side ({target.side_length_km!r} km) must be sensor.cube_side_length_km "
                 f"({self.sensor.cube_side_length_km!r} km)"
             )
-        require_positive("mean_motion_rad_s", mean_motion_rad_s)
         self.target = target
-        self.mean_motion_rad_s = float(mean_motion_rad_s)
+        # The one owner of the sun and Earth's shadow.
+        self.sunlight = Sunlight(self.sensor, orbit)
         self.gates = Gates(self.sensor, target.face_mask)
         self._noise = NOISE_MODELS[self.sensor.noise_model]
 
     @classmethod
     def from_scenario(cls, scenario) -> "MeasurementModel":
-        """The model of a :class:`~drake_inspect.scenario.Scenario` (sensor, target, orbit)."""
+        """The model of a :class:`~drake_inspect.scenario.Scenario` (sensor, target, orbit).
+
+        Under an orbital truth the target's ephemeris spans what the run asks of it: t_f, and the MPC's
+        horizon from the last step, (M - 1 + N) dt.
+        """
         scenario.sensor.validate("sensor")
         target = Target(scenario.sensor.cube_side_length_km, scenario.target)
-        return cls(scenario.sensor, target, scenario.plant.mean_motion_rad_s)
+        orbit = scenario.plant
+        if orbit.orbital:
+            reach = (scenario.num_steps - 1 + scenario.mpc.horizon_steps) * scenario.time_step_s
+            orbit = TargetEphemeris(scenario.plant, max(scenario.duration_s, reach))
+        return cls(scenario.sensor, target, orbit)
+
+    def blind_to_shadow(self) -> "MeasurementModel":
+        """This model under a sun that never sets (``self`` if it never does), sharing its target and orbit.
+
+        What an MPC with ``mpc.predict_shadow: false`` predicts with (an ablation).
+        """
+        if self.sunlight.shadow_model == "none":
+            return self
+        return MeasurementModel(dataclasses.replace(self.sensor, shadow_model="none"), self.target, self.sunlight.orbit)
 
     # ------------------------------------------------------------- capability
     @property
@@ -117,17 +141,13 @@ class MeasurementModel:
 
     # ----------------------------------------------------------------- gates
     def sun_direction(self, time_s) -> np.ndarray:
-        """s(t), unit LVLH vector(s), (..., 3)."""
-        p = self.sensor
-        theta = np.deg2rad(p.sun_initial_angle_deg) + self.mean_motion_rad_s * np.asarray(time_s, dtype=float)
-        beta = np.deg2rad(p.sun_elevation_deg)
-        return np.stack(
-            [np.cos(beta) * np.cos(theta), -np.cos(beta) * np.sin(theta), np.full_like(theta, np.sin(beta))], -1
-        )
+        """s(t), unit LVLH vector(s), (..., 3) (:meth:`Sunlight.direction`)."""
+        return self.sunlight.direction(time_s)
 
     def geometry(self, time_s: float) -> Geometry:
-        """The target's points and normals and the sun at t: what the gates need besides r."""
-        return Geometry(self.target.points_km(time_s), self.target.normals(time_s), self.sun_direction(time_s))
+        """The target's points and normals, the sun and Earth's shadow at t: what the gates need besides r."""
+        sunlit = float(self.sunlight.sunlit(time_s))
+        return Geometry(self.target.points_km(time_s), self.target.normals(time_s), self.sun_direction(time_s), sunlit)
 
     def geometries(self, times_s) -> Geometry:
         """:meth:`geometry` at each of ``times_s`` (T,), stacked: points (T, a, 3), normals (T, a, F, 3), sun (T, 3)."""
@@ -145,7 +165,15 @@ class MeasurementModel:
         """Hard gates: which points the camera sees, (a,) booleans (all where every gate is off)."""
         if not self.gated:
             return np.ones(self.num_points, dtype=bool)
-        return self.gates.combine(self.margins(position_km, time_s), lambda m: m > 0) > 0.5
+        geometry = self.geometry(time_s)
+        return self.gates.combine(self.margins(position_km, time_s, geometry), _passes, geometry.sunlit) > 0.5
+
+    def hidden_by_shadow(self, position_km, time_s: float) -> np.ndarray:
+        """Which points Earth's shadow alone hides at t (every other gate passes them), (a,) booleans."""
+        geometry = self.geometry(time_s)
+        if geometry.sunlit:
+            return np.zeros(self.num_points, dtype=bool)
+        return self.gates.combine(self.margins(position_km, time_s, geometry), _passes) > 0.5
 
     def visible_through_faces(self, position_km, time_s: float) -> np.ndarray:
         """Hard gates face by face: (a, F) booleans, point j visible through its own face f (the face gates
@@ -165,7 +193,10 @@ class MeasurementModel:
         """The MPC's smooth gamma_j in [0, 1], (a,): each gate sig(m / delta), delta = ``smoothing``."""
         if not self.gated:
             return np.ones(self.num_points)
-        return self.gates.combine(self.margins(position_km, time_s), lambda m: logistic(m / smoothing))
+        geometry = self.geometry(time_s)
+        return self.gates.combine(
+            self.margins(position_km, time_s, geometry), lambda m: logistic(m / smoothing), geometry.sunlit
+        )
 
     def visibility_weight_gradient(
         self, position_km, geometry: Geometry, smoothing: float
@@ -176,3 +207,8 @@ class MeasurementModel:
         (:meth:`geometries`).
         """
         return self.gates.weights_and_gradients(position_km, geometry, smoothing)
+
+
+def _passes(margin):
+    # The hard gate: a margin passes iff it is > 0.
+    return margin > 0

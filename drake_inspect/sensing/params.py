@@ -3,6 +3,7 @@
 import dataclasses
 
 from drake_inspect.sensing.noise import NOISE_MODELS
+from drake_inspect.sensing.shadow import SHADOW_MODELS
 from drake_inspect.validation import (
     require_choice,
     require_finite,
@@ -48,6 +49,9 @@ class SensorParams:
     sun_initial_angle_deg: float = 0.0
     # beta, deg: the sun's elevation above the orbit plane.
     sun_elevation_deg: float = 0.0
+    # Earth's shadow on the target (sensing.shadow): "none" (the sun never sets), "cylindrical" or "conical"
+    # (its umbra).  In shadow the illumination gate is off for every point, so it needs illumination: true.
+    shadow_model: str = "none"
     # Seed of the measurement noise; sample i uses a generator seeded by (seed, i).
     noise_seed: int = 0
     # q, km^2 per step: each coordinate of each true point takes a random walk
@@ -79,6 +83,12 @@ class SensorParams:
         require_finite(f"{prefix}.sun_elevation_deg", self.sun_elevation_deg)
         if not -90 <= self.sun_elevation_deg <= 90:
             raise ValueError(f"{prefix}.sun_elevation_deg must be in [-90, 90] deg, got {self.sun_elevation_deg!r}")
+        require_choice(f"{prefix}.shadow_model", self.shadow_model, SHADOW_MODELS)
+        if self.shadow_model != "none" and not self.illumination:
+            raise ValueError(
+                f"{prefix}.shadow_model = {self.shadow_model!r} needs {prefix}.illumination: true (the shadow "
+                "switches the illumination gate off; without the gate it would change nothing)"
+            )
         require_non_negative_int(f"{prefix}.noise_seed", self.noise_seed)
         require_non_negative(f"{prefix}.point_random_walk_km2", self.point_random_walk_km2)
 

@@ -34,6 +34,7 @@ sensor:
   sun_exclusion_angle_deg: 30.0    # theta_excl [deg]
   sun_initial_angle_deg: 0.0       # theta_0 [deg]: s(t) azimuth theta = theta_0 + n t
   sun_elevation_deg: 0.0           # beta [deg]: sun elevation above the orbit plane
+  shadow_model: none               # Earth's shadow: none | cylindrical | conical (needs illumination: true)
   noise_seed: 0                    # measurement noise seed
   point_random_walk_km2: 0.0       # q [km^2/step]: random walk of the true points (0: rigid target)
 target:
@@ -66,6 +67,7 @@ mpc:
   visibility_smoothing: 0.05               # delta [-]: gates as sig(m / delta) in the prediction (no gates here)
   visibility_update: weighted              # weighted: P+ = (P-^-1 + gamma V^-1)^-1 | expected (conservative)
   seek_hidden_points: false                # true: a second solve toward a hidden worst point (full blocks)
+  predict_shadow: true                     # false: the prediction ignores Earth's shadow (an ablation)
   terminal_covariance_bound: hard          # hard (eq. 33, the paper) | soft: <= Gamma_f (1 + sigma)
   terminal_slack_weight: 1000.0            # rho_s [-]: S Gamma_f rho_s sigma in J (soft only)
 faults:                                    # none in the paper
