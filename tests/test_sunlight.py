@@ -95,6 +95,8 @@ def test_shadow_switches_the_illumination_gate_off_for_every_point():
     assert lit.visible(behind, PERIOD / 2).any()
     assert not dut.visible(behind, PERIOD / 2).any()
     np.testing.assert_array_equal(dut.hidden_by_shadow(behind, PERIOD / 2), lit.visible(behind, PERIOD / 2))
+    assert not dut.visible_through_faces(behind, PERIOD / 2).any()
+    assert lit.visible_through_faces(behind, PERIOD / 2).any()
     # The smooth weights and their gradients vanish too; in sunlight they are the unshadowed model's.
     weights, gradients = dut.visibility_weight_gradient(behind, dut.geometry(PERIOD / 2), 0.05)
     assert not weights.any() and not gradients.any()

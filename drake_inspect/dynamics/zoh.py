@@ -54,14 +54,25 @@ def dense_trajectory(
     Arc i runs from t_i to t_{i+1} (the last one to ``end_time_s``, which it includes), sampled by
     :func:`sub_step_position_maps` of h = dt / substeps (1 s at dt = 60 s by default).
     """
+    arcs = dense_arcs(time_step_s, times_s, end_time_s, substeps)
+    counts = [len(arc) for arc in arcs]
+    h = time_step_s / substeps
+    maps = sub_step_position_maps(plant, h, max(counts) - 1) if max(counts) > 1 else np.zeros((0, 3, 9))
+    dense_r = []
+    for x, u, count in zip(np.asarray(states, float), np.asarray(thrust_N, float), counts):
+        dense_r.append(np.vstack([x[:3], maps[: count - 1] @ np.concatenate([x, u])]))
+    return np.concatenate(arcs), np.vstack(dense_r)
+
+
+def dense_arcs(time_step_s: float, times_s: np.ndarray, end_time_s: float, substeps: int = 60) -> list[np.ndarray]:
+    """The times (s) of each arc of :func:`dense_trajectory`: t_i + j h, h = dt / substeps, up to t_{i+1}.
+
+    Arc i stops before t_{i+1}; the last one runs to ``end_time_s`` and includes it.  The one grid of a
+    run's continuous trajectory, whichever plant it comes from.
+    """
     h = time_step_s / substeps
     times_s = np.asarray(times_s, dtype=float)
     ends = np.append(times_s[1:], end_time_s)
     counts = np.floor((ends - times_s) / h + 1e-9).astype(int)
     counts[-1] += 1  # the last arc includes its end
-    maps = sub_step_position_maps(plant, h, int(counts.max()) - 1) if counts.max() > 1 else np.zeros((0, 3, 9))
-    dense_t, dense_r = [], []
-    for t, x, u, count in zip(times_s, np.asarray(states, float), np.asarray(thrust_N, float), counts):
-        dense_t.append(t + h * np.arange(count))
-        dense_r.append(np.vstack([x[:3], maps[: count - 1] @ np.concatenate([x, u])]))
-    return np.concatenate(dense_t), np.vstack(dense_r)
+    return [t + h * np.arange(count) for t, count in zip(times_s, counts)]

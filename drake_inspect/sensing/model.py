@@ -181,12 +181,13 @@ class MeasurementModel:
         mask = self.target.face_mask
         if not self.gated:
             return mask.copy()
-        margins = self.margins(position_km, time_s)
+        geometry = self.geometry(time_s)
+        margins = self.margins(position_km, time_s, geometry)
         faces = np.zeros(mask.shape, dtype=bool)
         for f in range(mask.shape[1]):
             # The gates of a target whose points keep face f alone: the OR over faces has one term.
             alone = Gates(self.sensor, mask & (np.arange(mask.shape[1]) == f))
-            faces[:, f] = alone.combine(margins, lambda m: m > 0) > 0.5
+            faces[:, f] = alone.combine(margins, _passes, geometry.sunlit) > 0.5
         return faces
 
     def visibility_weight(self, position_km, time_s: float, smoothing: float) -> np.ndarray:

@@ -12,7 +12,8 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 
-from drake_inspect.dynamics.zoh import dense_trajectory
+from drake_inspect.dynamics.hcw import discretize_hcw
+from drake_inspect.dynamics.zoh import dense_arcs, dense_trajectory
 from drake_inspect.estimation.kalman import normalized_estimation_error_squared
 from drake_inspect.interrupts import deferred_interrupts, raise_pending_interrupt
 from drake_inspect.mpc.check import CHECK_TOLERANCES
@@ -23,6 +24,7 @@ from drake_inspect.mpc.solvers import resolve_solver
 from drake_inspect.scenario import Scenario
 from drake_inspect.sim.diagram import DECIDED_BEFORE_SAMPLE, BuildInspectionDiagram, InspectionLoop
 from drake_inspect.systems.integrator import configure_integrator
+from drake_inspect.systems.orbital_plant import OrbitalPlant
 
 #: A run that follows recovery (or last-resort) plans at more than this share of its steps is not
 #: doing the paper's problem but fighting its way back to it: from a start the horizon cannot reach
@@ -82,6 +84,23 @@ class ClosedLoopRun:
     target_rotations: np.ndarray | None = None
     # Samples t_1.. lost to the dropout fault (from the sensor's draws: a sample every gate hides is not lost).
     samples_lost: int = 0
+    # (M, 12) [target, agent] ECI states at t_i, km and km/s, under an orbital truth; else None.
+    inertial_states: np.ndarray | None = None
+    # (M,) True where Earth's shadow hides the sun at t_i (sensor.shadow_model); None without a shadow.
+    in_shadow: np.ndarray | None = None
+    # (M, N+1) km^2: tr(Gamma_k) of the plan followed at t_i, k = 0..N (what the plan expected of the filter).
+    planned_covariance_trace_km2: np.ndarray | None = None
+    # (K, 2) s: [entry, exit) of each shadow over [0, t_f] (Sunlight.shadow_intervals, 1 s grid).
+    shadow_intervals_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)))
+    # Measurements t_1.. the shadow alone took: points every other gate and the dropout passed, in shadow.
+    measurements_lost_to_shadow: int = 0
+
+    def hcw_one_step_errors(self) -> np.ndarray:
+        """x(t_{i+1}) - (A_d x(t_i) + B_d u_i), (M-1, 6) km and km/s: the truth against the MPC's one-step HCW
+        prediction from the true state under the applied thrust (zero but for the integrator's error under hcw)."""
+        A, B = discretize_hcw(self.scenario.plant, self.scenario.time_step_s)
+        predicted = self.states[:-1] @ A.T + self.applied_thrust_N[:-1] @ B.T
+        return self.states[1:] - predicted
 
     @property
     def estimation_errors_km(self) -> np.ndarray:
@@ -117,6 +136,11 @@ class ClosedLoopRun:
             "total_delta_v_per_axis_sum_m_s": delta_v_axes,
             "applied_delta_v_m_s": applied_delta_v,
             "samples_lost": self.samples_lost,
+            "samples_in_shadow": 0 if self.in_shadow is None else int(self.in_shadow.sum()),
+            "measurements_lost_to_shadow": self.measurements_lost_to_shadow,
+            "hcw_one_step_position_error_max_m": float(
+                1e3 * np.linalg.norm(self.hcw_one_step_errors()[:, :3], axis=1).max(initial=0.0)
+            ),
             "max_navigation_error_km": float(np.abs(self.navigation_states[:, :3] - self.states[:, :3]).max()),
             "non_finite_values": self.non_finite_count(),
             "time_to_within_1pct_of_r_min_s": float(self.times_s[near[0]]) if near.size else None,
@@ -272,6 +296,14 @@ def run_closed_loop(
     simulator.set_monitor(_monitor)
     context = simulator.get_mutable_context()
     end_time = scenario.duration_s
+    orbital = isinstance(loop.plant, OrbitalPlant)
+    if orbital:
+        # The truth between samples comes from the integrator's own dense output (cubic Hermite over its
+        # steps, which end at every dt): an HCW run keeps its exact ZOH arcs and its steps untouched.
+        simulator.Initialize()
+        if context.num_continuous_states() != 12:
+            raise RuntimeError("the diagram's continuous state must be the OrbitalPlant's alone (12 entries)")
+        simulator.get_mutable_integrator().StartDenseIntegration()
     start = time.perf_counter()
     build = start - build_start
     # A KeyboardInterrupt raised inside the solvers' Python costs would reach us as a RuntimeError.
@@ -279,20 +311,27 @@ def run_closed_loop(
         simulator.AdvanceTo(end_time)
     diagram.ForcedPublish(context)
     wall = time.perf_counter() - start
+    truth = simulator.get_mutable_integrator().StopDenseIntegration() if orbital else None
 
     M = scenario.num_steps
     data = step_records(loggers, context, M, dt)
     states = data["state"]
     applied_thrust = data["applied_thrust"]
     times = data["times_s"]
-    dense_times, dense_positions = dense_trajectory(
-        scenario.plant, dt, times, states, applied_thrust, end_time, _DENSE_SUBSTEPS
-    )
+    if truth is None:
+        dense_times, dense_positions = dense_trajectory(
+            scenario.plant, dt, times, states, applied_thrust, end_time, _DENSE_SUBSTEPS
+        )
+    else:
+        dense_times = np.concatenate(dense_arcs(dt, times, end_time, _DENSE_SUBSTEPS))
+        dense_positions = loop.plant.relative_states(truth.vector_values(dense_times).T)[:, :3]
     # Nothing is absorbed at t_0 (the prior); at t_i the sensor's flags of sample i are the ones absorbed.
     visible = data["visible"].copy()
     visible[0] = 0.0
     model = loop.sensor.model
     uses_sun = model.sensor.illumination or model.sensor.sun_exclusion
+    shadowed = model.sensor.shadow_model != "none"
+    in_shadow = ~model.sunlight.sunlit(times) if shadowed else None
     return ClosedLoopRun(
         scenario=scenario,
         solver=solver,
@@ -327,7 +366,21 @@ def run_closed_loop(
         sun_directions=model.sun_direction(times) if uses_sun else None,
         target_rotations=np.array([model.target.rotation(t) for t in times]) if model.target.tumbling else None,
         samples_lost=int(sum(not loop.sensor.dropout(i).any() for i in range(1, M))),
+        planned_covariance_trace_km2=data["planned_covariance_trace"],
+        inertial_states=np.hstack([data["target_inertial_state"], data["agent_inertial_state"]]) if orbital else None,
+        in_shadow=in_shadow,
+        shadow_intervals_s=model.sunlight.shadow_intervals(end_time) if shadowed else np.zeros((0, 2)),
+        measurements_lost_to_shadow=_lost_to_shadow(loop, states, times, in_shadow),
     )
+
+
+def _lost_to_shadow(loop: InspectionLoop, states: np.ndarray, times: np.ndarray, in_shadow) -> int:
+    # Points at t_1.. in shadow that the dropout and every other gate let through (t_0 absorbs nothing).
+    if in_shadow is None:
+        return 0
+    steps = [i for i in np.flatnonzero(in_shadow) if i > 0]
+    hidden = [loop.sensor.dropout(i) * loop.sensor.model.hidden_by_shadow(states[i, :3], times[i]) for i in steps]
+    return int(np.count_nonzero(hidden))
 
 
 def step_records(loggers: dict, context, num_steps: int, time_step_s: float) -> dict[str, np.ndarray]:

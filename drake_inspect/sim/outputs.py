@@ -1,4 +1,4 @@
-"""A run's files: trajectory.csv, points.csv and summary.json, written from a ClosedLoopRun."""
+"""A run's files: trajectory.csv, points.csv, summary.json and, under an orbital truth, inertial.csv."""
 
 from __future__ import annotations
 
@@ -21,6 +21,11 @@ TRAJECTORY_COLUMNS = (
 POINTS_COLUMNS = (
     "t_s", "point", "visible", "p_xx_km2", "p_xy_km2", "p_xz_km2", "p_yy_km2", "p_yz_km2", "p_zz_km2",
     "err_x_km", "err_y_km", "err_z_km",
+)  # fmt: skip
+#: Columns of inertial.csv (orbital truths): both spacecraft's ECI states at each step t_i.
+INERTIAL_COLUMNS = (
+    "t_s", "target_x_km", "target_y_km", "target_z_km", "target_vx_km_s", "target_vy_km_s", "target_vz_km_s",
+    "agent_x_km", "agent_y_km", "agent_z_km", "agent_vx_km_s", "agent_vy_km_s", "agent_vz_km_s",
 )  # fmt: skip
 #: Entries (row, column) of a 3x3 block written to points.csv: its upper triangle.
 _UPPER_TRIANGLE = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
@@ -58,17 +63,35 @@ def write_points_csv(run: ClosedLoopRun, path: Path) -> None:
                 )
 
 
+def write_inertial_csv(run: ClosedLoopRun, path: Path) -> None:
+    """inertial.csv: per step t_i the target's and the agent's ECI states, from the OrbitalPlant's ports.
+
+    With trajectory.csv's thrust (along the target's LVLH axes) a check outside the project can replay the truth.
+    """
+    if run.inertial_states is None:
+        raise ValueError("inertial.csv needs an orbital truth (plant.model two_body or j2)")
+    with open(path, "w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(INERTIAL_COLUMNS)
+        for t, row in zip(run.times_s, run.inertial_states):
+            writer.writerow([repr(float(t))] + [repr(float(v)) for v in row])
+
+
 def write_summary(run: ClosedLoopRun, path: Path) -> None:
     """summary.json: :meth:`ClosedLoopRun.summary`, strict JSON (NaN and inf as null)."""
     write_json(path, run.summary())
 
 
 def write_run(run: ClosedLoopRun, output_dir: Path) -> list[Path]:
-    """trajectory.csv, summary.json and points.csv into ``output_dir`` (created if missing); returns their paths."""
+    """trajectory.csv, summary.json, points.csv and (orbital truths) inertial.csv into ``output_dir`` (created if
+    missing); returns their paths."""
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     paths = [output_dir / name for name in RUN_FILES]
     write_trajectory_csv(run, paths[0])
     write_summary(run, paths[1])
     write_points_csv(run, paths[2])
+    if run.inertial_states is not None:
+        paths.append(output_dir / "inertial.csv")
+        write_inertial_csv(run, paths[-1])
     return paths

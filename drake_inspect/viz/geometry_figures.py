@@ -14,6 +14,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.viz.figure_style import lvlh_axes, save
+from drake_inspect.viz.orbit_figures import shade_shadow
 
 #: The cube's 6 outward normals, body frame: +x, +y, +z, -x, -y, -z.
 CUBE_NORMALS = np.vstack([np.eye(3), -np.eye(3)])
@@ -55,6 +56,9 @@ def plot_visibility(run, path: Path) -> np.ndarray:
     never = int(np.sum(run.visible.max(axis=0) == 0))
     ax.set(xlabel="time [s]", ylabel="point j")
     ax.set_title(f"Visibility timeline: green = measured at t_i; {never} of {points} points never measured")
+    shade_shadow(ax, run)
+    if len(run.shadow_intervals_s):
+        ax.legend(loc="upper right", fontsize=8)
     save(fig, path)
     return run.visible
 

@@ -21,6 +21,7 @@ from drake_inspect.viz.geometry_figures import (  # noqa: E402
     plot_visibility,
     target_rotations,
 )
+from drake_inspect.viz.orbit_figures import plot_hcw_departure  # noqa: E402
 
 
 def _sphere(ax, radius_km: float, color: str, label: str) -> None:
@@ -226,10 +227,15 @@ FIGURES = {
 }
 
 
+#: The figures of an orbital truth's run only.
+ORBITAL_FIGURES = {"hcw_departure.png": plot_hcw_departure}
+
+
 def write_figures(run, output_dir: Path) -> list[Path]:
     """Writes every figure of a closed-loop run into ``output_dir``; returns their paths."""
     paths = []
-    for name, plot in FIGURES.items():
+    figures = FIGURES | (ORBITAL_FIGURES if run.scenario.plant.orbital else {})
+    for name, plot in figures.items():
         path = Path(output_dir) / name
         plot(run, path)
         paths.append(path)
