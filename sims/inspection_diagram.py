@@ -5,7 +5,8 @@
         [--meshcat] [--meshcat-live] [--time-scale S] [--ellipsoid-scale K] [--target-scale K]
 
 Writes trajectory.csv, points.csv, summary.json and the paper's figures into the output
-directory and prints a short summary.  --meshcat also writes animation.html, a
+directory (under an orbital truth, plant.model two_body or j2, also inertial.csv and
+hcw_departure.png: docs/orbital_truth.md) and prints a short summary.  --meshcat also writes animation.html, a
 3-D Meshcat animation of the run that opens from disk with no server and no
 network; --meshcat-live draws the run in a Meshcat server while it goes, prints
 its URL and, on a terminal, waits for Enter before exiting.
