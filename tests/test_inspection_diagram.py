@@ -211,7 +211,9 @@ def test_paper_run_with_keep_out_between_samples_stays_outside_between_samples()
 #: The gated optimum swings round the target at up to ~6 m/s: sub-samples every 12 s (K = 4) let its
 #: chords cut 8-9 m into the sphere on occlusion.yaml and sunlit.yaml, every 6 s (K = 9) still 4 m on
 #: sunlit.yaml; every 4 s holds.
-GEOMETRY_SCENARIOS = ("occlusion.yaml", "camera.yaml", "sunlit.yaml", "tumbling.yaml")
+GEOMETRY_SCENARIOS = (
+    "occlusion.yaml", "camera.yaml", "sunlit.yaml", "tumbling.yaml", "j2.yaml", "eccentric.yaml", "eclipse.yaml",
+)  # fmt: skip
 
 
 def test_every_new_scenario_keeps_out_between_samples():

@@ -78,13 +78,14 @@ class MeasurementModel:
         """The model of a :class:`~drake_inspect.scenario.Scenario` (sensor, target, orbit).
 
         Under an orbital truth the target's ephemeris spans what the run asks of it: t_f, and the MPC's
-        horizon from the last step, (M - 1 + N) dt.
+        horizon from its last solve, (M + N) dt (the controller also solves at t_f = M dt when t_f is a
+        multiple of dt).
         """
         scenario.sensor.validate("sensor")
         target = Target(scenario.sensor.cube_side_length_km, scenario.target)
         orbit = scenario.plant
         if orbit.orbital:
-            reach = (scenario.num_steps - 1 + scenario.mpc.horizon_steps) * scenario.time_step_s
+            reach = (scenario.num_steps + scenario.mpc.horizon_steps) * scenario.time_step_s
             orbit = TargetEphemeris(scenario.plant, max(scenario.duration_s, reach))
         return cls(scenario.sensor, target, orbit)
 
