@@ -76,7 +76,12 @@ def outcome(run: ClosedLoopRun) -> dict:
         "final_point_traces_km2": run.final_point_traces_km2.tolist(),
         "max_final_point_trace_km2": summary["max_final_point_trace_km2"],
         "hcw_one_step_position_error_max_m": summary["hcw_one_step_position_error_max_m"],
-        "hcw_one_step_error_near_r_min_max_m": near_r_min_error_m(run),
+        "hcw_one_step_inward_error_near_r_min_max_m": near_r_min_inward_error_m(run),
+        # Status -2 whose plan passed and was followed: the check's only objection was the measured state's
+        # own row (eq. 25 at k = 0, inside the planning radius r_min + delta_r: the margin at work).
+        "infeasible_only_at_the_measured_state": int(
+            np.count_nonzero((run.solver_status == int(SolverStatus.INFEASIBLE)) & (run.plan_source == "solved"))
+        ),
         "keep_out_margin_m": 1e3 * run.scenario.mpc.keep_out_margin_km,
         "samples_in_shadow": summary["samples_in_shadow"],
         "measurements_lost_to_shadow": summary["measurements_lost_to_shadow"],
@@ -84,11 +89,19 @@ def outcome(run: ClosedLoopRun) -> dict:
     }
 
 
-def near_r_min_error_m(run: ClosedLoopRun, within: float = 1.5) -> float:
-    """The largest one-step HCW error (m) at samples within ``within`` r_min: what keep_out_margin_km must cover."""
-    errors = np.linalg.norm(run.hcw_one_step_errors()[:, :3], axis=1)
-    near = np.linalg.norm(run.states[1:, :3], axis=1) < within * run.scenario.mpc.min_distance_km
-    return float(1e3 * errors[near].max(initial=0.0))
+def near_r_min_inward_error_m(run: ClosedLoopRun, within: float = 1.5) -> float:
+    """The largest inward radial part (m) of the one-step HCW error at samples within ``within`` r_min.
+
+    |x(t_{i+1})| = |x_hat| + e . x_hat / |x_hat| to first order in the error e (the transverse part adds
+    |e_t|^2 / (2 |x|), 0.2 mm at 0.1 m and 50 m): what keep_out_margin_km must cover so that a plan riding
+    r_min + delta_r keeps the truth outside r_min.
+    """
+    errors = run.hcw_one_step_errors()[:, :3]
+    positions = run.states[1:, :3]
+    distances = np.linalg.norm(positions, axis=1)
+    inward = -np.einsum("ia,ia->i", errors, positions) / distances
+    near = distances < within * run.scenario.mpc.min_distance_km
+    return float(1e3 * max(0.0, inward[near].max(initial=0.0)))
 
 
 def look_ahead(run: ClosedLoopRun) -> dict:
@@ -136,8 +149,8 @@ def targets(name: str, result: dict) -> list[tuple[str, bool]]:
             (f"status 1 at >= {MIN_CONVERGED_SHARE:.0%} of the steps", truth["converged_share"] >= MIN_CONVERGED_SHARE),
             ("every point seen", not truth["points_never_seen"]),
             (
-                "keep_out_margin_km covers the one-step error near r_min",
-                truth["hcw_one_step_error_near_r_min_max_m"] <= truth["keep_out_margin_m"],
+                "keep_out_margin_km covers the one-step error's inward part near r_min",
+                truth["hcw_one_step_inward_error_near_r_min_max_m"] <= truth["keep_out_margin_m"],
             ),
         ]
     if name == "eclipse":
@@ -167,7 +180,7 @@ CASES = {
 def run_case(name: str, output_dir: Path) -> dict:
     file, make_twin, twin_name = CASES[name]
     scenario = load_scenario(SCENARIOS / file)
-    result = {"scenario": file, "twin": twin_name}
+    result = {"scenario": file, "twin_name": twin_name}
     runs = {}
     for role, chosen in (("truth", scenario), ("twin", make_twin(scenario))):
         print(f"{name}: {role} ({chosen.plant.model}, {chosen.num_steps} steps)...", file=sys.stderr, flush=True)
@@ -187,28 +200,40 @@ def markdown(results: dict) -> str:
     """The tables of docs/orbital_truth.md: every run's outcome, the shadow's look-ahead, the targets."""
     lines = [
         "| run | truth | steps | samples inside r_min | min at samples [m] | min continuous [m] | status 1 "
-        "| points never seen | delta-v [m/s] | max final tr P_j [km^2] | one-step HCW error max [mm] "
-        "| near r_min [mm] | delta_r [mm] | lost to shadow |",
-        "| --- " * 14 + "|",
+        "| -2 at the measured state only | points never seen | delta-v [m/s] | max final tr P_j [km^2] "
+        "| one-step HCW error max [mm] | its inward part near r_min [mm] | delta_r [mm] | lost to shadow |",
+        "| --- " * 15 + "|",
     ]
     for name, result in results.items():
         for role in ("truth", "twin"):
             o = result[role]
-            label = name if role == "truth" else f"{name} ({result['twin']})"
+            label = name if role == "truth" else f"{name} ({result['twin_name']})"
             lines.append(
                 f"| {label} | {o['plant_model']} | {o['steps']} | {o['samples_inside_r_min']} "
                 f"| {o['min_distance_at_samples_m']:.4f} | {o['min_distance_continuous_m']:.4f} "
-                f"| {o['converged_share']:.1%} | {o['points_never_seen'] or 'none'} | {o['total_delta_v_m_s']:.2f} "
+                f"| {o['converged_share']:.1%} | {o['infeasible_only_at_the_measured_state']} "
+                f"| {o['points_never_seen'] or 'none'} | {o['total_delta_v_m_s']:.2f} "
                 f"| {o['max_final_point_trace_km2']:.3g} | {1e3 * o['hcw_one_step_position_error_max_m']:.1f} "
-                f"| {1e3 * o['hcw_one_step_error_near_r_min_max_m']:.1f} | {o['keep_out_margin_m'] * 1e3:g} "
+                f"| {1e3 * o['hcw_one_step_inward_error_near_r_min_max_m']:.1f} | {o['keep_out_margin_m'] * 1e3:g} "
                 f"| {o['measurements_lost_to_shadow']} |"
             )
-    if any("look_ahead" in result for result in results.values()):
-        lines += ["", "| eclipse run | " + " | ".join(next(iter(results["eclipse"]["look_ahead"].values()))) + " |"]
-        lines.append("| --- " * (1 + len(next(iter(results["eclipse"]["look_ahead"].values())))) + "|")
-        for role, numbers in results["eclipse"]["look_ahead"].items():
-            cells = [f"{v:.4g}" if isinstance(v, float) else str(v) for v in numbers.values()]
-            lines.append(f"| {'predict_shadow: true' if role == 'truth' else 'blind'} | " + " | ".join(cells) + " |")
+    traced = [name for name in results if name != "eclipse"]
+    if traced:
+        points = len(results[traced[0]]["truth"]["final_point_traces_km2"])
+        lines += ["", "| run | truth | " + " | ".join(f"tr P_{j} final [km^2]" for j in range(points)) + " |"]
+        lines.append("| --- " * (2 + points) + "|")
+        for name in traced:
+            for role in ("truth", "twin"):
+                o = results[name][role]
+                label = name if role == "truth" else f"{name} ({results[name]['twin_name']})"
+                cells = " | ".join(f"{v:.3g}" for v in o["final_point_traces_km2"])
+                lines.append(f"| {label} | {o['plant_model']} | {cells} |")
+    if "eclipse" in results:
+        aware, blind = results["eclipse"]["look_ahead"]["truth"], results["eclipse"]["look_ahead"]["twin"]
+        lines += ["", "| eclipse.yaml | predict_shadow: true | blind (predict_shadow: false) |", "| --- | --- | --- |"]
+        for key in aware:
+            cells = [f"{v:.4g}" if isinstance(v, float) else str(v) for v in (aware[key], blind[key])]
+            lines.append(f"| {key} | " + " | ".join(cells) + " |")
     lines += ["", "| case | target | met |", "| --- | --- | --- |"]
     for name, result in results.items():
         lines += [f"| {name} | {t['target']} | {'yes' if t['met'] else 'NO'} |" for t in result["targets"]]
@@ -219,13 +244,21 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--output-dir", type=Path, required=True)
     parser.add_argument("--cases", nargs="+", choices=list(CASES), default=list(CASES))
+    parser.add_argument(
+        "--tables-only", action="store_true", help="rewrite orbital_closed_loop.md from the JSON of an earlier run"
+    )
     args = parser.parse_args(argv)
     args.output_dir.mkdir(parents=True, exist_ok=True)
-    results = {}
-    for name in args.cases:
-        results[name] = run_case(name, args.output_dir)
-        (args.output_dir / "orbital_closed_loop.json").write_text(json.dumps(results, indent=1))
+    numbers = args.output_dir / "orbital_closed_loop.json"
+    if args.tables_only:
+        results = json.loads(numbers.read_text())
         (args.output_dir / "orbital_closed_loop.md").write_text(markdown(results))
+    else:
+        results = {}
+        for name in args.cases:
+            results[name] = run_case(name, args.output_dir)
+            numbers.write_text(json.dumps(results, indent=1))
+            (args.output_dir / "orbital_closed_loop.md").write_text(markdown(results))
     missed = 0
     for name, result in results.items():
         for role in ("truth", "twin"):
@@ -236,7 +269,8 @@ def main(argv=None) -> int:
                 f"status 1 {o['converged_share']:.1%}, never seen {o['points_never_seen']}, "
                 f"dv {o['total_delta_v_m_s']:.2f} m/s, max final tr P_j {o['max_final_point_trace_km2']:.3g} km^2, "
                 f"one-step err max {o['hcw_one_step_position_error_max_m'] * 1e3:.1f} mm "
-                f"(near r_min {o['hcw_one_step_error_near_r_min_max_m'] * 1e3:.1f} mm), "
+                f"(inward near r_min {o['hcw_one_step_inward_error_near_r_min_max_m'] * 1e3:.1f} mm), "
+                f"-2 at the measured state only {o['infeasible_only_at_the_measured_state']}, "
                 f"lost to shadow {o['measurements_lost_to_shadow']}"
             )
         for role, numbers in result.get("look_ahead", {}).items():

@@ -8,7 +8,8 @@ period), the OrbitalPlant's relative position after each orbit, minus x(t_0), un
 * an eccentric target orbit (e = 0.01, two-body and J2),
 
 and the wall time of a ten-orbit OrbitalPlant simulation at the documented integrator setting.
-Writes ``orbital_truth.json`` into ``--output-dir`` and prints a table.  About a minute on two cores.
+Writes ``orbital_truth.json`` and its table for docs/orbital_truth.md, ``orbital_truth.md``, into
+``--output-dir`` and prints a table.  About a minute on two cores.
 """
 
 import argparse
@@ -71,6 +72,24 @@ def departure_per_orbit(orbit: PlantParams, semi_minor_axis_km: float, orbits: i
     }
 
 
+def markdown(results: dict) -> str:
+    """The table of docs/orbital_truth.md: per case and b, the departure after the first and the last orbit
+    and the largest deviation from HCW's prediction within them, m."""
+    orbits = len(next(iter(results["cases"].values()))["departure_norm_km"])
+    lines = [
+        f"| truth | b [m] | \\|x(T) - x0\\| [m] | \\|x({orbits} T) - x0\\| [m] | max deviation, orbit 1 [m] "
+        f"| max deviation, orbit {orbits} [m] |",
+        "| --- " * 6 + "|",
+    ]
+    for name, case in results["cases"].items():
+        norms, largest = case["departure_norm_km"], case["largest_deviation_km"]
+        lines.append(
+            f"| {name.split('/')[0]} | {1e3 * case['semi_minor_axis_km']:g} | {1e3 * norms[0]:.3f} "
+            f"| {1e3 * norms[-1]:.3f} | {1e3 * largest[0]:.3f} | {1e3 * largest[-1]:.3f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--output-dir", type=Path, required=True)
@@ -95,6 +114,7 @@ def main(argv=None) -> None:
             )
     args.output_dir.mkdir(parents=True, exist_ok=True)
     (args.output_dir / "orbital_truth.json").write_text(json.dumps(results, indent=1))
+    (args.output_dir / "orbital_truth.md").write_text(markdown(results))
 
 
 if __name__ == "__main__":

@@ -23,8 +23,9 @@ mpc:
   keep_out_between_samples: 14       # K
   seek_hidden_points: true           # a second solve toward the worst point when it is out of sight
   # delta_r [km]: the plan rides r_min + delta_r, so that the truth's departure from the HCW prediction over
-  # one step cannot carry a sample inside r_min.  Sized from the measured one-step error x(t_{i+1}) - (A_d
-  # x(t_i) + B_d u_i) within 1.5 r_min: at most 77 mm (57 mm of it radial, inward) over one orbit of this
-  # scenario without a margin (the true angular rate swings by 2 e n about HCW's n), which then put a sample
-  # 7.5 mm inside r_min.  100 mm covers the largest error with 30% to spare (docs/orbital_truth.md).
+  # one step cannot carry a sample inside r_min.  Sized from the one-step error x(t_{i+1}) - (A_d x(t_i) +
+  # B_d u_i) within 1.5 r_min, whose inward radial part moves a sample across the sphere: over one orbit of
+  # this scenario without a margin at most 77 mm (57 mm inward; the true angular rate swings by 2 e n about
+  # HCW's n), which put a sample 7.5 mm inside r_min.  100 mm is 1.75 times the inward part
+  # (docs/orbital_truth.md: the three-orbit values and their command).
   keep_out_margin_km: 1.0e-04

@@ -19,8 +19,8 @@ mpc:
   keep_out_between_samples: 14       # K
   seek_hidden_points: true           # a second solve toward the worst point when it is out of sight
   # delta_r [km]: the plan rides r_min + delta_r, so that the truth's departure from the HCW prediction over
-  # one step cannot carry a sample inside r_min.  Sized from the measured one-step error x(t_{i+1}) - (A_d
-  # x(t_i) + B_d u_i) within 1.5 r_min: at most 13.7 mm (9.7 mm of it radial, inward) over two orbits of
-  # this scenario without a margin, which then put 3 samples up to 5.6 mm inside r_min.  20 mm covers the
-  # largest error with 30% to spare (docs/orbital_truth.md: the command and the ten-orbit value).
+  # one step cannot carry a sample inside r_min.  Sized from the one-step error x(t_{i+1}) - (A_d x(t_i) +
+  # B_d u_i) within 1.5 r_min, whose inward radial part moves a sample across the sphere: over two orbits of
+  # this scenario without a margin at most 13.7 mm (9.7 mm inward), which put 3 samples up to 5.6 mm inside
+  # r_min.  20 mm is twice the inward part (docs/orbital_truth.md: the ten-orbit values and their command).
   keep_out_margin_km: 2.0e-05
