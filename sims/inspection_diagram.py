@@ -45,15 +45,15 @@ from drake_inspect.cli.runner import (
 from drake_inspect.files import staged_outputs
 from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.sim.closed_loop import ClosedLoopRun, run_closed_loop
-from drake_inspect.sim.outputs import RUN_FILES, write_run
+from drake_inspect.sim.outputs import ORBITAL_RUN_FILES, RUN_FILES, write_run
 from drake_inspect.viz.animation import record_animation, scene_legend_lines, write_animation_html
 from drake_inspect.viz.meshcat_live import AddLiveInspectionScene
-from drake_inspect.viz.plots import FIGURES, write_figures
+from drake_inspect.viz.plots import FIGURES, ORBITAL_FIGURES, write_figures
 from drake_inspect.viz.scene import AnimationParams, InspectionScene
 
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
 #: Every file a run may write into the output directory.
-OUTPUT_FILES = (*RUN_FILES, *FIGURES, "animation.html")
+OUTPUT_FILES = (*RUN_FILES, *ORBITAL_RUN_FILES, *FIGURES, *ORBITAL_FIGURES, "animation.html")
 
 
 def simulate(

@@ -3,7 +3,9 @@ between samples, the one-step departure from HCW, and Earth's shadow in the sens
 
 import csv
 import dataclasses
+from pathlib import Path
 
+import inspection_diagram
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
@@ -142,3 +144,15 @@ def test_the_shadow_takes_the_measurements_the_gates_would_allow(tmp_path):
     np.testing.assert_allclose(run.shadow_intervals_s, [[0.0, exit_s]], atol=1.0)
     plot_visibility(run, tmp_path / "visibility.png")
     assert (tmp_path / "visibility.png").stat().st_size > 0
+
+
+@pytest.mark.slow  # about 5 s: the ten figures
+def test_the_sim_writes_the_orbital_outputs(tmp_path, capsys):
+    # Two steps of j2.yaml through sims/inspection_diagram.py: its staged outputs own inertial.csv and
+    # hcw_departure.png (an unowned file would fail the move).  Two steps cannot inspect the cube: exit 5.
+    scenario = Path(__file__).resolve().parents[1] / "sims" / "scenarios" / "j2.yaml"
+    code = inspection_diagram.main(["--scenario", str(scenario), "--duration", "120", "--output-dir", str(tmp_path)])
+    assert code == 5 and "inspection incomplete" in capsys.readouterr().err
+    with open(tmp_path / "inertial.csv", newline="") as stream:
+        assert len(list(csv.reader(stream))) == 1 + 2
+    assert (tmp_path / "hcw_departure.png").stat().st_size > 0

@@ -10,6 +10,8 @@ from drake_inspect.sim.closed_loop import ClosedLoopRun
 
 #: The files :func:`write_run` writes, in order.
 RUN_FILES = ("trajectory.csv", "summary.json", "points.csv")
+#: What it writes besides under an orbital truth (plant.model two_body or j2).
+ORBITAL_RUN_FILES = ("inertial.csv",)
 
 #: Columns of trajectory.csv, in order.
 TRAJECTORY_COLUMNS = (
@@ -92,6 +94,6 @@ def write_run(run: ClosedLoopRun, output_dir: Path) -> list[Path]:
     write_summary(run, paths[1])
     write_points_csv(run, paths[2])
     if run.inertial_states is not None:
-        paths.append(output_dir / "inertial.csv")
+        paths.append(output_dir / ORBITAL_RUN_FILES[0])
         write_inertial_csv(run, paths[-1])
     return paths
