@@ -56,8 +56,7 @@ def plot_visibility(run, path: Path) -> np.ndarray:
     never = int(np.sum(run.visible.max(axis=0) == 0))
     ax.set(xlabel="time [s]", ylabel="point j")
     ax.set_title(f"Visibility timeline: green = measured at t_i; {never} of {points} points never measured")
-    shade_shadow(ax, run)
-    if len(run.shadow_intervals_s):
+    if shade_shadow(ax, run):
         ax.legend(loc="upper right", fontsize=8)
     save(fig, path)
     return run.visible

@@ -44,7 +44,10 @@ def plot_hcw_departure(run, path: Path) -> np.ndarray:
     return errors
 
 
-def shade_shadow(ax, run) -> None:
-    """Shades each interval of Earth's shadow (run.shadow_intervals_s, s) on a time axis; nothing without one."""
-    for k, (entry, exit_) in enumerate(np.asarray(run.shadow_intervals_s).reshape(-1, 2)):
+def shade_shadow(ax, run) -> int:
+    """Shades each interval of Earth's shadow (run.shadow_intervals_s, s) on a time axis; returns how many."""
+    # A run without the field (a duck-typed one, as tests and viewers build) has no shadow.
+    intervals = np.asarray(getattr(run, "shadow_intervals_s", np.zeros((0, 2))))
+    for k, (entry, exit_) in enumerate(intervals.reshape(-1, 2)):
         ax.axvspan(entry, exit_, color=SHADOW_COLOR, alpha=0.25, lw=0, label="Earth's shadow" if k == 0 else None)
+    return len(intervals)
