@@ -150,3 +150,19 @@ def test_the_prediction_knows_the_shadow_unless_blind():
     blind_weights = blind.prediction.horizon.evaluate(positions).weights
     assert blind_weights[stages_dark].max() > 0.5
     np.testing.assert_array_equal(blind_weights[~stages_dark], weights[~stages_dark])
+
+
+def test_j2_turns_the_orbit_plane_under_the_fixed_sun():
+    # The sun starts on the ascending node (theta_0 = 0, beta = 0; Omega = omega = nu_0 = 0).  J2 regresses
+    # the node at dOmega/dt = -(3/2) n J2 (R_E / a)^2 cos i, so beta = asin(sin i sin(Delta Omega)) after ten
+    # orbits (-2.52 deg here); J2's short-period terms, of order J2 (R_E / a)^2 ~ 1e-3 rad, bound the rest.
+    # Two-body keeps the plane: beta stays 0 to the ephemeris' direction error (3e-12 rad).
+    j2 = PlantParams(model="j2")
+    duration = 10 * j2.orbital_period_s
+    node_turn = -1.5 * j2.mean_motion_rad_s * 1.08262668e-3 * (EARTH_RADIUS_KM / 6778.0) ** 2
+    node_turn *= math.cos(math.radians(51.6)) * duration
+    expected = math.asin(math.sin(math.radians(51.6)) * math.sin(node_turn))
+    sensor = SensorParams(illumination=True)
+    for orbit, beta in ((j2, expected), (PlantParams(model="two_body"), 0.0)):
+        dut = Sunlight(sensor, TargetEphemeris(orbit, duration))
+        np.testing.assert_allclose(math.asin(dut.direction(duration)[2]), beta, rtol=0, atol=1e-3)
