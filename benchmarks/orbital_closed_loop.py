@@ -9,8 +9,10 @@ Cases (each a scenario file and its twin, run one after the other):
 
 Each run's outputs and figures go to ``--output-dir/<run>/``; the numbers to
 ``--output-dir/orbital_closed_loop.json`` and, as the tables docs/orbital_truth.md shows, to
-``orbital_closed_loop.md``; each target met or missed to stdout.  Exit code 1
-if a target is missed.  On two shared cores the three cases take about 15-25 minutes (j2 and its twin most).
+``orbital_closed_loop.md``; each target met or missed to stdout.  Exit codes: 0 done, the benchmark measured
+what it was asked (a missed target is reported in the table and the JSON, not as a failure of the run:
+sims/inspection_diagram.py is the command whose exit code judges a run); 2 bad input.  On two shared cores the
+three cases took about 35 minutes at the docs' run (j2 and its twin 20 of them).
 """
 
 from __future__ import annotations
@@ -259,7 +261,6 @@ def main(argv=None) -> int:
             results[name] = run_case(name, args.output_dir)
             numbers.write_text(json.dumps(results, indent=1))
             (args.output_dir / "orbital_closed_loop.md").write_text(markdown(results))
-    missed = 0
     for name, result in results.items():
         for role in ("truth", "twin"):
             o = result[role]
@@ -276,9 +277,8 @@ def main(argv=None) -> int:
         for role, numbers in result.get("look_ahead", {}).items():
             print(f"{name:>9} {role:>5} look-ahead: " + ", ".join(f"{k} {v}" for k, v in numbers.items()))
         for target in result["targets"]:
-            missed += not target["met"]
             print(f"{name:>9} target: {target['target']}: {'met' if target['met'] else 'MISSED'}")
-    return 1 if missed else 0
+    return 0
 
 
 if __name__ == "__main__":

@@ -143,6 +143,12 @@ def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
         ("points never seen", ", ".join(map(str, s["points_never_seen"])) or "none"),
         ("wall time [s] (building the diagram apart)", f"{s['wall_time_s']:.2f} ({s['build_time_s']:.2f})"),
     ]
+    if run.scenario.plant.orbital:
+        rows.insert(-1, ("truth / one-step HCW error max [m]", f"{run.scenario.plant.model} / "
+                         f"{s['hcw_one_step_position_error_max_m']:.4f}"))  # fmt: skip
+    if run.in_shadow is not None:
+        rows.insert(-1, ("samples in shadow / measurements it took", f"{s['samples_in_shadow']} / "
+                         f"{s['measurements_lost_to_shadow']}"))  # fmt: skip
     width = max(len(name) for name, _ in rows)
     for name, value in rows:
         print(f"{name:<{width}}  {value}")
