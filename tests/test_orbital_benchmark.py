@@ -1,9 +1,16 @@
-"""The closed-loop benchmark's twins: the same scenario under the HCW truth, or blind to the shadow."""
+"""The orbital benchmarks: the closed loop's twins (HCW truth, blind to the shadow) and the docs' tables."""
+
+import json
+import re
+from pathlib import Path
 
 import orbital_closed_loop as bench
+import orbital_truth
 import pytest
 
 from drake_inspect.scenario import load_scenario
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
 def test_the_hcw_twin_changes_the_truth_only():
@@ -22,3 +29,18 @@ def test_the_blind_twin_needs_a_shadow():
     assert scenario.mpc.predict_shadow and not dut.mpc.predict_shadow and dut.sensor == scenario.sensor
     with pytest.raises(ValueError, match="mpc.predict_shadow: false needs a shadow"):
         bench.blind_twin(load_scenario(bench.SCENARIOS / "j2.yaml"))
+
+
+def _block(text: str, marker: str) -> str:
+    found = re.search(rf"<!-- {marker} -->\n(.*?)<!-- /{marker} -->", text, re.S)
+    assert found is not None, f"docs/orbital_truth.md lost its {marker} block"
+    return found.group(1)
+
+
+def test_docs_tables_are_the_benchmarks_renderings():
+    """docs/orbital_truth.md's tables are the benchmarks' markdown of the runs kept beside it: no number typed."""
+    text = (DOCS / "orbital_truth.md").read_text()
+    closed_loop = json.loads((DOCS / "orbital_closed_loop.json").read_text())
+    assert _block(text, "orbital-closed-loop") == bench.markdown(closed_loop)
+    open_loop = json.loads((DOCS / "orbital_truth_open_loop.json").read_text())
+    assert _block(text, "orbital-open-loop") == orbital_truth.markdown(open_loop)

@@ -1,16 +1,32 @@
 import re
 from pathlib import Path
 
+import numpy as np
+
 README = Path(__file__).resolve().parents[1] / "README.md"
+ORBITAL_TRUTH = README.parent / "docs" / "orbital_truth.md"
+
+
+def _run_snippet(path: Path, marker: str) -> dict:
+    """Runs the python block between <!-- marker --> and <!-- /marker --> of ``path``; returns its namespace."""
+    block = re.search(rf"<!-- {marker} -->\s*```python\n(.*?)```\s*<!-- /{marker} -->", path.read_text(), re.S)
+    assert block is not None, f"{path.name} lost its {marker}"
+    namespace: dict = {}
+    exec(compile(block.group(1), path.name, "exec"), namespace)
+    return namespace
 
 
 def test_readme_reuse_snippet_runs():
-    text = README.read_text()
-    block = re.search(r"<!-- reuse-snippet -->\s*```python\n(.*?)```\s*<!-- /reuse-snippet -->", text, re.S)
-    assert block is not None, "README lost its reuse snippet"
-    namespace: dict = {}
-    exec(compile(block.group(1), "README.md", "exec"), namespace)
-    assert namespace["traces"][0] == 24.0
+    assert _run_snippet(README, "reuse-snippet")["traces"][0] == 24.0
+
+
+def test_orbital_plant_snippet_runs():
+    # The OrbitalPlant in a diagram of its own: one orbit under J2 moves an HCW-closed 100 m orbit by metres
+    # (its own assertion); here, that the log is the plant's LVLH state over the orbit.
+    namespace = _run_snippet(ORBITAL_TRUTH, "orbital-plant-snippet")
+    states = namespace["states"]
+    assert states.shape == (93, 6)  # t = 0, 60, ..., 5520 s
+    assert 0.05 < np.linalg.norm(states[0, :3]) < 0.25  # the 100 m NMC: 100 to 200 m from the target
 
 
 def test_readme_names_the_two_commands_and_ci_runs_the_test_one():
