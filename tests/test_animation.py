@@ -278,7 +278,9 @@ def _find_browser() -> str | None:
     return next((path for path in _BROWSER_PATHS if os.access(path, os.X_OK)), None)
 
 
-def _screenshot(browser: str, page: Path, png: Path, virtual_time_ms: int, profile: Path) -> tuple[np.ndarray, float]:
+def _screenshot(
+    browser: str, page: Path, png: Path, virtual_time_ms: int, profile: Path, fragment: str = ""
+) -> tuple[np.ndarray, float]:
     """The page after ``virtual_time_ms`` of (virtual) time: its pixels and the simulation time it reads out, s."""
     command = [
         browser,
@@ -299,7 +301,7 @@ def _screenshot(browser: str, page: Path, png: Path, virtual_time_ms: int, profi
         "--run-all-compositor-stages-before-draw",
         f"--screenshot={png}",
         "--dump-dom",
-        page.resolve().as_uri(),
+        page.resolve().as_uri() + fragment,
     ]
     if hasattr(os, "geteuid") and os.geteuid() == 0:
         command.insert(1, "--no-sandbox")  # Chromium refuses to run as root inside its sandbox
@@ -324,10 +326,14 @@ def test_page_plays_offline_in_a_real_browser(run, tmp_path):
     # 300 s at 60 s per second play in 5 s.  (Budgets under a second can take Chromium longer.)
     params = AnimationParams(time_scale=60.0, target_scale=20.0, ellipsoid_scale=1.0, camera_distance_km=0.15)
     page = write_animation_html(run, tmp_path / "animation.html", params)
-    first, first_time_s = _screenshot(browser, page, tmp_path / "middle.png", 2000, tmp_path / "profile")
-    last, last_time_s = _screenshot(browser, page, tmp_path / "end.png", 7000, tmp_path / "profile")
-    # The readout follows the animation: simulation seconds = 60 per animation second, up to t_f = 300 s.
-    assert 0 < first_time_s < last_time_s <= 300.0, (first_time_s, last_time_s)
+    # Meshcat's animator advances by frames drawn, which a loaded machine draws few of: the frames compared are
+    # asked for by time (the page's #t= opens paused there), and playing is checked apart.
+    first, first_time_s = _screenshot(browser, page, tmp_path / "middle.png", 3000, tmp_path / "profile", "#t=120")
+    last, last_time_s = _screenshot(browser, page, tmp_path / "end.png", 3000, tmp_path / "profile", "#t=300")
+    # The readout is the animator's time x time_scale (60 s per animation second), to the whole second shown.
+    assert (first_time_s, last_time_s) == (120.0, 300.0)
+    _, played_time_s = _screenshot(browser, page, tmp_path / "played.png", 3000, tmp_path / "profile")
+    assert 0 < played_time_s <= 300.0, "the page did not play on load"
     for image in (first, last):
         assert image.shape == (600, 800, 3)
         assert image.std() > 10 and len(np.unique(image.reshape(-1, 3), axis=0)) > 200, "blank canvas"

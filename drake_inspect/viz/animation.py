@@ -333,13 +333,23 @@ _LEGEND_STYLE = (
 
 
 #: The page's simulation-time readout: animation time (s) x time_scale (frame k is at k / fps x time_scale s of
-#: simulation, see _frame), read from Meshcat's animator at every browser frame.
+#: simulation, see _frame), read from Meshcat's animator at every browser frame.  ``animation.html#t=120`` opens
+#: paused at t = 120 s of simulation (a moment to link to, and a frame that a test can ask for: how fast the
+#: animation plays depends on how fast the browser draws, since Meshcat's animator advances by frames drawn).
 _TIME_READOUT = """<div id="drake-inspect-time" style="{style}">simulation time t = {start:.0f} s of {end:.0f} s</div>
 <script>
 (function () {{
   var readout = document.getElementById("drake-inspect-time");
+  var asked = /[#&]t=([0-9.]+)/.exec(window.location.hash);
+  var seek_s = asked ? Math.min(Math.max(parseFloat(asked[1]), {start!r}), {end!r}) : null;
   function show() {{
     var animator = (typeof viewer !== "undefined") ? viewer.animator : null;
+    if (animator && seek_s !== null && animator.duration > 0) {{
+      animator.pause();
+      animator.seek(seek_s / {scale!r});
+      animator.display_progress(seek_s / {scale!r});
+      seek_s = null;
+    }}
     if (animator) {{
       var t = Math.min({scale!r} * animator.time, {end!r});
       readout.textContent = "simulation time t = " + t.toFixed(0) + " s of {end:.0f} s";
