@@ -304,11 +304,20 @@ def test_the_keep_out_margin_grows_every_keep_out_row_and_check_of_the_program()
     margin = 0.01
     dut = make_program(keep_out_margin_km=margin, keep_out_between_samples=2)
     assert dut.params.min_distance_km == pytest.approx(0.05 + margin)
-    # A state 55 m out is outside r_min but inside r_min + margin: the program's check says so.
-    state = np.array([0.055, 0.0, 0.0, 0.0, 0.0, 0.0])
-    plan = dut.guesses.zero_thrust(state)
-    assert dut.check.violations(state, IDENTITY_BLOCKS, plan)["initial_distance"] == pytest.approx(0.005)
-    assert make_program().check.violations(state, IDENTITY_BLOCKS, plan)["initial_distance"] == 0.0
+    # A measured state 55 m out is inside r_min + margin, where the plan's states may not go, but outside
+    # r_min: safe, and no plan can move it, so its own row (k = 0) is judged against r_min.  One 45 m out
+    # is inside r_min with or without a margin.
+    inside_margin = np.array([0.055, 0.0, 0.0, 0.0, 0.0, 0.0])
+    inside_r_min = np.array([0.045, 0.0, 0.0, 0.0, 0.0, 0.0])
+    for program in (dut, make_program()):
+        for state, expected_km in ((inside_margin, 0.0), (inside_r_min, 0.005)):
+            plan = program.guesses.zero_thrust(state)
+            np.testing.assert_allclose(
+                program.check.violations(state, IDENTITY_BLOCKS, plan)["initial_distance"], expected_km, atol=1e-15
+            )
+    # The zero-thrust plan from 55 m drifts inward: its next sample breaks r_min + margin, and the check says so.
+    plan = dut.guesses.zero_thrust(np.array([0.055, 0.0, 0.0, 0.0, -1e-4, 0.0]))
+    assert dut.check.violations(plan.states[0], IDENTITY_BLOCKS, plan)["min_distance"] > 0
     # The solved plan keeps r_min + margin at the samples and at the sub-samples.
     solution = dut.solve(table1_state(), IDENTITY_BLOCKS)
     assert solution.status == SolverStatus.CONVERGED

@@ -34,6 +34,12 @@ class ConstraintCheck:
             "passive_safety_distance" (km); None checks eqs. 23-33 only, as the
             paper poses them (the literal transcription's check), and leaves
             both groups out of :meth:`violations`.
+        state_min_distance_km: r_min against which the measured state itself (eq. 25 at k = 0,
+            ``initial_distance``) is judged, km; None: params.min_distance_km.  A program planning with
+            a keep-out margin passes the true r_min here: the margin is for the plan's states, which
+            the plan can move, while the measured state inside r_min + delta_r but outside r_min is
+            safe and no plan can change it (judged against the margin, every such step reported a
+            converged, passing plan as infeasible).
     """
 
     def __init__(
@@ -45,8 +51,10 @@ class ConstraintCheck:
         safety: SafetyRows | None = None,
         *,
         time_step_s: float,
+        state_min_distance_km: float | None = None,
     ):
         self._A, self._B = dynamics
+        self._state_min_distance_km = params.min_distance_km if state_min_distance_km is None else state_min_distance_km
         self.model = model
         self._time_step_s = float(time_step_s)
         self._w = float(process_noise_km2)
@@ -106,7 +114,7 @@ class ConstraintCheck:
             "dynamics_velocity": max(dynamics[3:]),
             "thrust": max(0.0, float(np.abs(thrust).max()) - p.max_thrust_N),
             # Eq. 25 at k = 0 is the measured state's, which no plan changes; k = 1..N are the plan's.
-            "initial_distance": max(0.0, p.min_distance_km - float(distances[0])),
+            "initial_distance": max(0.0, self._state_min_distance_km - float(distances[0])),
             "min_distance": max(0.0, p.min_distance_km - float(distances[1:].min())),
             "terminal_distance": max(0.0, float(distances[-1]) - p.max_terminal_distance_km),
             "terminal_covariance": max(0.0, float(terminal_trace) - p.terminal_covariance_trace_km2),

@@ -101,7 +101,13 @@ class InspectionMpcProgram:
         self._safety = safety_rows(plant, self.params, time_step_s)
         self._coast = coast_position_maps(plant) if self.objective.bounds_coast else None
         self.check = ConstraintCheck(
-            (self._A, self._B), self.model, self._w, self.params, self._safety, time_step_s=time_step_s
+            (self._A, self._B),
+            self.model,
+            self._w,
+            self.params,
+            self._safety,
+            time_step_s=time_step_s,
+            state_min_distance_km=params.min_distance_km,
         )
         self.guesses = PlanGuesses(
             (self._A, self._B),
