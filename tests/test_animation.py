@@ -326,14 +326,13 @@ def test_page_plays_offline_in_a_real_browser(run, tmp_path):
     # 300 s at 60 s per second play in 5 s.  (Budgets under a second can take Chromium longer.)
     params = AnimationParams(time_scale=60.0, target_scale=20.0, ellipsoid_scale=1.0, camera_distance_km=0.15)
     page = write_animation_html(run, tmp_path / "animation.html", params)
-    # Meshcat's animator advances by frames drawn, which a loaded machine draws few of: the frames compared are
-    # asked for by time (the page's #t= opens paused there), and playing is checked apart.
-    first, first_time_s = _screenshot(browser, page, tmp_path / "middle.png", 3000, tmp_path / "profile", "#t=120")
+    # Meshcat's animator advances by frames drawn, which a loaded machine draws few of: the page plays on load
+    # (its readout past t = 0 after 3 s of virtual time), and the last frame is asked for by time (#t= opens
+    # the page paused there).  The readout is the animator's time x time_scale, to the whole second shown.
+    first, first_time_s = _screenshot(browser, page, tmp_path / "played.png", 3000, tmp_path / "profile")
     last, last_time_s = _screenshot(browser, page, tmp_path / "end.png", 3000, tmp_path / "profile", "#t=300")
-    # The readout is the animator's time x time_scale (60 s per animation second), to the whole second shown.
-    assert (first_time_s, last_time_s) == (120.0, 300.0)
-    _, played_time_s = _screenshot(browser, page, tmp_path / "played.png", 3000, tmp_path / "profile")
-    assert 0 < played_time_s <= 300.0, "the page did not play on load"
+    assert 0 < first_time_s < 300.0, "the page did not play on load"
+    assert last_time_s == 300.0
     for image in (first, last):
         assert image.shape == (600, 800, 3)
         assert image.std() > 10 and len(np.unique(image.reshape(-1, 3), axis=0)) > 200, "blank canvas"
@@ -345,5 +344,5 @@ def test_page_plays_offline_in_a_real_browser(run, tmp_path):
         target = (r > 60) & (g > 0.25 * r) & (g < 0.75 * r) & (b < 0.15 * r)
         assert keep_out.mean() > 0.03, f"keep-out sphere's red on {keep_out.mean():.1%} of the pixels"
         assert target.sum() > 300, f"target's orange on {target.sum()} pixels"
-    # The animation played: the agent, its path and the horizon moved between 2 s and the end.
+    # The animation played: the agent, its path and the horizon moved between the first frames and the end.
     assert (np.abs(first - last).sum(axis=-1) > 30).sum() > 200
