@@ -156,7 +156,7 @@ def literal_geometry():
         pytest.param("camera", "ipopt", "weighted", marks=pytest.mark.slow),
         ("sunlit", "snopt", "weighted"),
         ("sunlit", "ipopt", "weighted"),
-        pytest.param("camera", "ipopt", "expected", marks=pytest.mark.slow),
+        ("sunlit", "snopt", "expected"),
     ],
 )
 def test_the_literal_full_block_plan_covariance_is_the_independent_propagation(literal_geometry, name, solver, update):
