@@ -77,7 +77,7 @@ def test_every_returned_plan_covariance_is_the_independent_smooth_propagation(mo
     blocks = np.tile(np.diag([2e-5, 1e-5, 3e-5]), (8, 1, 1))
     solution = dut.solve(state, blocks, time_s=600.0)
     assert solution.status == SolverStatus.CONVERGED
-    expected = numpy_propagation(model, blocks, solution.plan.states[1:, :3], 600.0, 60.0, 1e-6, 0.05)
+    expected = numpy_propagation(model, blocks, solution.plan.states[1:, :3], 600.0, 60.0, 1e-6, params.smoothing)
     np.testing.assert_allclose(solution.covariance_trace_km2, expected, rtol=1e-5)
     np.testing.assert_allclose(dut.check.covariance_trace(blocks, solution.plan), expected, rtol=1e-9)
     # The soft bound's value: eq. 22 plus S Gamma_f rho_s sigma, as the check re-evaluates it.
@@ -108,7 +108,8 @@ def test_closed_loop_sees_every_point_and_stays_safe(name, steps):
 
 
 def test_the_smooth_prediction_tends_to_the_hard_gated_filter_as_delta_shrinks():
-    # A path that passes from the -x side (no corner seen) to the +x side, staying >= 0.017 from every margin.
+    # A path that passes from the -x side (no corner seen) to the +x side, staying >= 0.033 of each gate's cosine
+    # range from its edge: the error falls with the width share f.
     model = table1_model(SensorParams(noise_model="range_bearing", **EVERY_GATE))
     positions = np.array([[-0.005, 0.0, 0.0], [0.006, 0.002, 0.0], [0.006, 0.002, 0.0], [0.004, 0.0, 0.003]])
     times = np.array([0.0, 0.0, 0.0, 300.0])
@@ -122,7 +123,7 @@ def test_the_smooth_prediction_tends_to_the_hard_gated_filter_as_delta_shrinks()
         P = np.where(model.visible(r, t)[:, None, None], posterior, prior)
         hard.append(P)
     errors = []
-    for delta in (0.05, 0.005, 0.0005):
+    for delta in (0.5, 0.05, 0.005):
         smooth, P = [blocks], blocks
         for r, t in zip(positions, times):
             weight = model.visibility_weight(r, t, delta)

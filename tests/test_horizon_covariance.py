@@ -13,7 +13,8 @@ from drake_inspect.sensing.params import SensorParams
 from drake_inspect.sensing.target import TargetParams
 
 EVERY_GATE = dict(self_occlusion=True, illumination=True, field_of_view=True, sun_exclusion=True)
-DT, W, DELTA = 60.0, 1e-6, 0.05
+# The program's own smooth gates (the width share f and the side), which the references must use too.
+DT, W, DELTA = 60.0, 1e-6, MpcParams().smoothing
 
 
 def sunlit_tumbling_model() -> MeasurementModel:
@@ -50,11 +51,11 @@ def test_the_blocks_are_the_independent_smooth_propagation(update):
     assert 0.01 < weights.max() < 0.99, "the path should cross a gate's edge, where the gradient is largest"
 
 
-@pytest.mark.parametrize("update", ["weighted", "expected"])
-def test_the_trace_jacobian_matches_finite_differences(update):
+@pytest.mark.parametrize("update, side", [("weighted", "centred"), ("expected", "centred"), ("weighted", "one_sided")])
+def test_the_trace_jacobian_matches_finite_differences(update, side):
     model = sunlit_tumbling_model()
     N = 5
-    dut = HorizonCovariance(model, W, N, DT, DELTA, update)
+    dut = HorizonCovariance(model, W, N, DT, DELTA._replace(side=side), update)
     dut.set_start(300.0, prior_blocks(model.num_points, seed=1))
     positions = positions_near_gate_edges(N)
     jacobian = dut.evaluate(positions).trace_jacobian
@@ -69,7 +70,9 @@ def test_the_trace_jacobian_matches_finite_differences(update):
     np.testing.assert_allclose(jacobian, numeric, rtol=1e-5, atol=1e-7 * np.abs(numeric).max())
     # Causality: tr(Gamma_k) does not depend on where the agent is after t_k.
     assert np.all(jacobian[np.triu_indices(N, 1)] == 0)
-    assert np.abs(np.diagonal(jacobian, axis1=0, axis2=1)).min() > 0
+    if side == "centred":
+        # One-sided: a stage with every point out of sight weighs them all 0, flat, with no gradient at all.
+        assert np.abs(np.diagonal(jacobian, axis1=0, axis2=1)).min() > 0
 
 
 def test_the_last_evaluation_is_cached_until_the_start_changes():

@@ -364,7 +364,10 @@ def test_seeking_a_hidden_point_finds_the_plan_the_local_solve_cannot():
     stuck = local.solve(state, blocks, guess)
     assert stuck.status == SolverStatus.CONVERGED and stuck.plan_passes
     # No gradient leads to corner 0: the local optimum stays where it is, corner 0 never in sight.
-    weights = [local.model.visibility_weight(r, 60.0 * k, 0.05)[0] for k, r in enumerate(stuck.plan.states[1:, :3], 1)]
+    weights = [
+        local.model.visibility_weight(r, 60.0 * k, local.params.smoothing)[0]
+        for k, r in enumerate(stuck.plan.states[1:, :3], 1)
+    ]
     assert max(weights) < 1e-6
     dut = _corner_view_program(seek=True)
     assert dut.guesses.seek(state, blocks, stuck.plan) is not None

@@ -164,7 +164,9 @@ def test_the_literal_full_block_plan_covariance_is_the_independent_propagation(l
     assert dut.status == SolverStatus.CONVERGED and dut.solver == solver
     assert dut.plan.start_time_s == _GEOMETRY_TIME_S
     positions = dut.plan.states[1:, :3]
-    expected = numpy_propagation(model, _GEOMETRY_BLOCKS, positions, _GEOMETRY_TIME_S, 60.0, 1e-6, 0.05, update)
+    expected = numpy_propagation(
+        model, _GEOMETRY_BLOCKS, positions, _GEOMETRY_TIME_S, 60.0, 1e-6, scenario.mpc.smoothing, update
+    )
     # The literal's raw km^2 rows meet their equality to the solver's tolerance on the unscaled rows:
     # 4e-8 relative at worst (SNOPT), 1e-11 (IPOPT); ten times the solvers' 1e-6 is allowed.
     np.testing.assert_allclose(dut.covariance_trace_km2, expected, rtol=_SOLVER_AGREEMENT)

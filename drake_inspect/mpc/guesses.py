@@ -118,7 +118,7 @@ class PlanGuesses:
         normal = self.model.geometry(end_time).normals[worst][self.model.target.face_mask[worst]].mean(axis=0)
         radius = np.clip(np.linalg.norm(plan.states[-1, :3]), 1.1 * p.min_distance_km, p.max_terminal_distance_km)
         goal = radius * normal / np.linalg.norm(normal)
-        if self.model.visibility_weight(goal, end_time, p.visibility_smoothing)[worst] < SEEK_WEIGHT:
+        if self.model.visibility_weight(goal, end_time, p.smoothing)[worst] < SEEK_WEIGHT:
             # Not in sight from there either (unlit, or the sun in the camera's eye): no second solve.
             return None
         thrust = np.clip(self._thrust_reaching(state, goal), -p.max_thrust_N, p.max_thrust_N)

@@ -32,6 +32,7 @@ import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
 from drake_inspect.estimation.kalman import SMOOTH_UPDATES, predict, smooth_update_derivatives, smooth_update_gain
+from drake_inspect.sensing.gates import Smoothing
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.validation import require_choice
 
@@ -74,7 +75,7 @@ class SmoothPrediction:
         process_noise_km2: w, km^2 (W = w I).
         horizon_steps: N.
         time_step_s: dt, s.
-        smoothing: delta of the logistic gates.
+        smoothing: the smooth gates' width share f and side (a bare f: centred).
         update: the smooth update, a key of :data:`~drake_inspect.estimation.kalman.SMOOTH_UPDATES`:
             "weighted" (the default) or "expected" (the conservative variant), ``mpc.visibility_update``.
     """
@@ -85,7 +86,7 @@ class SmoothPrediction:
         process_noise_km2: float,
         horizon_steps: int,
         time_step_s: float,
-        smoothing: float,
+        smoothing: Smoothing | float,
         update: str = "weighted",
     ):
         require_choice("update", update, list(SMOOTH_UPDATES))
@@ -94,7 +95,7 @@ class SmoothPrediction:
         self._w = float(process_noise_km2)
         self._N = int(horizon_steps)
         self._dt = float(time_step_s)
-        self._smoothing = float(smoothing)
+        self._smoothing = Smoothing.of(smoothing)
         target = model.target
         self._rotation = target.step_rotation(time_step_s) if target.tumbling else None
 

@@ -318,7 +318,7 @@ def solve_literal_transcription(
     with np.errstate(all="ignore"):
         alpha, beta = _add_motion(prog, state, A, B, params)
         if full_blocks:
-            rows = FullBlockRows(model, w, N, time_step_s, params.visibility_smoothing, params.visibility_update)
+            rows = FullBlockRows(model, w, N, time_step_s, params.smoothing, params.visibility_update)
             covariance = rows.add(prog, alpha[:, :3])  # (N+1, a, 6): the upper triangles, km^2
             rows.place(time_s)
             rows.fix_prior(blocks)
@@ -331,7 +331,7 @@ def solve_literal_transcription(
                     time_s,
                     time_step_s,
                     w,
-                    params.visibility_smoothing,
+                    params.smoothing,
                     params.visibility_update,
                 )
             )

@@ -8,6 +8,7 @@ import dataclasses
 
 from drake_inspect.estimation.kalman import SMOOTH_UPDATES
 from drake_inspect.mpc.solvers import SOLVERS
+from drake_inspect.sensing.gates import SMOOTHING_SIDES, Smoothing
 from drake_inspect.validation import (
     require_choice,
     require_less,
@@ -123,9 +124,15 @@ class SafetyParams:
 class PredictionParams:
     """How the program predicts the covariance where the eigenvalue channels are not exact (full blocks)."""
 
-    # delta: each visibility gate's margin m becomes the weight sig(m / delta) in the prediction
-    # (the full-block program only; the channel program has no gates).
-    visibility_smoothing: float = 0.05
+    # f, dimensionless: each visibility gate's margin m becomes the weight w(m / delta_g) in the prediction,
+    # with its own width delta_g = f (1 - |cos theta_g|), a share f of the gate's cosine range (sensing.gates;
+    # 0.1 puts a cone gate's centre ten widths inside its edge, and keeps a 60 deg gate's delta_g at 0.05).
+    # The full-block program only; the channel program has no gates.
+    visibility_smoothing_fraction: float = 0.1
+    # "centred": w = sig, 1/2 at the gate's edge (a gradient on both sides); "one_sided": w = smoothstep on
+    # [0, delta_g], 0 wherever the hard gate fails, so gamma_j <= the hard indicator and the predicted
+    # covariance bounds the filter's from above (docs/gates.md; a gate failed has no gradient to follow).
+    visibility_smoothing_side: str = "centred"
     # The prediction's update with the smooth weight gamma_j (full-block program only):
     # "weighted", P+ = P- - gamma P- (gamma P- + V)^-1 P- (the Kalman update with V / gamma); or
     # "expected", the conservative variant P+ = P- - gamma P- (P- + V)^-1 P-, the expected posterior
@@ -141,8 +148,14 @@ class PredictionParams:
     predict_shadow: bool = True
 
     def validate_prediction(self, prefix: str = "mpc") -> None:
-        require_positive(f"{prefix}.visibility_smoothing", self.visibility_smoothing)
+        require_positive(f"{prefix}.visibility_smoothing_fraction", self.visibility_smoothing_fraction)
+        require_choice(f"{prefix}.visibility_smoothing_side", self.visibility_smoothing_side, SMOOTHING_SIDES)
         require_choice(f"{prefix}.visibility_update", self.visibility_update, list(SMOOTH_UPDATES))
+
+    @property
+    def smoothing(self) -> Smoothing:
+        """The prediction's smooth gates: f and the side."""
+        return Smoothing(self.visibility_smoothing_fraction, self.visibility_smoothing_side)
 
 
 @dataclasses.dataclass

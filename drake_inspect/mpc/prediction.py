@@ -130,7 +130,7 @@ class BlockCovariance:
             process_noise_km2,
             params.horizon_steps,
             time_step_s,
-            params.visibility_smoothing,
+            params.smoothing,
             params.visibility_update,
         )
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from drake_inspect.estimation.kalman import SMOOTH_UPDATES, covariance_traces, predict
 from drake_inspect.mpc.params import PredictionParams
+from drake_inspect.sensing.gates import Smoothing
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.validation import require_choice
 
@@ -28,7 +29,7 @@ def propagate_blocks(
     start_time_s: float,
     time_step_s: float,
     process_noise_km2: float,
-    smoothing: float,
+    smoothing: Smoothing,
     update: str = "weighted",
 ) -> np.ndarray:
     """Gamma_k, k = 0..K, (K+1, a, 3, 3) km^2: P(t_i) propagated along r_1..r_K by the smooth model.
@@ -73,7 +74,7 @@ def reference_traces(
             start_time_s,
             time_step_s,
             process_noise_km2,
-            prediction.visibility_smoothing,
+            prediction.smoothing,
             prediction.visibility_update,
         )
         return np.trace(history, axis1=2, axis2=3).sum(axis=1)

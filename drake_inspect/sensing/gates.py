@@ -5,12 +5,21 @@ camera's boresight b = -r / |r|; the sun s.  Each gate is a margin m that passes
 self-occlusion per incident face f, m = n_f . u_j - cos(theta_view); illumination per face,
 m = n_f . s - cos(theta_sun); field of view, m = b . (-u_j) - cos(theta_fov); sun exclusion,
 m = cos(theta_excl) - b . s.  Point j is visible iff one of its faces passes all its face gates that are
-on, and the field-of-view and exclusion gates pass.  The smooth weight replaces each gate by
-sig(m / delta): a face's weight is the product of its gates', gamma_j = (1 - prod_f (1 - face_f))
-sig(m_fov / delta) sig(m_excl / delta).  In Earth's shadow (the geometry's ``sunlit`` = 0) the
-illumination gate is off for every face, hard and smooth alike: the shadow is a function of time alone,
-with no gradient in r to smooth.
+on, and the field-of-view and exclusion gates pass.
+
+The smooth weight replaces each gate by w(m / delta_g) with a width per gate, delta_g = f (1 - |cos theta_g|)
+(:class:`Smoothing`, f = ``mpc.visibility_smoothing_fraction``): 1 - |cos theta_g| is the cosine range from the
+gate's edge to the nearer end of [-1, 1] (the passing cone's centre for the emission, sun-incidence and
+field-of-view gates, whose angles are below 90 deg; the excluded cone's axis for the sun exclusion below 90 deg),
+so one f fits margins of very different scales (a 5 deg field of view spans 0.0038 of cosine, a 60 deg emission
+gate 0.5).  w is the logistic sig ("centred": 1/2 at the edge) or the smoothstep 3x^2 - 2x^3 on [0, 1], 0 below
+and 1 above ("one_sided": 0 wherever the hard gate fails, so the smooth weight never exceeds it).  A face's
+weight is the product of its gates', gamma_j = (1 - prod_f (1 - face_f)) w_fov w_excl.  In Earth's shadow (the
+geometry's ``sunlit`` = 0) the illumination gate is off for every face, hard and smooth alike: the shadow is a
+function of time alone, with no gradient in r to smooth.  docs/gates.md says what the widths do.
 """
+
+from typing import NamedTuple
 
 import numpy as np
 
@@ -23,6 +32,53 @@ def logistic(z):
     z = np.asarray(z, dtype=float)
     e = np.exp(-np.abs(z))
     return np.where(z >= 0, 1.0 / (1.0 + e), e / (1.0 + e))
+
+
+def smoothstep(z):
+    """s(z) = 3 z^2 - 2 z^3 on [0, 1], 0 below and 1 above: C1, slope 6 z (1 - z) at most 3/2."""
+    z = np.clip(np.asarray(z, dtype=float), 0.0, 1.0)
+    return z * z * (3.0 - 2.0 * z)
+
+
+#: mpc.visibility_smoothing_side: where the smooth weight's transition lies about a gate's edge m = 0.
+#: "centred": sig(m / delta_g), 1/2 at the edge (a gradient on both sides); "one_sided": smoothstep(m / delta_g),
+#: 0 where the gate fails and 1 from m = delta_g in, so gamma_j <= the hard indicator pointwise and the
+#: predicted covariance bounds the filter's from above (docs/gates.md).
+SMOOTHING_SIDES = ("centred", "one_sided")
+#: The gates whose margins the smooth weight scales, in the order of :meth:`Gates.margins`.
+GATE_NAMES = ("self_occlusion", "illumination", "field_of_view", "sun_exclusion")
+
+
+class Smoothing(NamedTuple):
+    """How the MPC smooths the gates: each gate's width delta_g = ``fraction`` (1 - |cos theta_g|) and its side."""
+
+    fraction: float  # f, dimensionless: the share of the gate's cosine range its transition spans
+    side: str = "centred"  # a member of SMOOTHING_SIDES
+
+    @classmethod
+    def of(cls, smoothing: "Smoothing | float") -> "Smoothing":
+        """``smoothing`` itself, or a bare f taken as centred."""
+        return smoothing if isinstance(smoothing, Smoothing) else cls(float(smoothing))
+
+    @property
+    def _centred(self) -> bool:
+        if self.side not in SMOOTHING_SIDES:
+            raise ValueError(f"smoothing side must be one of {SMOOTHING_SIDES}, got {self.side!r}")
+        return self.side == "centred"
+
+    def weight(self, normalized_margin) -> np.ndarray:
+        """w(m / delta_g) from m / (1 - |cos theta_g|) (:meth:`Gates.normalized`)."""
+        z = np.asarray(normalized_margin, dtype=float) / self.fraction
+        return logistic(z) if self._centred else smoothstep(z)
+
+    def weight_and_slope(self, normalized_margin) -> tuple[np.ndarray, np.ndarray]:
+        """(w, dw / d(normalized margin)): the slope is finite everywhere (at most 1 / (4 f) or 3 / (2 f))."""
+        z = np.asarray(normalized_margin, dtype=float) / self.fraction
+        if self._centred:
+            weight = logistic(z)
+            return weight, weight * (1.0 - weight) / self.fraction
+        inside = np.clip(z, 0.0, 1.0)
+        return smoothstep(z), 6.0 * inside * (1.0 - inside) / self.fraction
 
 
 def _per_face(sunlit) -> np.ndarray:
@@ -46,6 +102,10 @@ class Gates:
         self._cos_fov = np.cos(np.deg2rad(sensor.field_of_view_half_angle_deg))
         self._cos_exclusion = np.cos(np.deg2rad(sensor.sun_exclusion_angle_deg))
         self._face_mask = np.asarray(face_mask, dtype=bool)
+        cosines = (self._cos_view, self._cos_sun, self._cos_fov, self._cos_exclusion)
+        # 1 - |cos theta_g|, the cosine range each gate's width is a share of (positive: the sensor's
+        # validation keeps every angle off 0 and 180 deg).
+        self.cosine_ranges = {name: 1.0 - abs(float(c)) for name, c in zip(GATE_NAMES, cosines)}
 
     @property
     def any(self) -> bool:
@@ -85,6 +145,11 @@ class Gates:
         }
         return margins, gradients
 
+    def normalized(self, margins: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Each gate's margin (or its gradient) divided by its cosine range 1 - |cos theta_g|: 1 at the cone's
+        centre for a cone gate, the same sign as the margin, so the hard test reads it unchanged."""
+        return {name: np.asarray(value) / self.cosine_ranges[name] for name, value in margins.items()}
+
     def combine(self, margins: dict[str, np.ndarray], weight, sunlit=1.0) -> np.ndarray:
         """Hard (``weight`` a step) or smooth (a logistic) gates of :meth:`margins`, combined per point (..., a).
 
@@ -106,20 +171,29 @@ class Gates:
             seen = seen * weight(np.asarray(margins["sun_exclusion"])[..., None])
         return np.asarray(seen, dtype=float)
 
-    def weights_and_gradients(self, position_km, geometry: Geometry, smoothing: float) -> tuple[np.ndarray, np.ndarray]:
+    def weights(self, position_km, geometry: Geometry, smoothing: "Smoothing | float") -> np.ndarray:
+        """gamma_j, the smooth weights (..., a) alone (:meth:`weights_and_gradients` without the gradients)."""
+        smoothing = Smoothing.of(smoothing)
+        margins = self.normalized(self.margins(position_km, geometry)[0])
+        return self.combine(margins, smoothing.weight, geometry.sunlit)
+
+    def weights_and_gradients(
+        self, position_km, geometry: Geometry, smoothing: "Smoothing | float"
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(gamma_j, d gamma_j / dr): the smooth weights (..., a) and their gradients (..., a, 3) in 1/km."""
         shape = np.broadcast_shapes(np.shape(position_km)[:-1] + (1,), np.shape(geometry.points)[:-1])
         if not self.any:
             return np.ones(shape), np.zeros(shape + (3,))
-        margins, gradients = self.margins(position_km, geometry)
+        smoothing = Smoothing.of(smoothing)
+        margins, gradients = (self.normalized(values) for values in self.margins(position_km, geometry))
         gates = self.enabled
         # Each factor's value and gradient; products by the product rule.  Padding faces weigh 0.
         face = np.broadcast_to(self._face_mask, margins["self_occlusion"].shape).astype(float)
         face_gradient = np.zeros(face.shape + (3,))
         for name in ("self_occlusion", "illumination"):
             if gates[name]:
-                weight = logistic(margins[name] / smoothing)
-                slope = (weight * (1 - weight) / smoothing)[..., None] * gradients[name]
+                weight, slope = smoothing.weight_and_slope(margins[name])
+                slope = slope[..., None] * gradients[name]
                 face_gradient = face_gradient * weight[..., None] + face[..., None] * slope
                 face = face * weight
         if gates["illumination"]:
@@ -140,8 +214,8 @@ class Gates:
                 margin, gradient = margins[name], gradients[name]
                 if per_camera:
                     margin, gradient = margin[..., None], gradient[..., None, :]
-                weight = logistic(margin / smoothing)
-                slope = (weight * (1 - weight) / smoothing)[..., None] * gradient
+                weight, slope = smoothing.weight_and_slope(margin)
+                slope = slope[..., None] * gradient
                 seen_gradient = seen_gradient * weight[..., None] + seen[..., None] * slope
                 seen = seen * weight
         return seen, seen_gradient

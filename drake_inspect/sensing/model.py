@@ -23,8 +23,9 @@ illumination per face, m = n_f . s - cos(theta_sun); field of view,
 m = b . (-u_j) - cos(theta_fov); sun exclusion, m = cos(theta_excl) - b . s.
 Point j is visible iff one of its faces passes all its face gates that are on,
 and the field-of-view and exclusion gates pass.  The MPC's smooth weight
-replaces each gate by sig(m / delta): a face's weight is the product of its
-gates', gamma_j = (1 - prod_f (1 - face_f)) sig(m_fov / delta) sig(m_excl / delta).
+replaces each gate by w(m / delta_g), a width per gate delta_g = f (1 - |cos theta_g|)
+(:mod:`drake_inspect.sensing.gates`): a face's weight is the product of its
+gates', gamma_j = (1 - prod_f (1 - face_f)) w_fov w_excl.
 In Earth's shadow the illumination gate is off for every point (``sensor.shadow_model``).
 """
 
@@ -34,7 +35,7 @@ import numpy as np
 
 from drake_inspect.dynamics.ephemeris import TargetEphemeris
 from drake_inspect.dynamics.hcw import HcwPlantParams
-from drake_inspect.sensing.gates import Gates, logistic
+from drake_inspect.sensing.gates import Gates, Smoothing
 from drake_inspect.sensing.geometry import Geometry, squared_norm
 from drake_inspect.sensing.noise import NOISE_MODELS
 from drake_inspect.sensing.params import SensorParams
@@ -162,6 +163,17 @@ class MeasurementModel:
         """
         return self.gates.margins(position_km, self.geometry(time_s) if geometry is None else geometry)[0]
 
+    @property
+    def field_of_view_reach_km(self) -> float:
+        """The distance |r| (km) below which the field-of-view gate can fail, R / sin(theta_fov), R = max_j |p_j|.
+
+        The boresight points at the target's centre, so a point at |p_j| <= R from it is seen at most
+        asin(R / |r|) off the boresight (the tangent from r to the sphere of radius R): from |r| >= R /
+        sin(theta_fov) every point passes the gate, whatever the target's attitude (docs/gates.md).
+        """
+        radius = float(np.sqrt(squared_norm(self.target.body_points_km)).max())
+        return radius / np.sin(np.deg2rad(self.sensor.field_of_view_half_angle_deg))
+
     def visible(self, position_km, time_s: float) -> np.ndarray:
         """Hard gates: which points the camera sees, (a,) booleans (all where every gate is off)."""
         if not self.gated:
@@ -191,17 +203,15 @@ class MeasurementModel:
             faces[:, f] = alone.combine(margins, _passes, geometry.sunlit) > 0.5
         return faces
 
-    def visibility_weight(self, position_km, time_s: float, smoothing: float) -> np.ndarray:
-        """The MPC's smooth gamma_j in [0, 1], (a,): each gate sig(m / delta), delta = ``smoothing``."""
+    def visibility_weight(self, position_km, time_s: float, smoothing: Smoothing | float) -> np.ndarray:
+        """The MPC's smooth gamma_j in [0, 1], (a,): each gate w(m / delta_g), delta_g = f (1 - |cos theta_g|)
+        (:class:`~drake_inspect.sensing.gates.Smoothing`; a bare f is centred)."""
         if not self.gated:
             return np.ones(self.num_points)
-        geometry = self.geometry(time_s)
-        return self.gates.combine(
-            self.margins(position_km, time_s, geometry), lambda m: logistic(m / smoothing), geometry.sunlit
-        )
+        return self.gates.weights(position_km, self.geometry(time_s), smoothing)
 
     def visibility_weight_gradient(
-        self, position_km, geometry: Geometry, smoothing: float
+        self, position_km, geometry: Geometry, smoothing: Smoothing | float
     ) -> tuple[np.ndarray, np.ndarray]:
         """(gamma_j, d gamma_j / dr): the smooth weights (..., a) and their gradients (..., a, 3) in 1/km.
 

@@ -75,9 +75,11 @@ class SensorParams:
             if not 0 < value < 90:
                 raise ValueError(f"{prefix}.{name} must be in (0, 90) deg, got {value!r}")
         require_finite(f"{prefix}.sun_exclusion_angle_deg", self.sun_exclusion_angle_deg)
-        if not 0 <= self.sun_exclusion_angle_deg < 180:
+        # 0 deg would exclude nothing (switch the gate off instead), and the smooth gate's width
+        # f (1 - |cos theta_excl|) would vanish with it (sensing.gates).
+        if not 0 < self.sun_exclusion_angle_deg < 180:
             raise ValueError(
-                f"{prefix}.sun_exclusion_angle_deg must be in [0, 180) deg, got {self.sun_exclusion_angle_deg!r}"
+                f"{prefix}.sun_exclusion_angle_deg must be in (0, 180) deg, got {self.sun_exclusion_angle_deg!r}"
             )
         require_finite(f"{prefix}.sun_initial_angle_deg", self.sun_initial_angle_deg)
         require_finite(f"{prefix}.sun_elevation_deg", self.sun_elevation_deg)

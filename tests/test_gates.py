@@ -1,0 +1,135 @@
+"""The smooth gates' widths, one per gate (delta_g = f (1 - |cos theta_g|)), and the one-sided weight."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from support import model_on, table1_model
+
+from drake_inspect.mpc.params import MpcParams
+from drake_inspect.scenario import load_scenario
+from drake_inspect.sensing.gates import Smoothing
+from drake_inspect.sensing.model import MeasurementModel
+from drake_inspect.sensing.params import SensorParams
+from drake_inspect.sensing.target import Target
+
+EVERY_GATE = dict(self_occlusion=True, illumination=True, field_of_view=True, sun_exclusion=True)
+CENTRED, ONE_SIDED = MpcParams().smoothing, Smoothing(MpcParams().visibility_smoothing_fraction, "one_sided")
+
+
+def _angles_off_boresight_deg(model, position_km) -> np.ndarray:
+    # The angle between b = -r/|r| and the line of sight to each point, deg.
+    r = np.asarray(position_km, dtype=float)
+    sight = model.target.points_km(0.0) - r
+    cosines = sight @ (-r / np.linalg.norm(r)) / np.linalg.norm(sight, axis=1)
+    return np.rad2deg(np.arccos(np.clip(cosines, -1.0, 1.0)))
+
+
+def test_a_camera_pointed_at_the_centre_weighs_points_within_one_degree_above_0_99_at_5_deg():
+    dut = table1_model(SensorParams(field_of_view=True, field_of_view_half_angle_deg=5.0))
+    directions = np.random.default_rng(0).normal(size=(20, 3))
+    for direction in directions:
+        r = 0.05 * direction / np.linalg.norm(direction)  # r_min: every corner within asin(0.866 m / 50 m)
+        assert _angles_off_boresight_deg(dut, r).max() < 1.0
+        assert dut.visible(r, 0.0).all()
+        assert dut.visibility_weight(r, 0.0, CENTRED).min() > 0.99
+        assert np.all(dut.visibility_weight(r, 0.0, ONE_SIDED) == 1.0)
+    # One absolute delta = 0.05 on this gate's cosine margin (0.0038 wide) is f = 13: about 0.52, the bias of old.
+    assert dut.visibility_weight(r, 0.0, 0.05 / (1 - np.cos(np.deg2rad(5.0)))).max() < 0.6
+
+
+@pytest.mark.parametrize("half_angle_deg", [2.0, 5.0, 15.0, 45.0, 60.0])
+def test_every_field_of_view_weighs_a_point_at_half_its_angle_above_0_99_and_its_edge_at_one_half(half_angle_deg):
+    # One point, seen from 50 m at a chosen angle off the boresight (the target's centre).
+    sensor = SensorParams(field_of_view=True, field_of_view_half_angle_deg=half_angle_deg)
+    distance = 0.05
+
+    def model_at(angle_deg):
+        off = distance * np.tan(np.deg2rad(angle_deg))
+        return model_on(sensor, Target(points_km=[[0.0, off, 0.0]]))
+
+    r = [distance, 0.0, 0.0]
+    np.testing.assert_allclose(_angles_off_boresight_deg(model_at(half_angle_deg / 2), r), half_angle_deg / 2)
+    assert model_at(half_angle_deg / 2).visibility_weight(r, 0.0, CENTRED)[0] > 0.99
+    # At the edge the centred weight is 1/2 whatever the angle (to the float rounding of the angle, 1e-12).
+    np.testing.assert_allclose(model_at(half_angle_deg).visibility_weight(r, 0.0, CENTRED)[0], 0.5, atol=1e-6)
+    # Three widths outside in angle (a width is delta_g / sin theta_g there), about sig(-3) = 0.047 at every angle.
+    width_deg = np.rad2deg(
+        CENTRED.fraction * (1 - np.cos(np.deg2rad(half_angle_deg))) / np.sin(np.deg2rad(half_angle_deg))
+    )
+    assert model_at(half_angle_deg + 3 * width_deg).visibility_weight(r, 0.0, CENTRED)[0] < 0.06
+
+
+def test_a_60_deg_gate_keeps_the_width_of_old():
+    # f = 0.1 of a 60 deg gate's cosine range 0.5 is the absolute delta = 0.05 the geometry scenarios had.
+    dut = table1_model(SensorParams(self_occlusion=True))
+    r = np.array([0.03, 0.02, 0.01])
+    margins = dut.margins(r, 0.0)["self_occlusion"]
+    expected = 1 - np.prod(1 - dut.target.face_mask / (1 + np.exp(-margins / 0.05)), axis=1)
+    np.testing.assert_allclose(dut.visibility_weight(r, 0.0, CENTRED), expected, rtol=1e-12)
+
+
+def test_the_one_sided_weight_never_exceeds_the_hard_gate_and_the_centred_one_does():
+    dut = table1_model(SensorParams(noise_model="range_bearing", sun_elevation_deg=20.0, **EVERY_GATE))
+    rng = np.random.default_rng(1)
+    exceeded = 0
+    for _ in range(300):
+        direction = rng.normal(size=3)
+        r = rng.uniform(0.002, 0.2) * direction / np.linalg.norm(direction)
+        t = rng.uniform(0.0, 5400.0)
+        hard = dut.visible(r, t).astype(float)
+        one_sided = dut.visibility_weight(r, t, ONE_SIDED)
+        assert np.all(one_sided <= hard) and np.all((0 <= one_sided) & (one_sided <= 1))
+        exceeded += np.count_nonzero(dut.visibility_weight(r, t, CENTRED) > hard)
+    assert exceeded > 0, "the centred weight credits hidden points (it is not a bound), or the draws miss every edge"
+
+
+@pytest.mark.parametrize("side", ["centred", "one_sided"])
+def test_the_weights_gradient_matches_finite_differences_and_stays_finite(side):
+    dut = table1_model(SensorParams(noise_model="range_bearing", sun_initial_angle_deg=20.0, **EVERY_GATE))
+    smoothing = Smoothing(0.3, side)  # wide, so the random positions land inside some transitions
+    rng = np.random.default_rng(2)
+    inside = 0
+    for _ in range(40):
+        r = 0.004 * rng.normal(size=3) + np.array([0.005, -0.003, 0.002])
+        geometry = dut.geometry(300.0)
+        weight, gradient = dut.visibility_weight_gradient(r, geometry, smoothing)
+        assert np.isfinite(gradient).all()
+        numeric = np.zeros_like(gradient)
+        step = 1e-9  # km: the smoothstep's second derivative jumps at its ends, so central differences stay O(step)
+        for i in range(3):
+            up, down = r.copy(), r.copy()
+            up[i] += step
+            down[i] -= step
+            numeric[:, i] = (
+                dut.visibility_weight_gradient(up, geometry, smoothing)[0]
+                - dut.visibility_weight_gradient(down, geometry, smoothing)[0]
+            ) / (2 * step)
+        np.testing.assert_allclose(gradient, numeric, rtol=1e-4, atol=1e-5 * max(np.abs(numeric).max(), 1.0))
+        inside += np.count_nonzero((weight > 1e-3) & (weight < 1 - 1e-3))
+    assert inside > 0
+
+
+def test_the_field_of_view_gate_cannot_fail_beyond_its_reach():
+    for half_angle in (5.0, 15.0):
+        dut = table1_model(SensorParams(field_of_view=True, field_of_view_half_angle_deg=half_angle))
+        reach = dut.field_of_view_reach_km
+        np.testing.assert_allclose(reach, np.sqrt(3) / 2 * 1e-3 / np.sin(np.deg2rad(half_angle)))
+        rng = np.random.default_rng(3)
+        for direction in rng.normal(size=(200, 3)):
+            assert dut.visible(1.0001 * reach * direction / np.linalg.norm(direction), 0.0).all()
+        # Inside it the gate acts: from r perpendicular to corner (+, +, +), that corner is atan(R / |r|) off.
+        r = 0.9 * reach * np.cos(np.deg2rad(half_angle)) * np.array([1.0, -1.0, 0.0]) / np.sqrt(2)
+        assert not dut.visible(r, 0.0).all()
+
+
+def test_no_shipped_scenario_puts_r_min_inside_the_field_of_view_gates_reach():
+    # docs/gates.md: with the boresight on the target's centre the gate never acts beyond R / sin(theta_fov).
+    with_field_of_view = 0
+    for path in sorted((Path(__file__).parents[1] / "sims" / "scenarios").glob("*.yaml")):
+        scenario = load_scenario(path)
+        if scenario.sensor.field_of_view:
+            with_field_of_view += 1
+            model = MeasurementModel.from_scenario(scenario)
+            assert model.field_of_view_reach_km < scenario.mpc.min_distance_km, path.name
+    assert with_field_of_view >= 1
