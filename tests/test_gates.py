@@ -133,3 +133,36 @@ def test_no_shipped_scenario_puts_r_min_inside_the_field_of_view_gates_reach():
             model = MeasurementModel.from_scenario(scenario)
             assert model.field_of_view_reach_km < scenario.mpc.min_distance_km, path.name
     assert with_field_of_view >= 1
+
+
+def _docs_table_row(name: str, angle_deg: float, sign: float) -> str:
+    # sign: +1 for a cone that passes about its axis, -1 for the sun exclusion (its axis, the sun, fails).
+    cosine = np.cos(np.deg2rad(angle_deg))
+    cosine_range = 1 - abs(cosine)
+    width = CENTRED.fraction * cosine_range
+    angular_width = np.rad2deg(width / np.sin(np.deg2rad(angle_deg)))
+    old = Smoothing(0.05 / cosine_range).weight(sign)  # the absolute delta = 0.05 of old, as a share of this range
+    new = CENTRED.weight(sign)
+    numbers = f"{angle_deg:g} | {cosine_range:.3g} | {width:.3g} | {angular_width:.3g} | {old:.5g} | {new:.5g}"
+    return f"| {name} | {numbers} |"
+
+
+def test_the_docs_table_of_widths_is_the_gates_own():
+    scenario = load_scenario(Path(__file__).parents[1] / "sims" / "scenarios" / "sunlit.yaml")
+    sensor = scenario.sensor
+    rows = [
+        _docs_table_row("emission (self-occlusion)", sensor.max_emission_angle_deg, 1),
+        _docs_table_row("sun incidence (illumination)", sensor.max_sun_incidence_deg, 1),
+        _docs_table_row("field of view, sunlit.yaml", sensor.field_of_view_half_angle_deg, 1),
+        _docs_table_row("field of view, issue 17's 5 deg", 5.0, 1),
+        _docs_table_row("sun exclusion, sunlit.yaml", sensor.sun_exclusion_angle_deg, -1),
+    ]
+    doc = (Path(__file__).parents[1] / "docs" / "gates.md").read_text()
+    for row in rows:
+        assert row in doc, row
+    # The reach quoted for the 1 m cube at 15 and 5 deg, and the corners' largest angle at r_min.
+    for half_angle, quoted in ((15.0, "3.35 m at\n15 deg"), (5.0, "9.94 m at 5 deg")):
+        dut = table1_model(SensorParams(field_of_view=True, field_of_view_half_angle_deg=half_angle))
+        assert quoted in doc and f"{1e3 * dut.field_of_view_reach_km:.3g} m" in quoted
+    largest = np.rad2deg(np.arcsin(np.sqrt(3) / 2 * sensor.cube_side_length_km / scenario.mpc.min_distance_km))
+    assert f"within {largest:.2f} deg" in doc
