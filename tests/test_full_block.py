@@ -109,7 +109,7 @@ def test_closed_loop_sees_every_point_and_stays_safe(name, steps):
 
 def test_the_smooth_prediction_tends_to_the_hard_gated_filter_as_delta_shrinks():
     # A path that passes from the -x side (no corner seen) to the +x side, staying >= 0.033 of each gate's cosine
-    # range from its edge: the error falls with the width share f.
+    # range from its edge: the error falls with delta.
     model = table1_model(SensorParams(noise_model="range_bearing", **EVERY_GATE))
     positions = np.array([[-0.005, 0.0, 0.0], [0.006, 0.002, 0.0], [0.006, 0.002, 0.0], [0.004, 0.0, 0.003]])
     times = np.array([0.0, 0.0, 0.0, 300.0])
@@ -123,7 +123,7 @@ def test_the_smooth_prediction_tends_to_the_hard_gated_filter_as_delta_shrinks()
         P = np.where(model.visible(r, t)[:, None, None], posterior, prior)
         hard.append(P)
     errors = []
-    for delta in (0.5, 0.05, 0.005):
+    for delta in (0.25, 0.025, 0.0025):
         smooth, P = [blocks], blocks
         for r, t in zip(positions, times):
             weight = model.visibility_weight(r, t, delta)

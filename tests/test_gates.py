@@ -8,13 +8,14 @@ from support import model_on, table1_model
 
 from drake_inspect.mpc.params import MpcParams
 from drake_inspect.scenario import load_scenario
-from drake_inspect.sensing.gates import Smoothing
+from drake_inspect.sensing.gates import Smoothing, logistic
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.sensing.params import SensorParams
 from drake_inspect.sensing.target import Target
 
 EVERY_GATE = dict(self_occlusion=True, illumination=True, field_of_view=True, sun_exclusion=True)
-CENTRED, ONE_SIDED = MpcParams().smoothing, Smoothing(MpcParams().visibility_smoothing_fraction, "one_sided")
+CENTRED = MpcParams().smoothing
+ONE_SIDED = CENTRED._replace(side="one_sided")
 
 
 def _angles_off_boresight_deg(model, position_km) -> np.ndarray:
@@ -34,8 +35,9 @@ def test_a_camera_pointed_at_the_centre_weighs_points_within_one_degree_above_0_
         assert dut.visible(r, 0.0).all()
         assert dut.visibility_weight(r, 0.0, CENTRED).min() > 0.99
         assert np.all(dut.visibility_weight(r, 0.0, ONE_SIDED) == 1.0)
-    # One absolute delta = 0.05 on this gate's cosine margin (0.0038 wide) is f = 13: about 0.52, the bias of old.
-    assert dut.visibility_weight(r, 0.0, 0.05 / (1 - np.cos(np.deg2rad(5.0)))).max() < 0.6
+    # One absolute delta = 0.05 on this gate's cosine margin (0.0038 wide) weighed them about 0.52, the bias of old.
+    old = 0.05 / dut.gates.relative_widths["field_of_view"]
+    assert dut.visibility_weight(r, 0.0, old).max() < 0.6
 
 
 @pytest.mark.parametrize("half_angle_deg", [2.0, 5.0, 15.0, 45.0, 60.0])
@@ -60,13 +62,17 @@ def test_every_field_of_view_weighs_a_point_at_half_its_angle_above_0_99_and_its
     assert model_at(half_angle_deg + 3 * width_deg).visibility_weight(r, 0.0, CENTRED)[0] < 0.06
 
 
-def test_a_60_deg_gate_keeps_the_width_of_old():
-    # f = 0.1 of a 60 deg gate's cosine range 0.5 is the absolute delta = 0.05 the geometry scenarios had.
-    dut = table1_model(SensorParams(self_occlusion=True))
-    r = np.array([0.03, 0.02, 0.01])
-    margins = dut.margins(r, 0.0)["self_occlusion"]
-    expected = 1 - np.prod(1 - dut.target.face_mask / (1 + np.exp(-margins / 0.05)), axis=1)
-    np.testing.assert_allclose(dut.visibility_weight(r, 0.0, CENTRED), expected, rtol=1e-12)
+def test_a_60_deg_gate_keeps_the_absolute_width_of_old_bit_for_bit():
+    # delta_g = delta exactly at 60 deg: the geometry scenarios whose gates are all at 60 deg run as before.
+    dut = table1_model(SensorParams(self_occlusion=True, illumination=True, sun_initial_angle_deg=30.0))
+    assert dut.gates.widths(CENTRED)["self_occlusion"] == dut.gates.widths(CENTRED)["illumination"] == 0.05
+    rng = np.random.default_rng(4)
+    for r in 0.03 * rng.normal(size=(20, 3)):
+        margins, gradients = dut.gates.margins(r, dut.geometry(0.0))
+        face = dut.target.face_mask.astype(float)
+        for name in ("self_occlusion", "illumination"):
+            face = face * logistic(margins[name] / 0.05)
+        np.testing.assert_array_equal(dut.visibility_weight(r, 0.0, CENTRED), 1.0 - np.prod(1.0 - face, axis=-1))
 
 
 def test_the_one_sided_weight_never_exceeds_the_hard_gate_and_the_centred_one_does():
@@ -137,12 +143,11 @@ def test_no_shipped_scenario_puts_r_min_inside_the_field_of_view_gates_reach():
 
 def _docs_table_row(name: str, angle_deg: float, sign: float) -> str:
     # sign: +1 for a cone that passes about its axis, -1 for the sun exclusion (its axis, the sun, fails).
-    cosine = np.cos(np.deg2rad(angle_deg))
-    cosine_range = 1 - abs(cosine)
+    cosine_range = 1 - abs(np.cos(np.deg2rad(angle_deg)))
     width = CENTRED.fraction * cosine_range
     angular_width = np.rad2deg(width / np.sin(np.deg2rad(angle_deg)))
-    old = Smoothing(0.05 / cosine_range).weight(sign)  # the absolute delta = 0.05 of old, as a share of this range
-    new = CENTRED.weight(sign)
+    old = CENTRED.weight(sign * cosine_range, CENTRED.width)  # one absolute delta for every gate, as before
+    new = CENTRED.weight(sign * cosine_range, width)
     numbers = f"{angle_deg:g} | {cosine_range:.3g} | {width:.3g} | {angular_width:.3g} | {old:.5g} | {new:.5g}"
     return f"| {name} | {numbers} |"
 

@@ -189,10 +189,10 @@ def test_weighted_update_is_the_kalman_update_at_one_and_none_at_zero():
 def test_smooth_weights_tend_to_the_hard_gates_away_from_the_boundaries():
     dut = table1_model(SensorParams(self_occlusion=True, illumination=True, field_of_view=True, sun_exclusion=True))
     # Paths whose smallest margin is 0.033 or more of its gate's cosine range 1 - |cos theta_g|: the error
-    # falls with the width share f and vanishes at f = 5e-3.
+    # falls with delta (a share 2 delta of that range) and vanishes at delta = 2.5e-3.
     for position, t in (([0.006, 0.002, 0.0], 0.0), ([0.004, 0.0, 0.003], 300.0), ([-0.005, 0.0, 0.0], 0.0)):
         hard = dut.visible(position, t).astype(float)
-        errors = [np.abs(dut.visibility_weight(position, t, f) - hard).max() for f in (0.5, 0.05, 0.005)]
+        errors = [np.abs(dut.visibility_weight(position, t, delta) - hard).max() for delta in (0.25, 0.025, 0.0025)]
         assert errors[0] >= errors[1] >= errors[2] and errors[0] > 1e-12 and errors[2] < 1e-12
         assert 0 < hard.sum() < 8 or position[0] < 0
 

@@ -124,11 +124,11 @@ class SafetyParams:
 class PredictionParams:
     """How the program predicts the covariance where the eigenvalue channels are not exact (full blocks)."""
 
-    # f, dimensionless: each visibility gate's margin m becomes the weight w(m / delta_g) in the prediction,
-    # with its own width delta_g = f (1 - |cos theta_g|), a share f of the gate's cosine range (sensing.gates;
-    # 0.1 puts a cone gate's centre ten widths inside its edge, and keeps a 60 deg gate's delta_g at 0.05).
+    # delta, dimensionless: the width of a 60 deg gate's smooth weight w(m / delta_g) in the prediction; each gate
+    # g has its own, delta_g = delta (1 - |cos theta_g|) / (1 - cos 60 deg), the same share 2 delta of its own
+    # cosine range (sensing.gates; 0.05 puts a cone's axis ten widths inside its edge, docs/gates.md).
     # The full-block program only; the channel program has no gates.
-    visibility_smoothing_fraction: float = 0.1
+    visibility_smoothing: float = 0.05
     # "centred": w = sig, 1/2 at the gate's edge (a gradient on both sides); "one_sided": w = smoothstep on
     # [0, delta_g], 0 wherever the hard gate fails, so gamma_j <= the hard indicator and the predicted
     # covariance bounds the filter's from above (docs/gates.md; a gate failed has no gradient to follow).
@@ -148,14 +148,14 @@ class PredictionParams:
     predict_shadow: bool = True
 
     def validate_prediction(self, prefix: str = "mpc") -> None:
-        require_positive(f"{prefix}.visibility_smoothing_fraction", self.visibility_smoothing_fraction)
+        require_positive(f"{prefix}.visibility_smoothing", self.visibility_smoothing)
         require_choice(f"{prefix}.visibility_smoothing_side", self.visibility_smoothing_side, SMOOTHING_SIDES)
         require_choice(f"{prefix}.visibility_update", self.visibility_update, list(SMOOTH_UPDATES))
 
     @property
     def smoothing(self) -> Smoothing:
-        """The prediction's smooth gates: f and the side."""
-        return Smoothing(self.visibility_smoothing_fraction, self.visibility_smoothing_side)
+        """The prediction's smooth gates: delta and the side."""
+        return Smoothing(self.visibility_smoothing, self.visibility_smoothing_side)
 
 
 @dataclasses.dataclass

@@ -7,16 +7,17 @@ m = n_f . s - cos(theta_sun); field of view, m = b . (-u_j) - cos(theta_fov); su
 m = cos(theta_excl) - b . s.  Point j is visible iff one of its faces passes all its face gates that are
 on, and the field-of-view and exclusion gates pass.
 
-The smooth weight replaces each gate by w(m / delta_g) with a width per gate, delta_g = f (1 - |cos theta_g|)
-(:class:`Smoothing`, f = ``mpc.visibility_smoothing_fraction``): 1 - |cos theta_g| is the cosine range from the
-gate's edge to the nearer end of [-1, 1] (the passing cone's centre for the emission, sun-incidence and
-field-of-view gates, whose angles are below 90 deg; the excluded cone's axis for the sun exclusion below 90 deg),
-so one f fits margins of very different scales (a 5 deg field of view spans 0.0038 of cosine, a 60 deg emission
-gate 0.5).  w is the logistic sig ("centred": 1/2 at the edge) or the smoothstep 3x^2 - 2x^3 on [0, 1], 0 below
-and 1 above ("one_sided": 0 wherever the hard gate fails, so the smooth weight never exceeds it).  A face's
-weight is the product of its gates', gamma_j = (1 - prod_f (1 - face_f)) w_fov w_excl.  In Earth's shadow (the
-geometry's ``sunlit`` = 0) the illumination gate is off for every face, hard and smooth alike: the shadow is a
-function of time alone, with no gradient in r to smooth.  docs/gates.md says what the widths do.
+The smooth weight replaces each gate by w(m / delta_g) with a width per gate,
+delta_g = delta (1 - |cos theta_g|) / (1 - cos theta_ref), theta_ref = 60 deg (:class:`Smoothing`, delta =
+``mpc.visibility_smoothing``): a share f = 2 delta of the gate's own cosine range 1 - |cos theta_g|, the range
+from its edge to the nearer end of [-1, 1] (the passing cone's axis for the emission, sun-incidence and
+field-of-view gates, whose angles are below 90 deg; the excluded cone's axis for a sun exclusion below 90 deg).
+So one delta fits margins of very different scales (a 5 deg field of view spans 0.0038 of cosine, a 60 deg
+emission gate 0.5).  w is the logistic sig ("centred": 1/2 at the edge) or the smoothstep 3x^2 - 2x^3 on [0, 1],
+0 below and 1 above ("one_sided": 0 wherever the hard gate fails, so the smooth weight never exceeds it).  A
+face's weight is the product of its gates', gamma_j = (1 - prod_f (1 - face_f)) w_fov w_excl.  In Earth's shadow
+(the geometry's ``sunlit`` = 0) the illumination gate is off for every face, hard and smooth alike: the shadow is
+a function of time alone, with no gradient in r to smooth.  docs/gates.md says what the widths do.
 """
 
 from typing import NamedTuple
@@ -47,18 +48,32 @@ def smoothstep(z):
 SMOOTHING_SIDES = ("centred", "one_sided")
 #: The gates whose margins the smooth weight scales, in the order of :meth:`Gates.margins`.
 GATE_NAMES = ("self_occlusion", "illumination", "field_of_view", "sun_exclusion")
+#: theta_ref, deg: the gate angle whose width is delta itself, the default emission and sun-incidence angle, at
+#: which one absolute delta was calibrated before widths were per gate (a 60 deg gate's results are unchanged).
+REFERENCE_GATE_ANGLE_DEG = 60.0
+
+
+def cosine_range(angle_deg: float) -> float:
+    """1 - |cos theta|: the cosine range from a gate's edge at theta to the nearer end of [-1, 1]."""
+    return 1.0 - abs(float(np.cos(np.deg2rad(angle_deg))))
 
 
 class Smoothing(NamedTuple):
-    """How the MPC smooths the gates: each gate's width delta_g = ``fraction`` (1 - |cos theta_g|) and its side."""
+    """How the MPC smooths the gates: gate g's width delta_g = delta (1 - |cos theta_g|) / (1 - cos theta_ref),
+    a share f = delta / (1 - cos theta_ref) = 2 delta of its own cosine range, and the side of its edge."""
 
-    fraction: float  # f, dimensionless: the share of the gate's cosine range its transition spans
+    width: float  # delta, dimensionless: the width of a gate at theta_ref = 60 deg (mpc.visibility_smoothing)
     side: str = "centred"  # a member of SMOOTHING_SIDES
 
     @classmethod
     def of(cls, smoothing: "Smoothing | float") -> "Smoothing":
-        """``smoothing`` itself, or a bare f taken as centred."""
+        """``smoothing`` itself, or a bare delta taken as centred."""
         return smoothing if isinstance(smoothing, Smoothing) else cls(float(smoothing))
+
+    @property
+    def fraction(self) -> float:
+        """f: the share of every gate's cosine range its width spans."""
+        return self.width / cosine_range(REFERENCE_GATE_ANGLE_DEG)
 
     @property
     def _centred(self) -> bool:
@@ -66,19 +81,19 @@ class Smoothing(NamedTuple):
             raise ValueError(f"smoothing side must be one of {SMOOTHING_SIDES}, got {self.side!r}")
         return self.side == "centred"
 
-    def weight(self, normalized_margin) -> np.ndarray:
-        """w(m / delta_g) from m / (1 - |cos theta_g|) (:meth:`Gates.normalized`)."""
-        z = np.asarray(normalized_margin, dtype=float) / self.fraction
+    def weight(self, margin, width: float) -> np.ndarray:
+        """w(m / delta_g) of a margin and its gate's width delta_g."""
+        z = np.asarray(margin, dtype=float) / width
         return logistic(z) if self._centred else smoothstep(z)
 
-    def weight_and_slope(self, normalized_margin) -> tuple[np.ndarray, np.ndarray]:
-        """(w, dw / d(normalized margin)): the slope is finite everywhere (at most 1 / (4 f) or 3 / (2 f))."""
-        z = np.asarray(normalized_margin, dtype=float) / self.fraction
+    def weight_and_slope(self, margin, width: float) -> tuple[np.ndarray, np.ndarray]:
+        """(w, dw / dm): the slope is finite everywhere, at most 1 / (4 delta_g) or 3 / (2 delta_g)."""
+        z = np.asarray(margin, dtype=float) / width
         if self._centred:
             weight = logistic(z)
-            return weight, weight * (1.0 - weight) / self.fraction
+            return weight, weight * (1 - weight) / width
         inside = np.clip(z, 0.0, 1.0)
-        return smoothstep(z), 6.0 * inside * (1.0 - inside) / self.fraction
+        return smoothstep(z), 6.0 * inside * (1.0 - inside) / width
 
 
 def _per_face(sunlit) -> np.ndarray:
@@ -102,10 +117,16 @@ class Gates:
         self._cos_fov = np.cos(np.deg2rad(sensor.field_of_view_half_angle_deg))
         self._cos_exclusion = np.cos(np.deg2rad(sensor.sun_exclusion_angle_deg))
         self._face_mask = np.asarray(face_mask, dtype=bool)
-        cosines = (self._cos_view, self._cos_sun, self._cos_fov, self._cos_exclusion)
-        # 1 - |cos theta_g|, the cosine range each gate's width is a share of (positive: the sensor's
-        # validation keeps every angle off 0 and 180 deg).
-        self.cosine_ranges = {name: 1.0 - abs(float(c)) for name, c in zip(GATE_NAMES, cosines)}
+        angles = (
+            sensor.max_emission_angle_deg,
+            sensor.max_sun_incidence_deg,
+            sensor.field_of_view_half_angle_deg,
+            sensor.sun_exclusion_angle_deg,
+        )
+        # 1 - |cos theta_g| / (1 - cos theta_ref): each gate's width in units of delta (positive: the sensor's
+        # validation keeps every angle off 0 and 180 deg; exactly 1 at theta_ref, so a 60 deg gate keeps delta).
+        reference = cosine_range(REFERENCE_GATE_ANGLE_DEG)
+        self.relative_widths = {name: cosine_range(angle) / reference for name, angle in zip(GATE_NAMES, angles)}
 
     @property
     def any(self) -> bool:
@@ -145,13 +166,13 @@ class Gates:
         }
         return margins, gradients
 
-    def normalized(self, margins: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Each gate's margin (or its gradient) divided by its cosine range 1 - |cos theta_g|: 1 at the cone's
-        centre for a cone gate, the same sign as the margin, so the hard test reads it unchanged."""
-        return {name: np.asarray(value) / self.cosine_ranges[name] for name, value in margins.items()}
+    def widths(self, smoothing: "Smoothing | float") -> dict[str, float]:
+        """delta_g per gate, by name: delta (1 - |cos theta_g|) / (1 - cos theta_ref)."""
+        width = Smoothing.of(smoothing).width
+        return {name: width * relative for name, relative in self.relative_widths.items()}
 
     def combine(self, margins: dict[str, np.ndarray], weight, sunlit=1.0) -> np.ndarray:
-        """Hard (``weight`` a step) or smooth (a logistic) gates of :meth:`margins`, combined per point (..., a).
+        """Hard (``weight(m, name)`` a step) or smooth gates of :meth:`margins`, combined per point (..., a).
 
         ``sunlit`` (the geometry's: 1 lit, 0 in Earth's shadow; (...) or a float) multiplies the
         illumination gate.
@@ -161,21 +182,21 @@ class Gates:
         face = np.broadcast_to(self._face_mask, margins["self_occlusion"].shape).astype(float)
         for name in ("self_occlusion", "illumination"):
             if gates[name]:
-                face = face * weight(margins[name])
+                face = face * weight(margins[name], name)
         if gates["illumination"]:
             face = face * _per_face(sunlit)
         seen = 1.0 - np.prod(1.0 - face, axis=-1)
         if gates["field_of_view"]:
-            seen = seen * weight(margins["field_of_view"])
+            seen = seen * weight(margins["field_of_view"], "field_of_view")
         if gates["sun_exclusion"]:
-            seen = seen * weight(np.asarray(margins["sun_exclusion"])[..., None])
+            seen = seen * weight(np.asarray(margins["sun_exclusion"])[..., None], "sun_exclusion")
         return np.asarray(seen, dtype=float)
 
     def weights(self, position_km, geometry: Geometry, smoothing: "Smoothing | float") -> np.ndarray:
         """gamma_j, the smooth weights (..., a) alone (:meth:`weights_and_gradients` without the gradients)."""
-        smoothing = Smoothing.of(smoothing)
-        margins = self.normalized(self.margins(position_km, geometry)[0])
-        return self.combine(margins, smoothing.weight, geometry.sunlit)
+        smoothing, widths = Smoothing.of(smoothing), self.widths(smoothing)
+        margins = self.margins(position_km, geometry)[0]
+        return self.combine(margins, lambda m, name: smoothing.weight(m, widths[name]), geometry.sunlit)
 
     def weights_and_gradients(
         self, position_km, geometry: Geometry, smoothing: "Smoothing | float"
@@ -184,15 +205,15 @@ class Gates:
         shape = np.broadcast_shapes(np.shape(position_km)[:-1] + (1,), np.shape(geometry.points)[:-1])
         if not self.any:
             return np.ones(shape), np.zeros(shape + (3,))
-        smoothing = Smoothing.of(smoothing)
-        margins, gradients = (self.normalized(values) for values in self.margins(position_km, geometry))
+        smoothing, widths = Smoothing.of(smoothing), self.widths(smoothing)
+        margins, gradients = self.margins(position_km, geometry)
         gates = self.enabled
         # Each factor's value and gradient; products by the product rule.  Padding faces weigh 0.
         face = np.broadcast_to(self._face_mask, margins["self_occlusion"].shape).astype(float)
         face_gradient = np.zeros(face.shape + (3,))
         for name in ("self_occlusion", "illumination"):
             if gates[name]:
-                weight, slope = smoothing.weight_and_slope(margins[name])
+                weight, slope = smoothing.weight_and_slope(margins[name], widths[name])
                 slope = slope[..., None] * gradients[name]
                 face_gradient = face_gradient * weight[..., None] + face[..., None] * slope
                 face = face * weight
@@ -214,7 +235,7 @@ class Gates:
                 margin, gradient = margins[name], gradients[name]
                 if per_camera:
                     margin, gradient = margin[..., None], gradient[..., None, :]
-                weight, slope = smoothing.weight_and_slope(margin)
+                weight, slope = smoothing.weight_and_slope(margin, widths[name])
                 slope = slope[..., None] * gradient
                 seen_gradient = seen_gradient * weight[..., None] + seen[..., None] * slope
                 seen = seen * weight

@@ -23,7 +23,7 @@ illumination per face, m = n_f . s - cos(theta_sun); field of view,
 m = b . (-u_j) - cos(theta_fov); sun exclusion, m = cos(theta_excl) - b . s.
 Point j is visible iff one of its faces passes all its face gates that are on,
 and the field-of-view and exclusion gates pass.  The MPC's smooth weight
-replaces each gate by w(m / delta_g), a width per gate delta_g = f (1 - |cos theta_g|)
+replaces each gate by w(m / delta_g), a width per gate delta_g = delta (1 - |cos theta_g|) / (1 - cos 60 deg)
 (:mod:`drake_inspect.sensing.gates`): a face's weight is the product of its
 gates', gamma_j = (1 - prod_f (1 - face_f)) w_fov w_excl.
 In Earth's shadow the illumination gate is off for every point (``sensor.shadow_model``).
@@ -204,8 +204,8 @@ class MeasurementModel:
         return faces
 
     def visibility_weight(self, position_km, time_s: float, smoothing: Smoothing | float) -> np.ndarray:
-        """The MPC's smooth gamma_j in [0, 1], (a,): each gate w(m / delta_g), delta_g = f (1 - |cos theta_g|)
-        (:class:`~drake_inspect.sensing.gates.Smoothing`; a bare f is centred)."""
+        """The MPC's smooth gamma_j in [0, 1], (a,): each gate w(m / delta_g) with its own width delta_g
+        (:class:`~drake_inspect.sensing.gates.Smoothing`; a bare delta is centred)."""
         if not self.gated:
             return np.ones(self.num_points)
         return self.gates.weights(position_km, self.geometry(time_s), smoothing)
@@ -221,6 +221,6 @@ class MeasurementModel:
         return self.gates.weights_and_gradients(position_km, geometry, smoothing)
 
 
-def _passes(margin):
-    # The hard gate: a margin passes iff it is > 0.
+def _passes(margin, name: str):
+    # The hard gate, the same for every gate (``name``): a margin passes iff it is > 0.
     return margin > 0

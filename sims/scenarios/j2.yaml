@@ -15,7 +15,7 @@ sensor:
 mpc:
   terminal_covariance_bound: soft
   terminal_slack_weight: 1000.0      # rho_s [-]
-  visibility_smoothing_fraction: 0.1 # f [-]: each gate w(m / delta_g), delta_g = f (1 - |cos theta_g|)
+  visibility_smoothing: 0.05         # delta [-]: a 60 deg gate's width, each gate's scaled to its angle
   keep_out_between_samples: 14       # K
   seek_hidden_points: true           # a second solve toward the worst point when it is out of sight
   # delta_r [km]: the plan rides r_min + delta_r, so that the truth's departure from the HCW prediction over

@@ -8,6 +8,6 @@ sensor:
 mpc:
   terminal_covariance_bound: soft    # tr(Gamma_N) <= Gamma_f (1 + sigma), S Gamma_f rho_s sigma in J
   terminal_slack_weight: 1000.0      # rho_s [-]
-  visibility_smoothing_fraction: 0.1 # f [-]: each gate w(m / delta_g), delta_g = f (1 - |cos theta_g|)
+  visibility_smoothing: 0.05         # delta [-]: a 60 deg gate's width, each gate's scaled to its angle
   keep_out_between_samples: 14       # K: r_min at 14 sub-samples per dt too (every 4 s)
   seek_hidden_points: true           # a second solve toward the worst point when it is out of sight

@@ -64,8 +64,8 @@ mpc:
   keep_out_between_samples: 0              # K: r_min also at K sub-samples per dt (0: the paper, samples only)
   passive_safety_horizon_s: 0.0            # T_p [s]: zero-thrust drift from each planned state outside r_min (0: off)
   keep_out_margin_km: 0.0                  # delta_r [km]: the controller plans with r_min + delta_r (0: the paper)
-  visibility_smoothing_fraction: 0.1       # f [-]: each gate w(m / delta_g), delta_g = f (1 - |cos theta_g|) (no gates here)
-  visibility_smoothing_side: centred       # centred: w = sig | one_sided: smoothstep, <= the hard gate
+  visibility_smoothing: 0.05               # delta [-]: a 60 deg gate's width, others scaled to their angle (no gates here)
+  visibility_smoothing_side: centred       # centred: sig(m / delta_g) | one_sided: smoothstep, <= the hard gate
   visibility_update: weighted              # weighted: P+ = (P-^-1 + gamma V^-1)^-1 | expected (conservative)
   seek_hidden_points: false                # true: a second solve toward a hidden worst point (full blocks)
   predict_shadow: true                     # false: the prediction ignores Earth's shadow (an ablation)
