@@ -138,6 +138,8 @@ def test_no_shipped_scenario_puts_r_min_inside_the_field_of_view_gates_reach():
             with_field_of_view += 1
             model = MeasurementModel.from_scenario(scenario)
             assert model.field_of_view_reach_km < scenario.mpc.min_distance_km, path.name
+            # Its comment quotes the reach.
+            assert f"never fails beyond {1e3 * model.field_of_view_reach_km:.3g} m" in path.read_text(), path.name
     assert with_field_of_view >= 1
 
 
@@ -171,3 +173,13 @@ def test_the_docs_table_of_widths_is_the_gates_own():
         assert quoted in doc and f"{1e3 * dut.field_of_view_reach_km:.3g} m" in quoted
     largest = np.rad2deg(np.arcsin(np.sqrt(3) / 2 * sensor.cube_side_length_km / scenario.mpc.min_distance_km))
     assert f"within {largest:.2f} deg" in doc
+
+
+def test_the_smoothing_side_and_a_zero_exclusion_angle_are_refused():
+    with pytest.raises(ValueError, match="mpc.visibility_smoothing_side"):
+        MpcParams(visibility_smoothing_side="both").validate()
+    # 0 deg excludes nothing and would give the gate no width.
+    with pytest.raises(ValueError, match=r"sensor.sun_exclusion_angle_deg must be in \(0, 180\)"):
+        SensorParams(sun_exclusion=True, sun_exclusion_angle_deg=0.0).validate()
+    with pytest.raises(ValueError, match="smoothing side"):
+        Smoothing(0.05, "both").weight(0.1, 0.05)

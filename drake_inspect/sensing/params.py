@@ -37,7 +37,9 @@ class SensorParams:
     illumination: bool = False
     # theta_sun, deg: maximum sun incidence angle.
     max_sun_incidence_deg: float = 60.0
-    # Field-of-view gate: b . (-u_j) > cos(theta_fov), b = -r/|r| the boresight.
+    # Field-of-view gate: b . (-u_j) > cos(theta_fov), b = -r/|r| the boresight.  Pointed at the centre it cannot
+    # fail beyond R / sin(theta_fov) (R the points' largest |p_j|; 3.35 m for the 1 m cube at 15 deg), so at
+    # r_min = 50 m it never acts (MeasurementModel.field_of_view_reach_km, docs/gates.md).
     field_of_view: bool = False
     # theta_fov, deg: half-angle of the field of view.
     field_of_view_half_angle_deg: float = 15.0

@@ -15,7 +15,7 @@ sensor:
   sun_exclusion: true
   sun_exclusion_angle_deg: 30.0      # theta_excl [deg]
   field_of_view: true
-  field_of_view_half_angle_deg: 15.0 # theta_fov [deg]
+  field_of_view_half_angle_deg: 15.0 # theta_fov [deg]: never fails beyond 3.35 m (docs/gates.md)
   sun_initial_angle_deg: 0.0         # theta_0 [deg]
   sun_elevation_deg: 0.0             # beta [deg]
   shadow_model: cylindrical          # Earth's shadow: none | cylindrical | conical
