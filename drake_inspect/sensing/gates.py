@@ -123,7 +123,7 @@ class Gates:
             sensor.field_of_view_half_angle_deg,
             sensor.sun_exclusion_angle_deg,
         )
-        # 1 - |cos theta_g| / (1 - cos theta_ref): each gate's width in units of delta (positive: the sensor's
+        # (1 - |cos theta_g|) / (1 - cos theta_ref): each gate's width in units of delta (positive: the sensor's
         # validation keeps every angle off 0 and 180 deg; exactly 1 at theta_ref, so a 60 deg gate keeps delta).
         reference = cosine_range(REFERENCE_GATE_ANGLE_DEG)
         self.relative_widths = {name: cosine_range(angle) / reference for name, angle in zip(GATE_NAMES, angles)}
