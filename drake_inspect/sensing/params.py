@@ -37,7 +37,9 @@ class SensorParams:
     illumination: bool = False
     # theta_sun, deg: maximum sun incidence angle.
     max_sun_incidence_deg: float = 60.0
-    # Field-of-view gate: b . (-u_j) > cos(theta_fov), b = -r/|r| the boresight.
+    # Field-of-view gate: b . (-u_j) > cos(theta_fov), b = -r/|r| the boresight.  Pointed at the centre it cannot
+    # fail beyond R / sin(theta_fov) (R the points' largest |p_j|; 3.35 m for the 1 m cube at 15 deg), so at
+    # r_min = 50 m it never acts (MeasurementModel.field_of_view_reach_km, docs/gates.md).
     field_of_view: bool = False
     # theta_fov, deg: half-angle of the field of view.
     field_of_view_half_angle_deg: float = 15.0
@@ -75,9 +77,11 @@ class SensorParams:
             if not 0 < value < 90:
                 raise ValueError(f"{prefix}.{name} must be in (0, 90) deg, got {value!r}")
         require_finite(f"{prefix}.sun_exclusion_angle_deg", self.sun_exclusion_angle_deg)
-        if not 0 <= self.sun_exclusion_angle_deg < 180:
+        # 0 deg would exclude nothing (switch the gate off instead), and the smooth gate's width
+        # f (1 - |cos theta_excl|) would vanish with it (sensing.gates).
+        if not 0 < self.sun_exclusion_angle_deg < 180:
             raise ValueError(
-                f"{prefix}.sun_exclusion_angle_deg must be in [0, 180) deg, got {self.sun_exclusion_angle_deg!r}"
+                f"{prefix}.sun_exclusion_angle_deg must be in (0, 180) deg, got {self.sun_exclusion_angle_deg!r}"
             )
         require_finite(f"{prefix}.sun_initial_angle_deg", self.sun_initial_angle_deg)
         require_finite(f"{prefix}.sun_elevation_deg", self.sun_elevation_deg)

@@ -13,12 +13,12 @@ sensor:
   sun_exclusion: true
   sun_exclusion_angle_deg: 30.0      # theta_excl [deg]
   field_of_view: true
-  field_of_view_half_angle_deg: 15.0 # theta_fov [deg]
+  field_of_view_half_angle_deg: 15.0 # theta_fov [deg]: never fails beyond 3.35 m (docs/gates.md)
   sun_initial_angle_deg: 0.0         # theta_0 [deg]
   sun_elevation_deg: 0.0             # beta [deg]
 mpc:
   terminal_covariance_bound: soft
   terminal_slack_weight: 1000.0      # rho_s [-]
-  visibility_smoothing: 0.05         # delta [-]
+  visibility_smoothing: 0.05         # delta [-]: a 60 deg gate's width, each gate's scaled to its angle
   keep_out_between_samples: 14       # K
   seek_hidden_points: true           # a second solve toward the worst point when it is out of sight
