@@ -1,0 +1,214 @@
+"""Coverage study (issue 17, item 1): face points on camera.yaml, every point seen, and what it costs.
+
+Each case is the closed loop of one scenario of ``sims/scenarios`` (with ``mpc.visibility_update``
+replaced where the case says), written into ``<output>/<case>/`` by the sim's writer (trajectory.csv,
+points.csv, summary.json).  A case whose summary.json holds the case's scenario is read back, not
+run again (a 98-point run takes minutes): every number of the study comes from those files.
+
+Besides the runs, the study computes the one-step prediction that explains the plain runs: an
+out-of-sight +z face point under the camera's noise, by both smooth updates
+(:func:`phantom_information`).  :func:`coverage_markdown` renders docs/coverage.md from the study's
+JSON (docs/coverage.json), so the page holds no number typed by hand.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from drake_inspect.dynamics.params import PlantParams
+from drake_inspect.estimation.kalman import predict, smooth_update_gain
+from drake_inspect.scenario import Scenario, load_scenario
+from drake_inspect.sensing.model import MeasurementModel
+from drake_inspect.sim.closed_loop import run_closed_loop
+from drake_inspect.sim.outputs import write_run
+
+#: Issue 17's targets: every point seen within this many orbits ...
+SEEN_WITHIN_ORBITS = 2.0
+#: ... and the largest final per-point trace within this factor of the corners' run.
+TRACE_FACTOR = 10.0
+
+
+@dataclasses.dataclass(frozen=True)
+class CoverageCase:
+    """One closed loop of the study."""
+
+    name: str  # the case's directory under the output directory
+    scenario_file: str  # a file of sims/scenarios
+    visibility_update: str | None  # mpc.visibility_update in place of the file's; None: the file's own
+    role: str  # what the case shows, for the page
+
+
+#: The reference (the corners), and each face-point scenario without the mechanism and as shipped.
+CASES = (
+    CoverageCase("corners", "camera.yaml", None, "the reference: camera.yaml as shipped, 8 corners"),
+    CoverageCase("faces_26_weighted", "camera_faces_26.yaml", "weighted", "26 face points, camera.yaml's update"),
+    CoverageCase("faces_26", "camera_faces_26.yaml", None, "camera_faces_26.yaml as shipped"),
+    CoverageCase("faces_98_weighted", "camera_faces_98.yaml", "weighted", "98 face points, camera.yaml's update"),
+    CoverageCase("faces_98", "camera_faces_98.yaml", None, "camera_faces_98.yaml as shipped"),
+)
+
+
+def case_scenario(case: CoverageCase, scenarios_dir: str | Path) -> Scenario:
+    """The scenario of ``case``: its file, with its visibility update where it names one, validated."""
+    scenario = load_scenario(Path(scenarios_dir) / case.scenario_file)
+    if case.visibility_update is not None:
+        scenario.mpc = dataclasses.replace(scenario.mpc, visibility_update=case.visibility_update)
+    scenario.validate()
+    return scenario
+
+
+@dataclasses.dataclass
+class CoverageRow:
+    """What one case's run files say about coverage and its cost."""
+
+    name: str
+    scenario_file: str
+    visibility_update: str  # the run's mpc.visibility_update
+    num_points: int  # a
+    steps: int  # MPC steps
+    orbits: float  # t_f in orbital periods
+    orbital_period_s: float  # T = 2 pi / n, s
+    points_never_seen: list[int]  # points no posterior absorbed a measurement of
+    all_seen_s: float | None  # s: the first t_i by which every point had been measured once (None: never)
+    max_final_point_trace_km2: float  # max_j tr P_j(t_M-1), km^2
+    final_covariance_trace_km2: float  # tr P(t_M-1), km^2
+    terminal_covariance_trace_km2: float  # Gamma_f, km^2
+    total_delta_v_m_s: float  # of |F|_2, m/s
+    delta_v_per_orbit_m_s: float  # m/s per orbit
+    solve_time_median_s: float  # per step (both solves where the seek starts a second one), s
+    solve_time_max_s: float  # s
+    solve_time_total_s: float  # s, summed over the steps
+    steps_converged: int  # steps of solver status 1
+    plans_not_solved: int  # steps that followed a fallback, recovery or last-resort plan
+    min_distance_continuous_km: float  # km
+    # deg: the agent's elevation above the orbit plane, asin(z / |r|), lowest and highest over the samples.
+    min_elevation_deg: float
+    max_elevation_deg: float
+    safety_failures: list[str]  # the sim's exit code 3 if any
+    inspection_failures: list[str]  # the sim's exit code 5 if any (and no safety failure)
+    wall_time_s: float  # the run's simulation wall time, s
+
+
+def read_row(case: CoverageCase, directory: str | Path) -> CoverageRow:
+    """The row of ``case`` from its run's summary.json, points.csv and trajectory.csv in ``directory``."""
+    directory = Path(directory)
+    summary = json.loads((directory / "summary.json").read_text())
+    scenario = summary["scenario"]
+    with open(directory / "points.csv", newline="") as stream:
+        points = [(float(r["t_s"]), int(r["point"]), int(r["visible"])) for r in csv.DictReader(stream)]
+    with open(directory / "trajectory.csv", newline="") as stream:
+        trajectory = list(csv.DictReader(stream))
+    num_points = 1 + max(point for _, point, _ in points)
+    first_seen = {}
+    for time_s, point, visible in points:
+        if visible and point not in first_seen:
+            first_seen[point] = time_s
+    period_s = PlantParams(**scenario["plant"]).orbital_period_s
+    orbits = summary["duration_s"] / period_s
+    elevations = [
+        math.degrees(math.asin(float(row["r_z_km"]) / math.hypot(*(float(row[f"r_{a}_km"]) for a in "xyz"))))
+        for row in trajectory
+    ]
+    not_solved = sum(count for source, count in summary["plan_source_counts"].items() if source != "solved")
+    return CoverageRow(
+        name=case.name,
+        scenario_file=case.scenario_file,
+        visibility_update=scenario["mpc"]["visibility_update"],
+        num_points=num_points,
+        steps=summary["steps"],
+        orbits=orbits,
+        orbital_period_s=period_s,
+        points_never_seen=summary["points_never_seen"],
+        all_seen_s=max(first_seen.values()) if len(first_seen) == num_points else None,
+        max_final_point_trace_km2=summary["max_final_point_trace_km2"],
+        final_covariance_trace_km2=summary["final_covariance_trace_km2"],
+        terminal_covariance_trace_km2=scenario["mpc"]["terminal_covariance_trace_km2"],
+        total_delta_v_m_s=summary["total_delta_v_m_s"],
+        delta_v_per_orbit_m_s=summary["total_delta_v_m_s"] / orbits,
+        solve_time_median_s=summary["solve_time_median_s"],
+        solve_time_max_s=summary["solve_time_max_s"],
+        solve_time_total_s=sum(float(row["solve_time_s"]) for row in trajectory),
+        steps_converged=summary["solver_status_counts"]["CONVERGED"],
+        plans_not_solved=not_solved,
+        min_distance_continuous_km=summary["min_distance_continuous_km"],
+        min_elevation_deg=min(elevations),
+        max_elevation_deg=max(elevations),
+        safety_failures=summary["safety_failures"],
+        inspection_failures=summary["inspection_failures"],
+        wall_time_s=summary["wall_time_s"],
+    )
+
+
+def _same(stored, wanted) -> bool:
+    # A stored scenario is the case's where every number agrees to 1e-12 (--orbits 2 gives 2 up to an ulp).
+    if isinstance(wanted, dict):
+        return (
+            isinstance(stored, dict)
+            and stored.keys() == wanted.keys()
+            and all(_same(stored[k], wanted[k]) for k in wanted)
+        )
+    if isinstance(wanted, list):
+        return isinstance(stored, list) and len(stored) == len(wanted) and all(map(_same, stored, wanted))
+    if isinstance(wanted, float) and isinstance(stored, int | float):
+        return math.isclose(stored, wanted, rel_tol=1e-12, abs_tol=0.0)
+    return stored == wanted
+
+
+def run_case(case: CoverageCase, scenarios_dir: str | Path, output_dir: str | Path) -> CoverageRow:
+    """The row of ``case``: read from ``<output_dir>/<case>/`` where that run is of the case's scenario, else run."""
+    scenario = case_scenario(case, scenarios_dir)
+    directory = Path(output_dir) / case.name
+    summary = directory / "summary.json"
+    if not (summary.is_file() and _same(json.loads(summary.read_text())["scenario"], dataclasses.asdict(scenario))):
+        directory.mkdir(parents=True, exist_ok=True)
+        write_run(run_closed_loop(scenario), directory)
+    return read_row(case, directory)
+
+
+def phantom_information(scenario: Scenario) -> dict:
+    """One step of the MPC's prediction for the +z face points seen from r_min in the orbit plane.
+
+    The agent at (0, -r_min, 0) km at t = 0 (where camera.yaml's runs hold station), each point at its
+    prior P(t_0) + W: the smooth weight gamma_j and tr P+ by the "weighted" and the "expected" update.
+    """
+    model = MeasurementModel.from_scenario(scenario)
+    mpc = scenario.mpc
+    position = np.array([0.0, -mpc.min_distance_km, 0.0])
+    points = model.target.points_km(0.0)
+    top = np.flatnonzero(np.isclose(points[:, 2], 0.5 * scenario.sensor.cube_side_length_km))
+    gamma = model.visibility_weight(position, 0.0, mpc.visibility_smoothing)[top]
+    noise = model.noise_covariance(position, points)[top]
+    prior = predict(np.asarray(scenario.estimator.initial_covariance_km2, float), scenario.estimator.process_noise_km2)
+    priors = np.broadcast_to(prior, noise.shape)
+    traces = {
+        update: float(np.trace(smooth_update_gain(priors, noise, gamma, update)[0], axis1=1, axis2=2).max())
+        for update in ("weighted", "expected")
+    }
+    return {
+        "scenario_file": "camera_faces_26.yaml",
+        "agent_position_km": position.tolist(),
+        "num_top_points": int(top.size),
+        "max_weight": float(gamma.max()),
+        "cross_range_variance_km2": float(np.linalg.eigvalsh(noise).min()),
+        "prior_trace_km2": float(np.trace(prior)),
+        "weighted_posterior_trace_km2": traces["weighted"],
+        "expected_posterior_trace_km2": traces["expected"],
+    }
+
+
+def coverage_study(scenarios_dir: str | Path, output_dir: str | Path, command: str = "", on_case=None) -> dict:
+    """Every case of :data:`CASES` (run or read back) and the phantom step: the study's JSON."""
+    rows = []
+    for case in CASES:
+        rows.append(dataclasses.asdict(run_case(case, scenarios_dir, output_dir)))
+        if on_case is not None:
+            on_case(rows[-1])
+    faces = load_scenario(Path(scenarios_dir) / "camera_faces_26.yaml")
+    faces.mpc = dataclasses.replace(faces.mpc, visibility_update="weighted")
+    return {"command": command, "cases": rows, "phantom": phantom_information(faces)}

@@ -1,0 +1,33 @@
+# camera.yaml with 98 points spread over the cube's faces (one incident face each) instead of the 8 corners:
+# the coverage scenario of issue 17 (docs/coverage.md).  A +-z face point is in sight only from more than
+# 30 deg above or below the orbit plane (the 60 deg emission gate), where the corners' run never goes.
+# Every field not given keeps paper.yaml's value; the ones given say why.
+duration_orbits: 2.0                 # t_f [T]: every point is to be seen within two orbits
+target:
+  points: face_points
+  num_face_points: 98                 # points on the faces (cube_face_points, a Fibonacci lattice)
+sensor:
+  self_occlusion: true
+  max_emission_angle_deg: 60.0       # theta_view [deg]
+  noise_model: range_bearing
+  range_variance_scale: 1.0e-03      # zeta_r [-]
+  cross_range_variance_scale: 1.0e-05  # zeta_c [-]
+  min_variance_km2: 1.0e-08          # eps [km^2]
+mpc:
+  # Gamma_f [km^2] bounds the trace summed over the points (eq. 33): camera.yaml's 5e-6 km^2 for 8 corners
+  # times 98/8 keeps the per-point share (6.25e-7 km^2) and so the soft bound's slack, the cost's scale
+  # 1 / (S Gamma_f) and the sim's 10 Gamma_f inspection test mean per point what they mean for the corners.
+  # S stays camera.yaml's 10 per km^2: it weighs each point's trace, so a point is worth what a corner is.
+  terminal_covariance_trace_km2: 6.125e-05
+  terminal_covariance_bound: soft
+  terminal_slack_weight: 1000.0      # rho_s [-]
+  visibility_smoothing: 0.05         # delta [-]
+  keep_out_between_samples: 14       # K
+  seek_hidden_points: true           # a second solve toward the worst point when it is out of sight
+  # The coverage setting.  "weighted" is the Kalman update with V / gamma, whose information gamma / V has
+  # no bound: a point out of sight (gamma ~ 1e-5) under the camera's cross-range variance (3.5e-8 km^2 at
+  # r_min) is predicted to drop from its 1 km^2 prior to 3.5e-3 km^2 per axis in one step, so the plan
+  # "sees" the +-z faces from the orbit plane and never goes out of it, and the seek, which looks for a
+  # point the plan leaves uncertain, never fires.  "expected" removes at most the share gamma of P: an
+  # unseen point stays uncertain in the prediction, and the plan goes where it is seen.
+  visibility_update: expected
