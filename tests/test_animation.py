@@ -192,7 +192,13 @@ def test_sun_and_lines_of_sight_are_drawn_where_the_data_has_them(run):
     assert b"/drake/sight/1" in commands and b"/drake/sight/0" not in commands and b"/drake/sight/2" not in commands
 
 
-@pytest.mark.parametrize("path", SCENARIOS, ids=[path.stem for path in SCENARIOS])
+#: Three steps of 98 points' full-block solves take ~10-20 s: that scenario's case is slow.
+_ANIMATED = [
+    pytest.param(path, marks=pytest.mark.slow) if path.stem == "camera_faces_98" else path for path in SCENARIOS
+]
+
+
+@pytest.mark.parametrize("path", _ANIMATED, ids=[path.stem for path in SCENARIOS])
 def test_every_scenario_animates(path):
     scenario = load_scenario(path)
     run = inspection_diagram.simulate(scenario, duration_s=3 * scenario.time_step_s)

@@ -213,6 +213,7 @@ def test_paper_run_with_keep_out_between_samples_stays_outside_between_samples()
 #: sunlit.yaml; every 4 s holds.
 GEOMETRY_SCENARIOS = (
     "occlusion.yaml", "camera.yaml", "sunlit.yaml", "tumbling.yaml", "j2.yaml", "eccentric.yaml", "eclipse.yaml",
+    "camera_faces_26.yaml", "camera_faces_98.yaml",
 )  # fmt: skip
 
 
