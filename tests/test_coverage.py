@@ -129,10 +129,14 @@ def _refuse_constant(name):
     raise ValueError(f"docs/coverage.json holds {name}: not strict JSON")
 
 
-def test_docs_coverage_md_is_its_studys_rendering():
+def test_docs_coverage_md_is_its_studys_rendering(tmp_path):
     """docs/coverage.md is coverage_markdown of the study kept beside it: no number typed by hand."""
     study = json.loads((DOCS / "coverage.json").read_text(), parse_constant=_refuse_constant)
     assert (DOCS / "coverage.md").read_text() == coverage_markdown(study)
+    # What the script writes from that study is those two files, byte for byte.
+    paths = write_study(study, tmp_path)
+    assert [path.name for path in paths] == ["coverage.json", "coverage.md"]
+    assert [path.read_text() for path in paths] == [(DOCS / path.name).read_text() for path in paths]
     assert [row["name"] for row in study["cases"]] == [case.name for case in CASES]
     # Its phantom step is today's code on today's camera_faces_26.yaml.
     assert study["phantom"] == pytest.approx(phantom_information(_faces(26, "weighted")), rel=1e-9)
@@ -158,6 +162,21 @@ def test_a_row_is_read_from_the_runs_files(tmp_path):
     assert dut.max_final_point_trace_km2 == summary["max_final_point_trace_km2"]
     elevations = np.degrees(np.arcsin(run.states[:, 2] / np.linalg.norm(run.states[:, :3], axis=1)))
     np.testing.assert_allclose([dut.min_elevation_deg, dut.max_elevation_deg], [elevations.min(), elevations.max()])
-    paths = write_study(json.loads((DOCS / "coverage.json").read_text()), tmp_path / "docs")
-    assert [p.name for p in paths] == ["coverage.json", "coverage.md"]
-    assert paths[1].read_text() == (DOCS / "coverage.md").read_text()
+
+
+def test_a_case_is_run_once_and_read_back_while_its_scenario_is_unchanged(tmp_path):
+    from drake_inspect.studies.coverage import CoverageCase, run_case
+
+    scenarios = tmp_path / "scenarios"
+    scenarios.mkdir()
+    text = "duration_orbits: 0.0216\ntarget: {points: face_points, num_face_points: 8}\nmpc: {horizon_steps: 2}\n"
+    (scenarios / "short.yaml").write_text(text)  # 0.0216 T = 120 s: two steps
+    case = CoverageCase("short", "short.yaml", "expected", "a two-step run")
+    first = run_case(case, scenarios, tmp_path / "runs")
+    assert (first.steps, first.visibility_update) == (2, "expected")
+    summary = tmp_path / "runs" / "short" / "summary.json"
+    written = summary.stat().st_mtime_ns
+    assert run_case(case, scenarios, tmp_path / "runs") == first
+    assert summary.stat().st_mtime_ns == written  # read back, not run again
+    (scenarios / "short.yaml").write_text(text.replace("0.0216", "0.0324"))  # three steps: a new scenario
+    assert run_case(case, scenarios, tmp_path / "runs").steps == 3
