@@ -202,6 +202,71 @@ def phantom_information(scenario: Scenario) -> dict:
     }
 
 
+#: Steps of the weighted 26-point run whose plans :func:`plan_probe` solves again.
+PROBE_STEPS = (30, 60, 61, 62, 63, 100, 150)
+#: A hidden point counts as looked at by a stage where its smooth weight passes this.
+LOOKED_AT_WEIGHT = 0.5
+
+
+def run_inputs(directory: str | Path, step: int, num_points: int) -> tuple[float, np.ndarray, np.ndarray]:
+    """(t_i s, x(t_i) (6,) km and km/s, P(t_i) (a, 3, 3) km^2) of step i from a run's trajectory.csv and points.csv."""
+    directory = Path(directory)
+    with open(directory / "trajectory.csv", newline="") as stream:
+        row = list(csv.DictReader(stream))[step]
+    state = np.array(
+        [float(row[f"{kind}_{axis}_{unit}"]) for kind, unit in (("r", "km"), ("v", "km_s")) for axis in "xyz"]
+    )
+    blocks = np.zeros((num_points, 3, 3))
+    upper = ("xx", "xy", "xz", "yy", "yz", "zz")
+    with open(directory / "points.csv", newline="") as stream:
+        for point in list(csv.DictReader(stream))[step * num_points : (step + 1) * num_points]:
+            values = [float(point[f"p_{entry}_km2"]) for entry in upper]
+            block = np.zeros((3, 3))
+            block[np.triu_indices(3)] = values
+            blocks[int(point["point"])] = block + np.triu(block, 1).T
+    return float(row["t_s"]), state, blocks
+
+
+def plan_probe(scenario: Scenario, directory: str | Path, steps=PROBE_STEPS) -> list[dict]:
+    """The plans of a run made again from its files: where their first stages are and when they look.
+
+    At each step i, the program's first solve from the run's x(t_i) and P(t_i) (zero-thrust guess); for the
+    points still at their prior (tr P_j > 1e-3 km^2): the largest |elevation| of stages 1-2, the first
+    stage whose gamma_j passes :data:`LOOKED_AT_WEIGHT`, and whether the seek would start a second solve.
+    """
+    # The solver stack is imported only where a probe runs (reading rows needs none of it).
+    from drake_inspect.mpc.guesses import PlanGuesses
+    from drake_inspect.mpc.program import InspectionMpcProgram
+
+    # The first solve alone (the seek off), and the seek's test on its plan.
+    program = InspectionMpcProgram.from_scenario(
+        dataclasses.replace(scenario, mpc=dataclasses.replace(scenario.mpc, seek_hidden_points=False))
+    )
+    horizon = program.prediction.horizon
+    seeking = dataclasses.replace(program.params, seek_hidden_points=True)
+    seek = PlanGuesses(program.dynamics_matrices, program.model, seeking, scenario.time_step_s, horizon).seek
+    probes = []
+    for step in steps:
+        time_s, state, blocks = run_inputs(directory, step, program.model.num_points)
+        plan = program.solve(state, blocks, None, time_s).plan
+        hidden = np.flatnonzero(np.trace(blocks, axis1=1, axis2=2) > 1e-3)
+        horizon.set_start(time_s, blocks)
+        weights = horizon.evaluate(plan.states[1:, :3]).weights[:, hidden].max(axis=1)
+        positions = plan.states[1:, :3]
+        elevations = np.degrees(np.arcsin(positions[:, 2] / np.linalg.norm(positions, axis=1)))
+        looked = np.flatnonzero(weights > LOOKED_AT_WEIGHT)
+        probes.append(
+            {
+                "step": step,
+                "hidden_points": int(hidden.size),
+                "first_stages_max_elevation_deg": float(np.abs(elevations[:2]).max()),
+                "first_stage_looking": int(looked[0]) + 1 if looked.size else None,
+                "seek_due": seek(state, blocks, plan) is not None,
+            }
+        )
+    return probes
+
+
 def coverage_study(scenarios_dir: str | Path, output_dir: str | Path, command: str = "", on_case=None) -> dict:
     """Every case of :data:`CASES` (run or read back) and the phantom step: the study's JSON."""
     rows = []
@@ -209,6 +274,7 @@ def coverage_study(scenarios_dir: str | Path, output_dir: str | Path, command: s
         rows.append(dataclasses.asdict(run_case(case, scenarios_dir, output_dir)))
         if on_case is not None:
             on_case(rows[-1])
-    faces = load_scenario(Path(scenarios_dir) / "camera_faces_26.yaml")
-    faces.mpc = dataclasses.replace(faces.mpc, visibility_update="weighted")
-    return {"command": command, "cases": rows, "phantom": phantom_information(faces)}
+    plain = next(case for case in CASES if case.name == "faces_26_weighted")
+    scenario = case_scenario(plain, scenarios_dir)
+    probe = plan_probe(scenario, Path(output_dir) / plain.name)
+    return {"command": command, "cases": rows, "phantom": phantom_information(scenario), "probe": probe}

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from drake_inspect.files import write_json
-from drake_inspect.studies.coverage import SEEN_WITHIN_ORBITS, TRACE_FACTOR
+from drake_inspect.studies.coverage import LOOKED_AT_WEIGHT, SEEN_WITHIN_ORBITS, TRACE_FACTOR
 
 
 def _outcome(row: dict) -> str:
@@ -51,12 +51,28 @@ def _cost(count: int, shipped: dict, plain: dict, corners: dict) -> str:
     )
 
 
+def _probe_sentence(probe: list[dict]) -> str:
+    looking = [p["first_stage_looking"] for p in probe if p["first_stage_looking"] is not None]
+    hidden = max(p["hidden_points"] for p in probe)
+    stages = f"stage {min(looking)}" + (f" to {max(looking)}" if max(looking) > min(looking) else "") if looking else ""
+    never = len(probe) - len(looking)
+    return (
+        f"Re-solved at steps {', '.join(str(p['step']) for p in probe)} of the faces_26_weighted run (from its state "
+        f"and covariance, {hidden} points still at their prior), each plan kept its first "
+        f"two stages within {max(p['first_stages_max_elevation_deg'] for p in probe):.1f} deg of the plane"
+        + (f" and first looked at a hidden point (gamma > {LOOKED_AT_WEIGHT:g}) at {stages}" if looking else "")
+        + (f" ({never} never looked)" if never else "")
+        + f"; the seek was due at {sum(p['seek_due'] for p in probe)} of them."
+    )
+
+
 def coverage_markdown(study: dict) -> str:
     """The page: why the plain face-point runs miss faces, the setting that fixes it, the runs and the cost."""
     rows = {row["name"]: row for row in study["cases"]}
     corners = rows["corners"]
     period_s = corners["orbital_period_s"]
     phantom = study["phantom"]
+    seek_due = sum(p["seek_due"] for p in study["probe"])
     lines = [
         "# Coverage: every face point inspected",
         "",
@@ -65,7 +81,8 @@ def coverage_markdown(study: dict) -> str:
         "",
         "`camera.yaml` with `target: {points: face_points}`: each point has one face, and a point on the +z or",
         "-z face passes the 60 deg emission gate only from more than 30 deg above or below the orbit plane.",
-        "The corners' run never goes there, and neither do the face-point runs with camera.yaml's settings.",
+        "The corners' run goes there (each corner has three faces; see the elevation column below), but with",
+        "camera.yaml's settings the face-point runs stay near the plane and never see the +-z faces.",
         f"Issue 17 asks for every point seen within {SEEN_WITHIN_ORBITS:g} orbits and a final largest per-point",
         f"trace within {TRACE_FACTOR:g} times the corners'.",
         "",
@@ -73,8 +90,9 @@ def coverage_markdown(study: dict) -> str:
         "",
         "## Why the plain runs never look at the +-z faces",
         "",
-        "Their plans do leave the orbit plane, but always some steps ahead: each re-plan keeps the first",
-        "stages in the plane, so the agent never gets there.  The prediction tells the plan it need not hurry.",
+        "Their plans do leave the orbit plane, but always some steps ahead, so the agent never gets there.",
+        _probe_sentence(study["probe"]),
+        "The prediction tells the plan it need not hurry.",
         f"From r_min in the orbit plane, the {phantom['num_top_points']} +z points of "
         f"`{phantom['scenario_file']}` have smooth weights gamma <= {phantom['max_weight']:.2g} (the hard gate",
         "hides them), and the camera's cross-range variance there is "
@@ -91,9 +109,10 @@ def coverage_markdown(study: dict) -> str:
         "",
         '"weighted" is the Kalman update with V / gamma: its information gamma / V has no bound as V shrinks, so a',
         "point out of sight is predicted nearly measured from the plane.  Seeing it now rather than a few steps on",
-        "is then worth little to the plan, whose first stages keep to the side faces; and since every plan does",
-        "see the point at some later stage (its gamma passes 1e-2 there), `mpc.seek_hidden_points`, which fires",
-        'only for a point no stage of the plan sees, never fires.  "expected" (the expected posterior of a',
+        "is then worth little to the plan, whose first stages keep to the side faces; and where a plan does see",
+        "the point at a later stage, `mpc.seek_hidden_points`, which starts a second solve only for a point no",
+        f"stage of the plan sees (gamma < 1e-2 throughout), is not due ({seek_due} of {len(study['probe'])} above).",
+        '"expected" (the expected posterior of a',
         "measurement taken with probability gamma) removes at most the share gamma of P-: an unseen point stays",
         "uncertain in the prediction until the plan really goes where it is seen, so each stage spent elsewhere",
         "costs its whole trace, and the plan leaves the plane at once.",
