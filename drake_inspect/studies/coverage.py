@@ -267,8 +267,47 @@ def plan_probe(scenario: Scenario, directory: str | Path, steps=PROBE_STEPS) -> 
     return probes
 
 
+#: Steps per case that :func:`paired_solve_times` solves again.
+TIMED_SAMPLES = 8
+
+
+def paired_solve_times(scenarios_dir: str | Path, output_dir: str | Path, samples: int = TIMED_SAMPLES) -> dict:
+    """Solve times at equal load: each case's program solves again at ``samples`` steps spread over its run.
+
+    The runs' own solve times depend on what else the machine ran meanwhile; here the cases take turns,
+    one solve each per round, from the run's x(t_i) and P(t_i) (zero-thrust guess, the seek as in the
+    run).  Per case: the steps, the median solve time (s, both solves where the seek starts a second) and
+    the median iterations.
+    """
+    from drake_inspect.mpc.program import InspectionMpcProgram  # the solver stack only where timing runs
+
+    programs, steps = {}, {}
+    for case in CASES:
+        programs[case.name] = InspectionMpcProgram.from_scenario(case_scenario(case, scenarios_dir))
+        count = read_row(case, Path(output_dir) / case.name).steps
+        steps[case.name] = [int(round(i)) for i in np.linspace(1, count - 1, samples)]
+    times = {name: [] for name in programs}
+    iterations = {name: [] for name in programs}
+    for sample in range(samples):
+        for name, program in programs.items():
+            step = steps[name][sample]
+            time_s, state, blocks = run_inputs(Path(output_dir) / name, step, program.model.num_points)
+            solution = program.solve(state, blocks, None, time_s)
+            times[name].append(solution.solve_time_s)
+            iterations[name].append(solution.iterations)
+    return {
+        name: {
+            "steps": steps[name],
+            "solve_time_median_s": float(np.median(times[name])),
+            "iterations_median": float(np.median(iterations[name])),
+        }
+        for name in programs
+    }
+
+
 def coverage_study(scenarios_dir: str | Path, output_dir: str | Path, command: str = "", on_case=None) -> dict:
-    """Every case of :data:`CASES` (run or read back) and the phantom step: the study's JSON."""
+    """Every case of :data:`CASES` (run or read back), the phantom step, the probe and the paired solve
+    times: the study's JSON."""
     rows = []
     for case in CASES:
         rows.append(dataclasses.asdict(run_case(case, scenarios_dir, output_dir)))
@@ -277,4 +316,11 @@ def coverage_study(scenarios_dir: str | Path, output_dir: str | Path, command: s
     plain = next(case for case in CASES if case.name == "faces_26_weighted")
     scenario = case_scenario(plain, scenarios_dir)
     probe = plan_probe(scenario, Path(output_dir) / plain.name)
-    return {"command": command, "cases": rows, "phantom": phantom_information(scenario), "probe": probe}
+    timing = paired_solve_times(scenarios_dir, output_dir)
+    return {
+        "command": command,
+        "cases": rows,
+        "phantom": phantom_information(scenario),
+        "probe": probe,
+        "paired_solve_times": timing,
+    }

@@ -39,15 +39,19 @@ def _verdict(count: int, shipped: dict, plain: dict, corners: dict, period_s: fl
     )
 
 
-def _cost(count: int, shipped: dict, plain: dict, corners: dict) -> str:
-    dv, dv_corners, dv_plain = (row["delta_v_per_orbit_m_s"] for row in (shipped, corners, plain))
-    median, median_corners, median_plain = (1e3 * row["solve_time_median_s"] for row in (shipped, corners, plain))
+def _cost(count: int, study: dict) -> str:
+    rows = {row["name"]: row for row in study["cases"]}
+    timing = study["paired_solve_times"]
+    names = (f"faces_{count}", "corners", f"faces_{count}_weighted")
+    dv, dv_corners, dv_plain = (rows[name]["delta_v_per_orbit_m_s"] for name in names)
+    median, median_corners, median_plain = (1e3 * timing[name]["solve_time_median_s"] for name in names)
+    its, its_corners, its_plain = (timing[name]["iterations_median"] for name in names)
     return (
         f"* {count} points: delta-v {dv:.1f} m/s per orbit against {dv_corners:.1f} for the corners "
-        f"({_percent(dv, dv_corners)}) and {dv_plain:.1f} weighted ({_percent(dv, dv_plain)}); median solve "
-        f"{median:.0f} ms against {median_corners:.0f} ({median / median_corners:.2g} times) and {median_plain:.0f} "
-        f"weighted ({median / median_plain:.2g} times), longest {1e3 * shipped['solve_time_max_s']:.0f} ms; the "
-        f"run's solves total {shipped['solve_time_total_s']:.0f} s ({plain['solve_time_total_s']:.0f} s weighted)."
+        f"({_percent(dv, dv_corners)}) and {dv_plain:.1f} weighted ({_percent(dv, dv_plain)}).  Paired solves: "
+        f"median {median:.0f} ms against {median_corners:.0f} for the corners ({median / median_corners:.2g} times) "
+        f"and {median_plain:.0f} weighted ({median / median_plain:.2g} times); median iterations {its:g} against "
+        f"{its_corners:g} and {its_plain:g}."
     )
 
 
@@ -144,14 +148,22 @@ def coverage_markdown(study: dict) -> str:
     lines += ["", "## Against the targets", ""]
     for count in (26, 98):
         lines.append(_verdict(count, rows[f"faces_{count}"], rows[f"faces_{count}_weighted"], corners, period_s))
-    lines += ["", "## What it costs", ""]
-    for count in (26, 98):
-        lines.append(_cost(count, rows[f"faces_{count}"], rows[f"faces_{count}_weighted"], corners))
+    samples = len(next(iter(study["paired_solve_times"].values()))["steps"])
     lines += [
         "",
-        "Solve times are wall times on a shared 2-core machine (other jobs ran beside the study): read them as",
-        "ratios of one study, not as a benchmark.  A step's time includes the seek's second solve where it",
-        "starts one.",
+        "## What it costs",
+        "",
+        "The runs' own solve times (the table) depend on what else the shared 2-core machine ran meanwhile.",
+        f"The paired solves are fairer: each case's program solves again at {samples} steps spread over its run,",
+        "from the run's state and covariance, the cases taking turns one solve each (the seek as in the run).",
+        "",
+    ]
+    for count in (26, 98):
+        lines.append(_cost(count, study))
+    lines += [
+        "",
+        "Solve times include the seek's second solve where it starts one.  The delta-v is of |F|_2 over the",
+        "run (the 26- and 98-point runs fly two orbits, the corners' one), per orbit.",
         "",
     ]
     return "\n".join(lines)
