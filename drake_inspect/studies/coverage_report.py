@@ -148,6 +148,19 @@ def coverage_markdown(study: dict) -> str:
     lines += ["", "## Against the targets", ""]
     for count in (26, 98):
         lines.append(_verdict(count, rows[f"faces_{count}"], rows[f"faces_{count}_weighted"], corners, period_s))
+    misses = ", ".join(
+        f"{row['final_covariance_trace_km2'] / row['terminal_covariance_trace_km2']:.3g} ({row['name']})"
+        for row in (corners, rows["faces_26"], rows["faces_98"])
+    )
+    lines += [
+        "",
+        "The sim's own inspection test (exit code 5) also bounds the summed final trace, tr P <= 10 Gamma_f.  No",
+        f"run meets Gamma_f itself: the final tr P / Gamma_f is {misses}.  A face point is",
+        "measured only while its one face looks at the agent (a corner through any of its three), so at any step",
+        "most face points go unmeasured and each grows by 3 w (W = w I): the per-point share of Gamma_f that",
+        "camera_faces_*.yaml keep is the corners' requirement, and what one camera can hold on a face point is",
+        "further from it.",
+    ]
     samples = len(next(iter(study["paired_solve_times"].values()))["steps"])
     lines += [
         "",
