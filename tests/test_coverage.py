@@ -123,6 +123,10 @@ def test_the_shipped_face_scenarios_are_camera_yaml_with_face_points_and_the_exp
         assert dut.duration_orbits == 2.0
         weighted = case_scenario(next(c for c in CASES if c.name == f"faces_{count}_weighted"), SCENARIOS)
         assert dataclasses.replace(weighted.mpc, visibility_update="expected") == dut.mpc
+    no_seek = case_scenario(next(c for c in CASES if c.name == "faces_26_no_seek"), SCENARIOS)
+    assert no_seek.mpc == dataclasses.replace(
+        load_scenario(SCENARIOS / "camera_faces_26.yaml").mpc, seek_hidden_points=False
+    )
 
 
 def _refuse_constant(name):
@@ -176,7 +180,7 @@ def test_a_case_is_run_once_and_read_back_while_its_scenario_is_unchanged(tmp_pa
     scenarios.mkdir()
     text = "duration_orbits: 0.0216\ntarget: {points: face_points, num_face_points: 8}\nmpc: {horizon_steps: 2}\n"
     (scenarios / "short.yaml").write_text(text)  # 0.0216 T = 120 s: two steps
-    case = CoverageCase("short", "short.yaml", "expected", "a two-step run")
+    case = CoverageCase("short", "short.yaml", (("visibility_update", "expected"),), "a two-step run")
     first = run_case(case, scenarios, tmp_path / "runs")
     assert (first.steps, first.visibility_update) == (2, "expected")
     summary = tmp_path / "runs" / "short" / "summary.json"

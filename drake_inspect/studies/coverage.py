@@ -40,25 +40,27 @@ class CoverageCase:
 
     name: str  # the case's directory under the output directory
     scenario_file: str  # a file of sims/scenarios
-    visibility_update: str | None  # mpc.visibility_update in place of the file's; None: the file's own
+    # Fields of the file's mpc section replaced, (name, value) pairs; () runs the file as shipped.
+    mpc: tuple[tuple[str, object], ...]
     role: str  # what the case shows, for the page
 
 
-#: The reference (the corners), and each face-point scenario without the mechanism and as shipped.
+#: The reference (the corners), each face-point scenario without the mechanism and as shipped, and the
+#: 26-point scenario without the seek (what the seek adds to the update).
 CASES = (
-    CoverageCase("corners", "camera.yaml", None, "the reference: camera.yaml as shipped, 8 corners"),
-    CoverageCase("faces_26_weighted", "camera_faces_26.yaml", "weighted", "26 face points, camera.yaml's update"),
-    CoverageCase("faces_26", "camera_faces_26.yaml", None, "camera_faces_26.yaml as shipped"),
-    CoverageCase("faces_98_weighted", "camera_faces_98.yaml", "weighted", "98 face points, camera.yaml's update"),
-    CoverageCase("faces_98", "camera_faces_98.yaml", None, "camera_faces_98.yaml as shipped"),
+    CoverageCase("corners", "camera.yaml", (), "camera.yaml as shipped: the 8 corners, the reference"),
+    CoverageCase("faces_26_weighted", "camera_faces_26.yaml", (("visibility_update", "weighted"),), "the update off"),
+    CoverageCase("faces_26", "camera_faces_26.yaml", (), "camera_faces_26.yaml as shipped"),
+    CoverageCase("faces_26_no_seek", "camera_faces_26.yaml", (("seek_hidden_points", False),), "the seek off"),
+    CoverageCase("faces_98_weighted", "camera_faces_98.yaml", (("visibility_update", "weighted"),), "the update off"),
+    CoverageCase("faces_98", "camera_faces_98.yaml", (), "camera_faces_98.yaml as shipped"),
 )
 
 
 def case_scenario(case: CoverageCase, scenarios_dir: str | Path) -> Scenario:
-    """The scenario of ``case``: its file, with its visibility update where it names one, validated."""
+    """The scenario of ``case``: its file with the case's mpc fields replaced, validated."""
     scenario = load_scenario(Path(scenarios_dir) / case.scenario_file)
-    if case.visibility_update is not None:
-        scenario.mpc = dataclasses.replace(scenario.mpc, visibility_update=case.visibility_update)
+    scenario.mpc = dataclasses.replace(scenario.mpc, **dict(case.mpc))
     scenario.validate()
     return scenario
 
@@ -70,6 +72,7 @@ class CoverageRow:
     name: str
     scenario_file: str
     visibility_update: str  # the run's mpc.visibility_update
+    seek_hidden_points: bool  # the run's mpc.seek_hidden_points
     num_points: int  # a
     steps: int  # MPC steps
     orbits: float  # t_f in orbital periods
@@ -120,6 +123,7 @@ def read_row(case: CoverageCase, directory: str | Path) -> CoverageRow:
         name=case.name,
         scenario_file=case.scenario_file,
         visibility_update=scenario["mpc"]["visibility_update"],
+        seek_hidden_points=scenario["mpc"]["seek_hidden_points"],
         num_points=num_points,
         steps=summary["steps"],
         orbits=orbits,

@@ -128,16 +128,18 @@ def coverage_markdown(study: dict) -> str:
         "same per-point share of the bound on the summed trace (eq. 33).  Two orbits each.  No new program term:",
         "the prediction's update is an existing option, and with it the inspection cost itself pulls the plan",
         'out of the plane (the seek stays on).  The "_weighted" cases are the same files with camera.yaml\'s',
-        "update: the mechanism off.",
+        'update: the mechanism off; "faces_26_no_seek" is camera_faces_26.yaml without the seek.',
         "",
-        "| case | points | update | Gamma_f [km^2] | all seen by | max final tr P_j [km^2] | x corners | final tr P / "
-        "Gamma_f | elevation [deg] | delta-v [m/s per orbit] | solve median / max [ms] | status 1 | outcome |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| case | points | update | seek | Gamma_f [km^2] | all seen by | max final tr P_j [km^2] | x corners | "
+        "final tr P / Gamma_f | elevation [deg] | delta-v [m/s per orbit] | solve median / max [ms] | status 1 | "
+        "outcome |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for row in study["cases"]:
         ratio = row["max_final_point_trace_km2"] / corners["max_final_point_trace_km2"]
         lines.append(
             f"| {row['name']} | {row['num_points']} | {row['visibility_update']} | "
+            f"{'on' if row['seek_hidden_points'] else 'off'} | "
             f"{row['terminal_covariance_trace_km2']:.4g} | {_seen(row, period_s)} | "
             f"{row['max_final_point_trace_km2']:.3g} | {ratio:.3g} | "
             f"{row['final_covariance_trace_km2'] / row['terminal_covariance_trace_km2']:.3g} | "
