@@ -6,7 +6,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from drake_inspect.estimation.kalman import joseph_update, predict
 from drake_inspect.mpc.program import InspectionMpcProgram
@@ -143,7 +142,11 @@ def test_docs_coverage_md_is_its_studys_rendering(tmp_path):
     assert [path.read_text() for path in paths] == [(DOCS / path.name).read_text() for path in paths]
     assert [row["name"] for row in study["cases"]] == [case.name for case in CASES]
     # Its phantom step is today's code on today's camera_faces_26.yaml.
-    assert study["phantom"] == pytest.approx(phantom_information(_faces(26, "weighted")), rel=1e-9)
+    today = phantom_information(_faces(26, "weighted"))
+    assert study["phantom"].keys() == today.keys()
+    for name, value in today.items():
+        # 1e-9: the same arithmetic; only the last bits of LAPACK's 3x3 solves may differ between machines.
+        np.testing.assert_allclose(study["phantom"][name], value, rtol=1e-9, err_msg=name)
 
 
 def test_a_row_is_read_from_the_runs_files(tmp_path):

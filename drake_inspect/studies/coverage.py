@@ -1,14 +1,15 @@
 """Coverage study (issue 17, item 1): face points on camera.yaml, every point seen, and what it costs.
 
-Each case is the closed loop of one scenario of ``sims/scenarios`` (with ``mpc.visibility_update``
-replaced where the case says), written into ``<output>/<case>/`` by the sim's writer (trajectory.csv,
-points.csv, summary.json).  A case whose summary.json holds the case's scenario is read back, not
-run again (a 98-point run takes minutes): every number of the study comes from those files.
+Each case is the closed loop of one scenario of ``sims/scenarios`` (with the mpc fields the case
+names replaced), written into ``<output>/<case>/`` by the sim's writer (trajectory.csv, points.csv,
+summary.json).  A case whose summary.json holds the case's scenario is read back, not run again (a
+98-point run takes minutes): every number of the rows comes from those files.
 
-Besides the runs, the study computes the one-step prediction that explains the plain runs: an
-out-of-sight +z face point under the camera's noise, by both smooth updates
-(:func:`phantom_information`).  :func:`coverage_markdown` renders docs/coverage.md from the study's
-JSON (docs/coverage.json), so the page holds no number typed by hand.
+Besides the runs: the one-step prediction that explains the plain runs, an out-of-sight +z face
+point under the camera's noise by both smooth updates (:func:`phantom_information`); the plain run's
+plans solved again from its files (:func:`plan_probe`); and solve times at equal load
+(:func:`paired_solve_times`).  :func:`~drake_inspect.studies.coverage_report.coverage_markdown`
+renders docs/coverage.md from the study's JSON (docs/coverage.json): no number typed by hand.
 """
 
 from __future__ import annotations
@@ -178,8 +179,9 @@ def run_case(case: CoverageCase, scenarios_dir: str | Path, output_dir: str | Pa
 def phantom_information(scenario: Scenario) -> dict:
     """One step of the MPC's prediction for the +z face points seen from r_min in the orbit plane.
 
-    The agent at (0, -r_min, 0) km at t = 0 (where camera.yaml's runs hold station), each point at its
-    prior P(t_0) + W: the smooth weight gamma_j and tr P+ by the "weighted" and the "expected" update.
+    The agent at (0, -r_min, 0) km at t = 0 (on the circle about which the plain runs fly), each point at
+    its prior P(t_0) + W: the largest smooth weight gamma_j, the smallest eigenvalue of V_j (the
+    cross-range variance) and the largest tr P+ by the "weighted" and the "expected" update (km^2).
     """
     model = MeasurementModel.from_scenario(scenario)
     mpc = scenario.mpc
@@ -195,7 +197,6 @@ def phantom_information(scenario: Scenario) -> dict:
         for update in ("weighted", "expected")
     }
     return {
-        "scenario_file": "camera_faces_26.yaml",
         "agent_position_km": position.tolist(),
         "num_top_points": int(top.size),
         "max_weight": float(gamma.max()),
@@ -324,6 +325,7 @@ def coverage_study(scenarios_dir: str | Path, output_dir: str | Path, command: s
     return {
         "command": command,
         "cases": rows,
+        "phantom_scenario_file": plain.scenario_file,
         "phantom": phantom_information(scenario),
         "probe": probe,
         "paired_solve_times": timing,

@@ -98,7 +98,7 @@ def coverage_markdown(study: dict) -> str:
         _probe_sentence(study["probe"]),
         "The prediction tells the plan it need not hurry.",
         f"From r_min in the orbit plane, the {phantom['num_top_points']} +z points of "
-        f"`{phantom['scenario_file']}` have smooth weights gamma <= {phantom['max_weight']:.2g} (the hard gate",
+        f"`{study['phantom_scenario_file']}` have smooth weights gamma <= {phantom['max_weight']:.2g} (the hard gate",
         "hides them), and the camera's cross-range variance there is "
         f"{phantom['cross_range_variance_km2']:.3g} km^2.  One step of the prediction from the prior",
         f"(tr P- = {phantom['prior_trace_km2']:.4g} km^2):",
