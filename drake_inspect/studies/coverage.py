@@ -207,10 +207,10 @@ def phantom_information(scenario: Scenario) -> dict:
     }
 
 
-#: Steps of the weighted 26-point run whose plans :func:`plan_probe` solves again.
-PROBE_STEPS = (30, 60, 61, 62, 63, 100, 150)
-#: A hidden point counts as looked at by a stage where its smooth weight passes this.
-LOOKED_AT_WEIGHT = 0.5
+#: Steps of the weighted runs whose plans :func:`plan_probe` solves again.
+PROBE_STEPS = (30, 60, 90, 120, 150, 180)
+#: A point still this uncertain (tr P_j, km^2) at a step has not been measured yet: it is "unseen".
+UNSEEN_TRACE_KM2 = 1e-3
 
 
 def run_inputs(directory: str | Path, step: int, num_points: int) -> tuple[float, np.ndarray, np.ndarray]:
@@ -222,22 +222,24 @@ def run_inputs(directory: str | Path, step: int, num_points: int) -> tuple[float
         [float(row[f"{kind}_{axis}_{unit}"]) for kind, unit in (("r", "km"), ("v", "km_s")) for axis in "xyz"]
     )
     blocks = np.zeros((num_points, 3, 3))
-    upper = ("xx", "xy", "xz", "yy", "yz", "zz")
     with open(directory / "points.csv", newline="") as stream:
         for point in list(csv.DictReader(stream))[step * num_points : (step + 1) * num_points]:
-            values = [float(point[f"p_{entry}_km2"]) for entry in upper]
             block = np.zeros((3, 3))
-            block[np.triu_indices(3)] = values
+            block[np.triu_indices(3)] = [
+                float(point[f"p_{entry}_km2"]) for entry in ("xx", "xy", "xz", "yy", "yz", "zz")
+            ]
             blocks[int(point["point"])] = block + np.triu(block, 1).T
     return float(row["t_s"]), state, blocks
 
 
 def plan_probe(scenario: Scenario, directory: str | Path, steps=PROBE_STEPS) -> list[dict]:
-    """The plans of a run made again from its files: where their first stages are and when they look.
+    """The plans of a run made again from its files: what they predict for the unseen points, and when they
+    bring one into sight.
 
     At each step i, the program's first solve from the run's x(t_i) and P(t_i) (zero-thrust guess); for the
-    points still at their prior (tr P_j > 1e-3 km^2): the largest |elevation| of stages 1-2, the first
-    stage whose gamma_j passes :data:`LOOKED_AT_WEIGHT`, and whether the seek would start a second solve.
+    points not measured yet (tr P_j > :data:`UNSEEN_TRACE_KM2`): their largest predicted tr Gamma_1,j at the
+    first stage (km^2), the first stage at which the hard gates pass one of them (None: no stage), and
+    whether the seek would start a second solve.
     """
     # The solver stack is imported only where a probe runs (reading rows needs none of it).
     from drake_inspect.mpc.guesses import PlanGuesses
@@ -254,18 +256,21 @@ def plan_probe(scenario: Scenario, directory: str | Path, steps=PROBE_STEPS) -> 
     for step in steps:
         time_s, state, blocks = run_inputs(directory, step, program.model.num_points)
         plan = program.solve(state, blocks, None, time_s).plan
-        hidden = np.flatnonzero(np.trace(blocks, axis1=1, axis2=2) > 1e-3)
+        unseen = np.flatnonzero(np.trace(blocks, axis1=1, axis2=2) > UNSEEN_TRACE_KM2)
         horizon.set_start(time_s, blocks)
-        weights = horizon.evaluate(plan.states[1:, :3]).weights[:, hidden].max(axis=1)
-        positions = plan.states[1:, :3]
-        elevations = np.degrees(np.arcsin(positions[:, 2] / np.linalg.norm(positions, axis=1)))
-        looked = np.flatnonzero(weights > LOOKED_AT_WEIGHT)
+        predicted = np.trace(horizon.evaluate(plan.states[1:, :3]).blocks[1, unseen], axis1=1, axis2=2)
+        in_sight = [
+            k
+            for k in range(1, len(plan.states))
+            if program.model.visible(plan.states[k, :3], time_s + k * scenario.time_step_s)[unseen].any()
+        ]
         probes.append(
             {
                 "step": step,
-                "hidden_points": int(hidden.size),
-                "first_stages_max_elevation_deg": float(np.abs(elevations[:2]).max()),
-                "first_stage_looking": int(looked[0]) + 1 if looked.size else None,
+                "unseen_points": int(unseen.size),
+                "unseen_prior_trace_min_km2": float(np.trace(blocks[unseen], axis1=1, axis2=2).min()),
+                "first_stage_predicted_trace_max_km2": float(predicted.max()),
+                "first_stage_in_sight": in_sight[0] if in_sight else None,
                 "seek_due": seek(state, blocks, plan) is not None,
             }
         )
@@ -318,9 +323,12 @@ def coverage_study(scenarios_dir: str | Path, output_dir: str | Path, command: s
         rows.append(dataclasses.asdict(run_case(case, scenarios_dir, output_dir)))
         if on_case is not None:
             on_case(rows[-1])
+    probe = {}
+    for case in CASES:
+        if dict(case.mpc).get("visibility_update") == "weighted":
+            probe[case.name] = plan_probe(case_scenario(case, scenarios_dir), Path(output_dir) / case.name)
     plain = next(case for case in CASES if case.name == "faces_26_weighted")
     scenario = case_scenario(plain, scenarios_dir)
-    probe = plan_probe(scenario, Path(output_dir) / plain.name)
     timing = paired_solve_times(scenarios_dir, output_dir)
     return {
         "command": command,

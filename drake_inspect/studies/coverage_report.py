@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from drake_inspect.files import write_json
-from drake_inspect.studies.coverage import LOOKED_AT_WEIGHT, SEEN_WITHIN_ORBITS, TRACE_FACTOR
+from drake_inspect.studies.coverage import SEEN_WITHIN_ORBITS, TRACE_FACTOR
 
 
 def _outcome(row: dict) -> str:
@@ -55,19 +55,43 @@ def _cost(count: int, study: dict) -> str:
     )
 
 
-def _probe_sentence(probe: list[dict]) -> str:
-    looking = [p["first_stage_looking"] for p in probe if p["first_stage_looking"] is not None]
-    hidden = max(p["hidden_points"] for p in probe)
-    stages = f"stage {min(looking)}" + (f" to {max(looking)}" if max(looking) > min(looking) else "") if looking else ""
-    never = len(probe) - len(looking)
+def _seek_cost(study: dict, period_s: float) -> str:
+    rows = {row["name"]: row for row in study["cases"]}
+    timing = study["paired_solve_times"]
+    on, off = rows["faces_26"], rows["faces_26_no_seek"]
+    ms_on, ms_off = (1e3 * timing[name]["solve_time_median_s"] for name in ("faces_26", "faces_26_no_seek"))
     return (
-        f"Re-solved at steps {', '.join(str(p['step']) for p in probe)} of the faces_26_weighted run (from its state "
-        f"and covariance, {hidden} points still at their prior), each plan kept its first "
-        f"two stages within {max(p['first_stages_max_elevation_deg'] for p in probe):.1f} deg of the plane"
-        + (f" and first looked at a hidden point (gamma > {LOOKED_AT_WEIGHT:g}) at {stages}" if looking else "")
-        + (f" ({never} never looked)" if never else "")
-        + f"; the seek was due at {sum(p['seek_due'] for p in probe)} of them."
+        f"* The seek, at 26 points: without it every point is seen by {_seen(off, period_s)} (with it "
+        f"{_seen(on, period_s)}), the largest final per-point trace is {off['max_final_point_trace_km2']:.3g} km^2 "
+        f"({on['max_final_point_trace_km2']:.3g}), the delta-v {off['delta_v_per_orbit_m_s']:.1f} m/s per orbit "
+        f"({on['delta_v_per_orbit_m_s']:.1f}) and the paired median solve {ms_off:.0f} ms ({ms_on:.0f}); outcome "
+        f"{_outcome(off)} ({_outcome(on)})."
     )
+
+
+def _span(values: list) -> str:
+    return f"{min(values)}" if min(values) == max(values) else f"{min(values)} to {max(values)}"
+
+
+def _probe_lines(study: dict) -> list[str]:
+    lines = [
+        "| run | steps re-solved | unseen points | their tr P (least) [km^2] | predicted tr Gamma_1,j (largest) "
+        "[km^2] | first stage with one in sight | seek due |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, probe in study["probe"].items():
+        stages = [p["first_stage_in_sight"] for p in probe if p["first_stage_in_sight"] is not None]
+        never = len(probe) - len(stages)
+        sight = f"{min(stages)} to {max(stages)}" if stages else "none"
+        lines.append(
+            f"| {name} | {', '.join(str(p['step']) for p in probe)} | "
+            f"{_span([p['unseen_points'] for p in probe])} | "
+            f"{min(p['unseen_prior_trace_min_km2'] for p in probe):.3g} | "
+            f"{max(p['first_stage_predicted_trace_max_km2'] for p in probe):.3g} | "
+            f"{sight}{f' ({never} plans none)' if never and stages else ''} | "
+            f"{sum(p['seek_due'] for p in probe)} of {len(probe)} |"
+        )
+    return lines
 
 
 def coverage_markdown(study: dict) -> str:
@@ -76,7 +100,10 @@ def coverage_markdown(study: dict) -> str:
     corners = rows["corners"]
     period_s = corners["orbital_period_s"]
     phantom = study["phantom"]
-    seek_due = sum(p["seek_due"] for p in study["probe"])
+    seek_due = sum(p["seek_due"] for probe in study["probe"].values() for p in probe)
+    probes = sum(len(probe) for probe in study["probe"].values())
+    sights = [p["first_stage_in_sight"] for probe in study["probe"].values() for p in probe]
+    first_sight = min((stage for stage in sights if stage is not None), default=0)
     lines = [
         "# Coverage: every face point inspected",
         "",
@@ -85,22 +112,39 @@ def coverage_markdown(study: dict) -> str:
         "",
         "`camera.yaml` with `target: {points: face_points}`: each point has one face, and a point on the +z or",
         "-z face passes the 60 deg emission gate only from more than 30 deg above or below the orbit plane.",
-        "The corners' run goes there (each corner has three faces; see the elevation column below), but with",
-        "camera.yaml's settings the face-point runs stay near the plane and never see the +-z faces.",
+        "With camera.yaml's update (`weighted`) the face-point runs leave points never measured: "
+        + "; ".join(
+            f"{len(row['points_never_seen'])} of {row['num_points']} (the agent between "
+            f"{row['min_elevation_deg']:.0f} and {row['max_elevation_deg']:.0f} deg of elevation)"
+            for row in (rows["faces_26_weighted"], rows["faces_98_weighted"])
+        )
+        + ".",
         f"Issue 17 asks for every point seen within {SEEN_WITHIN_ORBITS:g} orbits and a final largest per-point",
         f"trace within {TRACE_FACTOR:g} times the corners'.",
         "",
         f"Command: `{study['command']}`" if study["command"] else "Command: `python sims/coverage_study.py`",
         "",
-        "## Why the plain runs never look at the +-z faces",
+        "## Why the weighted runs leave points unseen",
         "",
-        "Their plans do leave the orbit plane, but always some steps ahead, so the agent never gets there.",
-        _probe_sentence(study["probe"]),
-        "The prediction tells the plan it need not hurry.",
-        f"From r_min in the orbit plane, the {phantom['num_top_points']} +z points of "
-        f"`{study['phantom_scenario_file']}` have smooth weights gamma <= {phantom['max_weight']:.2g} (the hard gate",
-        "hides them), and the camera's cross-range variance there is "
-        f"{phantom['cross_range_variance_km2']:.3g} km^2.  One step of the prediction from the prior",
+        "The plans re-solved from the weighted runs' own state and covariance (first solve, zero-thrust guess)",
+        *(
+            [
+                "predict the unseen points nearly measured at their first stage, where none of them is in sight",
+                "(hard gates), and bring one into sight only some stages later.  The loop flies the first stage, and",
+                "the next plan again puts the view a few stages ahead, so the agent never gets there.",
+            ]
+            if first_sight > 1
+            else ["predict the unseen points nearly measured at their first stage (the table)."]
+        ),
+        "",
+        *_probe_lines(study),
+        "",
+        "The first stage's credit is the smooth update's.  From r_min in the orbit plane, the "
+        f"{phantom['num_top_points']} +z points",
+        f"of `{study['phantom_scenario_file']}` have smooth weights gamma <= {phantom['max_weight']:.2g} (the hard "
+        "gate hides them), and the",
+        f"camera's cross-range variance there is {phantom['cross_range_variance_km2']:.3g} km^2.  One step of the "
+        "prediction from the prior",
         f"(tr P- = {phantom['prior_trace_km2']:.4g} km^2):",
         "",
         "| `mpc.visibility_update` | tr P+ of a +z point [km^2] | share of the prior left |",
@@ -112,14 +156,13 @@ def coverage_markdown(study: dict) -> str:
     lines += [
         "",
         '"weighted" is the Kalman update with V / gamma: its information gamma / V has no bound as V shrinks, so a',
-        "point out of sight is predicted nearly measured from the plane.  Seeing it now rather than a few steps on",
-        "is then worth little to the plan, whose first stages keep to the side faces; and where a plan does see",
-        "the point at a later stage, `mpc.seek_hidden_points`, which starts a second solve only for a point no",
-        f"stage of the plan sees (gamma < 1e-2 throughout), is not due ({seek_due} of {len(study['probe'])} above).",
-        '"expected" (the expected posterior of a',
+        "point out of sight is predicted nearly measured wherever the camera is close.  Seeing it now rather",
+        "than a few stages on is then worth little to the plan.  `mpc.seek_hidden_points` starts a second solve",
+        "only for a point no stage of the plan sees (gamma < 1e-2 throughout); these plans do see one later, so",
+        f'it is not due ({seek_due} of {probes} plans above).  "expected" (the expected posterior of a',
         "measurement taken with probability gamma) removes at most the share gamma of P-: an unseen point stays",
-        "uncertain in the prediction until the plan really goes where it is seen, so each stage spent elsewhere",
-        "costs its whole trace, and the plan leaves the plane at once.",
+        "uncertain in the prediction until the plan really brings it into sight, so each stage spent elsewhere",
+        "costs its whole trace, and the plan goes there first.",
         "",
         "## The mechanism",
         "",
@@ -175,6 +218,7 @@ def coverage_markdown(study: dict) -> str:
     ]
     for count in (26, 98):
         lines.append(_cost(count, study))
+    lines.append(_seek_cost(study, period_s))
     lines += [
         "",
         "Solve times include the seek's second solve where it starts one.  The delta-v is of |F|_2 over the",
