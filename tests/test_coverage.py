@@ -94,8 +94,9 @@ def _receding_horizon(scenario, steps: int):
     return seen[hidden], np.array(elevations)
 
 
-def test_the_expected_update_leaves_the_plane_where_the_weighted_one_stays():
-    # 8 face points (one on +z, one on -z) and N = 4 keep it fast; camera_faces_*.yaml behave alike (docs/coverage.md).
+def test_from_station_keeping_the_expected_update_measures_a_hidden_point_the_weighted_one_does_not():
+    # 8 face points (one on +z, one on -z) and N = 4 keep it fast; docs/coverage.md's probe finds the weighted
+    # plans' same first-stage credit for the unseen points in the 26- and 98-point runs.
     plain_seen, plain_elevations = _receding_horizon(_faces(8, "weighted", horizon_steps=4), steps=2)
     assert not plain_seen.any()
     assert np.abs(plain_elevations).max() < 5.0
