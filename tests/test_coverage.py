@@ -184,7 +184,7 @@ def test_a_case_is_run_once_and_read_back_while_its_scenario_is_unchanged(tmp_pa
     scenarios.mkdir()
     text = "duration_orbits: 0.0216\ntarget: {points: face_points, num_face_points: 8}\nmpc: {horizon_steps: 2}\n"
     (scenarios / "short.yaml").write_text(text)  # 0.0216 T = 120 s: two steps
-    case = CoverageCase("short", "short.yaml", (("visibility_update", "expected"),), "a two-step run")
+    case = CoverageCase("short", "short.yaml", (("visibility_update", "expected"),))
     first = run_case(case, scenarios, tmp_path / "runs")
     assert (first.steps, first.visibility_update) == (2, "expected")
     summary = tmp_path / "runs" / "short" / "summary.json"

@@ -43,18 +43,17 @@ class CoverageCase:
     scenario_file: str  # a file of sims/scenarios
     # Fields of the file's mpc section replaced, (name, value) pairs; () runs the file as shipped.
     mpc: tuple[tuple[str, object], ...]
-    role: str  # what the case shows, for the page
 
 
 #: The reference (the corners), each face-point scenario without the mechanism and as shipped, and the
 #: 26-point scenario without the seek (what the seek adds to the update).
 CASES = (
-    CoverageCase("corners", "camera.yaml", (), "camera.yaml as shipped: the 8 corners, the reference"),
-    CoverageCase("faces_26_weighted", "camera_faces_26.yaml", (("visibility_update", "weighted"),), "the update off"),
-    CoverageCase("faces_26", "camera_faces_26.yaml", (), "camera_faces_26.yaml as shipped"),
-    CoverageCase("faces_26_no_seek", "camera_faces_26.yaml", (("seek_hidden_points", False),), "the seek off"),
-    CoverageCase("faces_98_weighted", "camera_faces_98.yaml", (("visibility_update", "weighted"),), "the update off"),
-    CoverageCase("faces_98", "camera_faces_98.yaml", (), "camera_faces_98.yaml as shipped"),
+    CoverageCase("corners", "camera.yaml", ()),
+    CoverageCase("faces_26_weighted", "camera_faces_26.yaml", (("visibility_update", "weighted"),)),
+    CoverageCase("faces_26", "camera_faces_26.yaml", ()),
+    CoverageCase("faces_26_no_seek", "camera_faces_26.yaml", (("seek_hidden_points", False),)),
+    CoverageCase("faces_98_weighted", "camera_faces_98.yaml", (("visibility_update", "weighted"),)),
+    CoverageCase("faces_98", "camera_faces_98.yaml", ()),
 )
 
 
