@@ -132,7 +132,7 @@ class PredictionParams:
     # of a measurement taken with probability gamma (Sinopoli et al. 2004), never below "weighted".
     # "weighted"'s information gamma / V has no bound as V shrinks: under a camera's cross-range variance
     # (3.5e-8 km^2 at 50 m) a point out of sight (gamma ~ 4e-5) is predicted to lose most of its 3 km^2
-    # trace in one step, so face points seen only from out of the orbit plane are never sought (docs/coverage.md).
+    # trace in one step, and plans that credit themselves with it may never bring it into view (docs/coverage.md).
     visibility_update: str = "weighted"
     # Where the plan ends with the terminal bound unmet and the point of largest tr(Gamma_N,j) out of
     # sight all along it (gamma_j < 1e-2: no gradient leads to it), solve again from a guess that ends
