@@ -162,7 +162,7 @@ def coverage_markdown(study: dict) -> str:
         f'it is not due ({seek_due} of {probes} plans above).  "expected" (the expected posterior of a',
         "measurement taken with probability gamma) removes at most the share gamma of P-: an unseen point stays",
         "uncertain in the prediction until the plan really brings it into sight, so each stage spent elsewhere",
-        "costs its whole trace, and the plan goes there first.",
+        "costs its whole trace.",
         "",
         "## The mechanism",
         "",
