@@ -25,9 +25,9 @@ mpc:
   keep_out_between_samples: 14       # K
   seek_hidden_points: true           # a second solve toward the worst point when it is out of sight
   # The coverage setting.  "weighted" is the Kalman update with V / gamma, whose information gamma / V has
-  # no bound: a point out of sight (gamma ~ 1e-5) under the camera's cross-range variance (3.5e-8 km^2 at
-  # r_min) is predicted to drop from its 1 km^2 prior to 3.5e-3 km^2 per axis in one step, so the plan
-  # "sees" the +-z faces from the orbit plane and never goes out of it, and the seek, which looks for a
-  # point the plan leaves uncertain, never fires.  "expected" removes at most the share gamma of P: an
-  # unseen point stays uncertain in the prediction, and the plan goes where it is seen.
+  # no bound: a point out of sight (gamma ~ 1e-5) under the camera's small cross-range variance is
+  # predicted to lose most of its prior trace in one step, so each plan credits its first stage with
+  # points it cannot see and puts the view stages ahead, where the receding horizon never arrives (and
+  # the seek, which fires only for a point no stage of the plan sees, does not fire).  "expected" removes
+  # at most the share gamma of P: an unseen point stays uncertain in the prediction until it is in view.
   visibility_update: expected
