@@ -193,3 +193,11 @@ def test_a_case_is_run_once_and_read_back_while_its_scenario_is_unchanged(tmp_pa
     assert summary.stat().st_mtime_ns == written  # read back, not run again
     (scenarios / "short.yaml").write_text(text.replace("0.0216", "0.0324"))  # three steps: a new scenario
     assert run_case(case, scenarios, tmp_path / "runs").steps == 3
+
+
+def test_the_script_refuses_an_unknown_case_before_running_anything(tmp_path, capsys):
+    import coverage_study
+
+    assert coverage_study.main(["--output-dir", str(tmp_path / "runs"), "--case", "nope"]) == 2
+    assert "nope" in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists()
