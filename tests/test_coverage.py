@@ -123,10 +123,8 @@ def test_the_shipped_face_scenarios_are_camera_yaml_with_face_points_and_the_exp
         assert dut.duration_orbits == 2.0
         weighted = case_scenario(next(c for c in CASES if c.name == f"faces_{count}_weighted"), SCENARIOS)
         assert dataclasses.replace(weighted.mpc, visibility_update="expected") == dut.mpc
-    no_seek = case_scenario(next(c for c in CASES if c.name == "faces_26_no_seek"), SCENARIOS)
-    assert no_seek.mpc == dataclasses.replace(
-        load_scenario(SCENARIOS / "camera_faces_26.yaml").mpc, seek_hidden_points=False
-    )
+        no_seek = case_scenario(next(c for c in CASES if c.name == f"faces_{count}_no_seek"), SCENARIOS)
+        assert no_seek.mpc == dataclasses.replace(dut.mpc, seek_hidden_points=False)
 
 
 def _refuse_constant(name):

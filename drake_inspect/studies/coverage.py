@@ -45,8 +45,8 @@ class CoverageCase:
     mpc: tuple[tuple[str, object], ...]
 
 
-#: The reference (the corners), each face-point scenario without the mechanism and as shipped, and the
-#: 26-point scenario without the seek (what the seek adds to the update).
+#: The reference (the corners), and each face-point scenario without the mechanism, as shipped and without
+#: the seek (what the seek adds to the update).
 CASES = (
     CoverageCase("corners", "camera.yaml", ()),
     CoverageCase("faces_26_weighted", "camera_faces_26.yaml", (("visibility_update", "weighted"),)),
@@ -54,6 +54,7 @@ CASES = (
     CoverageCase("faces_26_no_seek", "camera_faces_26.yaml", (("seek_hidden_points", False),)),
     CoverageCase("faces_98_weighted", "camera_faces_98.yaml", (("visibility_update", "weighted"),)),
     CoverageCase("faces_98", "camera_faces_98.yaml", ()),
+    CoverageCase("faces_98_no_seek", "camera_faces_98.yaml", (("seek_hidden_points", False),)),
 )
 
 

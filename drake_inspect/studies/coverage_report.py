@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from drake_inspect.files import write_json
+from drake_inspect.sim.closed_loop import MAX_TERMINAL_COVARIANCE_MISS
 from drake_inspect.studies.coverage import SEEN_WITHIN_ORBITS, TRACE_FACTOR
 
 
@@ -55,13 +56,14 @@ def _cost(count: int, study: dict) -> str:
     )
 
 
-def _seek_cost(study: dict, period_s: float) -> str:
+def _seek_cost(count: int, study: dict, period_s: float) -> str:
     rows = {row["name"]: row for row in study["cases"]}
     timing = study["paired_solve_times"]
-    on, off = rows["faces_26"], rows["faces_26_no_seek"]
-    ms_on, ms_off = (1e3 * timing[name]["solve_time_median_s"] for name in ("faces_26", "faces_26_no_seek"))
+    names = (f"faces_{count}", f"faces_{count}_no_seek")
+    on, off = (rows[name] for name in names)
+    ms_on, ms_off = (1e3 * timing[name]["solve_time_median_s"] for name in names)
     return (
-        f"* The seek, at 26 points: without it every point is seen by {_seen(off, period_s)} (with it "
+        f"* The seek, at {count} points: without it every point is seen by {_seen(off, period_s)} (with it "
         f"{_seen(on, period_s)}), the largest final per-point trace is {off['max_final_point_trace_km2']:.3g} km^2 "
         f"({on['max_final_point_trace_km2']:.3g}), the delta-v {off['delta_v_per_orbit_m_s']:.1f} m/s per orbit "
         f"({on['delta_v_per_orbit_m_s']:.1f}) and the paired median solve {ms_off:.0f} ms ({ms_on:.0f}); outcome "
@@ -171,7 +173,7 @@ def coverage_markdown(study: dict) -> str:
         "same per-point share of the bound on the summed trace (eq. 33).  Two orbits each.  No new program term:",
         "the prediction's update is an existing option, and with it the inspection cost itself pulls the plan",
         'out of the plane (the seek stays on).  The "_weighted" cases are the same files with camera.yaml\'s',
-        'update: the mechanism off; "faces_26_no_seek" is camera_faces_26.yaml without the seek.',
+        'update: the mechanism off; the "_no_seek" cases are the same files without the seek.',
         "",
         "| case | points | update | seek | Gamma_f [km^2] | all seen by | max final tr P_j [km^2] | x corners | "
         "final tr P / Gamma_f | elevation [deg] | delta-v [m/s per orbit] | solve median / max [ms] | status 1 | "
@@ -193,18 +195,28 @@ def coverage_markdown(study: dict) -> str:
     lines += ["", "## Against the targets", ""]
     for count in (26, 98):
         lines.append(_verdict(count, rows[f"faces_{count}"], rows[f"faces_{count}_weighted"], corners, period_s))
+    ends = [
+        row["final_covariance_trace_km2"] / row["terminal_covariance_trace_km2"]
+        for row in study["cases"]
+        if row["visibility_update"] == "expected"
+    ]
     misses = ", ".join(
         f"{row['final_covariance_trace_km2'] / row['terminal_covariance_trace_km2']:.3g} ({row['name']})"
-        for row in (corners, rows["faces_26"], rows["faces_98"])
+        for row in study["cases"]
+        if row["visibility_update"] == "expected" or row["name"] == "corners"
     )
     lines += [
         "",
-        "The sim's own inspection test (exit code 5) also bounds the summed final trace, tr P <= 10 Gamma_f.  No",
+        "The sim's own inspection test (exit code 5) also bounds the summed final trace, tr P <= "
+        f"{MAX_TERMINAL_COVARIANCE_MISS:g} Gamma_f.  No",
         f"run meets Gamma_f itself: the final tr P / Gamma_f is {misses}.  A face point is",
         "measured only while its one face looks at the agent (a corner through any of its three), so at any step",
         "most face points go unmeasured and each grows by 3 w (W = w I): the per-point share of Gamma_f that",
         "camera_faces_*.yaml keep is the corners' requirement, and what one camera can hold on a face point is",
-        "further from it.",
+        "further from it.  The expected-update face-point runs end at "
+        f"{min(ends):.3g} to {max(ends):.3g} times Gamma_f,",
+        f"{sum(end <= MAX_TERMINAL_COVARIANCE_MISS for end in ends)} of {len(ends)} within the test's factor of "
+        f"{MAX_TERMINAL_COVARIANCE_MISS:g}.",
     ]
     samples = len(next(iter(study["paired_solve_times"].values()))["steps"])
     lines += [
@@ -218,7 +230,8 @@ def coverage_markdown(study: dict) -> str:
     ]
     for count in (26, 98):
         lines.append(_cost(count, study))
-    lines.append(_seek_cost(study, period_s))
+    for count in (26, 98):
+        lines.append(_seek_cost(count, study, period_s))
     lines += [
         "",
         "Solve times include the seek's second solve where it starts one.  The delta-v is of |F|_2 over the",
