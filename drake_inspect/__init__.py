@@ -44,6 +44,7 @@ _EXPORTS = {
     "MpcPlan": "drake_inspect.mpc.solution",
     "MpcSolution": "drake_inspect.mpc.solution",
     "NOISE_MODELS": "drake_inspect.sensing.noise",
+    "NaturalMotionTerminalSet": "drake_inspect.mpc.terminal_set",
     "NavigationError": "drake_inspect.systems.faults",
     "OrbitalPlant": "drake_inspect.systems.orbital_plant",
     "PlanSource": "drake_inspect.mpc.safety",
@@ -113,6 +114,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, eagerly
     from drake_inspect.mpc.reference import propagate_blocks
     from drake_inspect.mpc.safety import PlanSource
     from drake_inspect.mpc.solution import MpcPlan, MpcSolution, SolverStatus
+    from drake_inspect.mpc.terminal_set import NaturalMotionTerminalSet
     from drake_inspect.scenario import Scenario, load_scenario
     from drake_inspect.sensing.model import MeasurementModel
     from drake_inspect.sensing.noise import NOISE_MODELS

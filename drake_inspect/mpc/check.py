@@ -11,6 +11,7 @@ from drake_inspect.mpc.keep_out import SafetyRows
 from drake_inspect.mpc.params import N2_PER_KN2, VELOCITY_UNIT_KM_S, MpcParams, terminal_slack
 from drake_inspect.mpc.reference import reference_traces
 from drake_inspect.mpc.solution import MpcPlan, SolverStatus
+from drake_inspect.mpc.terminal_set import NaturalMotionTerminalSet
 from drake_inspect.sensing.model import MeasurementModel
 
 #: A constraint holds if its violation is within this many constraint tolerances of its bound
@@ -34,6 +35,9 @@ class ConstraintCheck:
             "passive_safety_distance" (km); None checks eqs. 23-33 only, as the
             paper poses them (the literal transcription's check), and leaves
             both groups out of :meth:`violations`.
+        terminal_set: ``mpc.terminal_set: nmt``'s set (:class:`NaturalMotionTerminalSet`), checked on
+            alpha_N as the groups "terminal_drift" (km/s) and "terminal_coast_distance" (km, the
+            continuous one-orbit coast outside [r_min, r_max]); None (the paper) leaves both out.
     """
 
     def __init__(
@@ -45,6 +49,7 @@ class ConstraintCheck:
         safety: SafetyRows | None = None,
         *,
         time_step_s: float,
+        terminal_set: NaturalMotionTerminalSet | None = None,
     ):
         self._A, self._B = dynamics
         self.model = model
@@ -52,6 +57,7 @@ class ConstraintCheck:
         self._w = float(process_noise_km2)
         self.params = params
         self.safety = safety
+        self.terminal_set = terminal_set
 
     def assess(
         self,
@@ -92,7 +98,8 @@ class ConstraintCheck:
         at k = 0: the given state inside r_min), min_distance (km, eq. 25 at k = 1..N),
         terminal_distance (km), terminal_covariance (km^2) and, with safety rows,
         between_samples_distance and passive_safety_distance (km, below r_min at
-        the sub-samples of :meth:`between_sample_positions` and :meth:`passive_positions`).
+        the sub-samples of :meth:`between_sample_positions` and :meth:`passive_positions`) and, with
+        a terminal set, terminal_drift (km/s) and terminal_coast_distance (km).
         Zero means satisfied.
         """
         p = self.params
@@ -118,6 +125,8 @@ class ConstraintCheck:
             ):
                 closest = float(np.linalg.norm(positions, axis=-1).min()) if positions.size else np.inf
                 violations[name] = max(0.0, p.min_distance_km - closest)
+        if self.terminal_set is not None:
+            violations.update(self.terminal_set.violations(states[-1]))
         return violations
 
     def between_sample_positions(self, plan: MpcPlan) -> np.ndarray:
@@ -172,6 +181,9 @@ class ConstraintCheck:
             "terminal_covariance": p.terminal_covariance_trace_km2,
             "between_samples_distance": p.min_distance_km,
             "passive_safety_distance": p.min_distance_km,
+            # The drift row holds to the constraint tolerance in m/s, the program's velocity unit.
+            "terminal_drift": VELOCITY_UNIT_KM_S,
+            "terminal_coast_distance": p.min_distance_km,
         }
         if p.soft_terminal:
             # The soft bound is a penalty, not a constraint (terminal_slack measures it).

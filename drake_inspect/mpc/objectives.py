@@ -26,6 +26,7 @@ from pydrake.solvers import MathematicalProgram
 from drake_inspect.mpc.check import ConstraintCheck
 from drake_inspect.mpc.params import MpcParams
 from drake_inspect.mpc.solution import MpcPlan, SolverStatus
+from drake_inspect.mpc.terminal_set import TERMINAL_SET_GROUPS
 
 #: Constraint groups the "recovery" objective makes soft (exact penalties); the rest stay hard.
 SOFT_GROUPS = ("terminal_distance", "terminal_covariance", "between_samples_distance", "passive_safety_distance")
@@ -45,6 +46,8 @@ class Inspection:
     ignored_groups: tuple[str, ...] = ()
     weighs_eq22 = True
     bounds_coast = False
+    # With mpc.terminal_set nmt, the rows of the set of natural motion (hard).
+    natural_motion_terminal = True
     free_thrust_bound = False
     # mpc.seek_hidden_points may start a second solve (the inspection cost only).
     seeks = True
@@ -124,8 +127,11 @@ class Recovery(Inspection):
     """Dynamics, thrust and eq. 25 at the samples hard; the rest soft with exact L1 penalties; the coast bounded."""
 
     name = "recovery"
-    ignored_groups = SOFT_GROUPS + ("initial_distance",)
+    # The set of natural motion is not among its rows (it must stay solvable; its soft coast rows
+    # steer toward the set), so its status ignores the set's groups too.
+    ignored_groups = SOFT_GROUPS + ("initial_distance",) + TERMINAL_SET_GROUPS
     bounds_coast = True
+    natural_motion_terminal = False
     seeks = False
 
     def add_slacks(self, prog: MathematicalProgram, params: MpcParams, cost_scale: float) -> dict:

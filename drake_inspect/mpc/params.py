@@ -23,6 +23,9 @@ N2_PER_KN2 = 1e-6
 VELOCITY_UNIT_KM_S = 1e-3
 #: mpc.terminal_covariance_bound: eq. 33 as the paper states it, or with a penalized slack.
 TERMINAL_BOUNDS = ("hard", "soft")
+#: mpc.terminal_set: the paper's rows (eqs. 26, 33) or, on top of them, the set of natural motion
+#: (drake_inspect.mpc.terminal_set).
+TERMINAL_SETS = ("paper", "nmt")
 
 
 @dataclasses.dataclass
@@ -50,6 +53,10 @@ class ProblemParams:
     terminal_covariance_bound: str = "hard"
     # rho_s, dimensionless: weight of the soft bound's slack sigma.
     terminal_slack_weight: float = 1e3
+    # "paper": the terminal rows are eq. 26 and eq. 33 only; "nmt": alpha_N also on a drift-free orbit
+    # (ydot_N + 2 n x_N = 0) whose zero-thrust coast stays in [r_min + delta_r, r_max] for all time
+    # (drake_inspect.mpc.terminal_set), so a feasible plan's shifted tail is feasible again.
+    terminal_set: str = "paper"
 
     def validate_problem(self, prefix: str = "mpc") -> None:
         require_positive_int(f"{prefix}.horizon_steps", self.horizon_steps)
@@ -67,6 +74,7 @@ class ProblemParams:
         require_positive(f"{prefix}.terminal_covariance_trace_km2", self.terminal_covariance_trace_km2)
         require_choice(f"{prefix}.terminal_covariance_bound", self.terminal_covariance_bound, TERMINAL_BOUNDS)
         require_positive(f"{prefix}.terminal_slack_weight", self.terminal_slack_weight)
+        require_choice(f"{prefix}.terminal_set", self.terminal_set, TERMINAL_SETS)
 
     @property
     def soft_terminal(self) -> bool:

@@ -7,7 +7,8 @@ their multiplicities) and the initial guess.  The program is composed of:
 * an objective (:mod:`~drake_inspect.mpc.objectives`): inspection, minimum thrust or recovery;
 * the keep-out rows: eq. 25 at k = 1..N, and the between-sample and passive-safety rows
   (:mod:`~drake_inspect.mpc.keep_out`);
-* the terminal distance, eq. 26 (recovery: soft, with the one-orbit coast);
+* the terminal distance, eq. 26 (recovery: soft, with the one-orbit coast), and with
+  ``mpc.terminal_set: nmt`` the set of natural motion (:mod:`~drake_inspect.mpc.terminal_set`);
 * a covariance prediction (:mod:`~drake_inspect.mpc.prediction`): eigenvalue channels where they are
   exact, full blocks elsewhere;
 * the cost, eq. 22, divided by S Gamma_f (O(1) at station keeping).
@@ -39,6 +40,7 @@ from drake_inspect.mpc.prediction import BlockCovariance, ChannelCovariance
 from drake_inspect.mpc.solution import MpcPlan, MpcSolution, better_solution
 from drake_inspect.mpc.solvers import backend, resolve_solver
 from drake_inspect.mpc.solvers.base import ProgramHints, SolverPrintFile, map_solution_result
+from drake_inspect.mpc.terminal_set import terminal_set
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.validation import require_choice, require_non_negative, require_positive, require_positive_int
 
@@ -100,8 +102,17 @@ class InspectionMpcProgram:
         self.full_blocks = self.prediction.full_blocks
         self._safety = safety_rows(plant, self.params, time_step_s)
         self._coast = coast_position_maps(plant) if self.objective.bounds_coast else None
+        # mpc.terminal_set nmt: the check always sees the set; the rows are the objective's to take.
+        natural_motion = terminal_set(plant, self.params)
+        self._terminal = natural_motion if self.objective.natural_motion_terminal else None
         self.check = ConstraintCheck(
-            (self._A, self._B), self.model, self._w, self.params, self._safety, time_step_s=time_step_s
+            (self._A, self._B),
+            self.model,
+            self._w,
+            self.params,
+            self._safety,
+            time_step_s=time_step_s,
+            terminal_set=natural_motion,
         )
         self.guesses = PlanGuesses(
             (self._A, self._B),
@@ -220,6 +231,8 @@ class InspectionMpcProgram:
                     psd,
                 )
                 outside(gram / p.min_distance_km**2, xi[N], COAST_KEEP_OUT)
+        if self._terminal is not None:
+            self._terminal.add_rows(prog, xi[N], self._state_unit)
         self.prediction.add_rows(prog, xi, self._slacks.get("terminal_covariance"))
 
         R = p.control_weight_per_kN2 * N2_PER_KN2
@@ -298,6 +311,8 @@ class InspectionMpcProgram:
         guess_states[0] = state
         initial_guess[index["xi"]] = (guess_states / self._state_unit).reshape(-1)
         initial_guess[index["u"]] = np.asarray(guess.thrust_N, dtype=float).reshape(-1)
+        if self._terminal is not None:
+            self._terminal.start(time_s + self.params.horizon_steps * self._time_step_s)
         guess_terminal = self.prediction.guess(initial_guess, index, guess_states)
         self.objective.guess_extra(prog, initial_guess, guess, self.params)
         if self._slacks:

@@ -70,6 +70,7 @@ mpc:
   predict_shadow: true                     # false: the prediction ignores Earth's shadow (an ablation)
   terminal_covariance_bound: hard          # hard (eq. 33, the paper) | soft: <= Gamma_f (1 + sigma)
   terminal_slack_weight: 1000.0            # rho_s [-]: S Gamma_f rho_s sigma in J (soft only)
+  terminal_set: paper                      # paper (eqs. 26, 33) | nmt: alpha_N on a drift-free orbit in [r_min, r_max]
 faults:                                    # none in the paper
   measurement_dropout_probability: 0.0     # p: each sample (all points) lost with this probability
   thruster_efficiency: 1.0                 # eta [-]: applied thrust eta u, unknown to the controller
