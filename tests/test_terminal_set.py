@@ -11,7 +11,7 @@ from drake_inspect.dynamics.hcw import HcwPlantParams, clohessy_wiltshire_stm
 from drake_inspect.mpc.check import CHECK_TOLERANCES
 from drake_inspect.mpc.params import VELOCITY_UNIT_KM_S, MpcParams
 from drake_inspect.mpc.program import InspectionMpcProgram
-from drake_inspect.mpc.terminal_set import NaturalMotionTerminalSet, natural_motion_state
+from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING, NaturalMotionTerminalSet, natural_motion_state
 from drake_inspect.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "sims" / "scenarios"
@@ -32,11 +32,12 @@ def exact_coast_distances(state: np.ndarray, count: int = 20000) -> np.ndarray:
 
 
 def random_orbit(rng: np.random.Generator) -> np.ndarray:
+    """A closed natural motion trajectory, centred on the target half of the time (the set's own kind)."""
     return natural_motion_state(
         rng.uniform(0.0, 0.8),
         rng.uniform(0.0, 1.5),
         rng.uniform(0, 2 * math.pi),
-        rng.uniform(-1.0, 1.0),
+        rng.choice([0.0, rng.uniform(-1.0, 1.0)]),
         rng.uniform(0, 2 * math.pi),
         N_RAD_S,
     )
@@ -55,31 +56,43 @@ def test_natural_motion_states_are_periodic():
     np.testing.assert_allclose(clohessy_wiltshire_stm(N_RAD_S, PLANT.orbital_period_s) @ dut, dut, atol=1e-12)
 
 
-def test_states_meeting_the_rows_coast_inside_the_shell():
-    # The module's proof: whatever meets the sampled rows stays in [r_in, r_max] continuously.
+def test_the_rows_are_the_shell_exactly_for_centred_orbits():
+    # The module's claim: a centred drift-free orbit meets the rows iff its coast stays in [r_in, r_max].
     dut = NaturalMotionTerminalSet(PLANT, MpcParams())
     rng = np.random.default_rng(1)
-    accepted = 0
-    for _ in range(400):
+    verdicts = []
+    for _ in range(300):
         state = random_orbit(rng)
-        time = rng.uniform(0.0, 1e4)
-        if dut.row_margins(state, time).min() < 0:
-            continue
-        accepted += 1
         distances = exact_coast_distances(state)
-        assert distances.min() >= dut.inner_km and distances.max() <= dut.outer_km
-        assert dut.violations(state)["terminal_coast_distance"] == 0.0
-    assert accepted > 20  # the sample exercised the rows
+        in_shell = distances.min() >= dut.inner_km and distances.max() <= dut.outer_km
+        # The equality rows (drift, centre) to the rounding of the construction (1e-9 m/s, km).
+        meets_rows = dut.row_margins(state).min() >= -1e-9
+        centred = abs(state[1] - 2 * state[3] / N_RAD_S) < 1e-12
+        if centred:
+            # Equal unless the orbit grazes a bound within the rows' smoothing (a relative SHELL_SMOOTHING / 4,
+            # on the safe side) or the 20,000-point grid's resolution.
+            grazing = (
+                min(abs(distances.min() / dut.inner_km - 1), abs(distances.max() / dut.outer_km - 1)) < SHELL_SMOOTHING
+            )
+            assert meets_rows <= in_shell
+            assert meets_rows == in_shell or grazing
+        else:
+            assert not meets_rows
+        if meets_rows:
+            assert dut.violations(state)["terminal_coast_distance"] == 0.0
+        verdicts.append((centred, meets_rows))
+    assert (True, True) in verdicts and (True, False) in verdicts  # the sample exercised both sides
 
 
-def test_the_shifted_coast_meets_the_same_rows():
-    # The absolute grid: coasting alpha_N by dt and moving t_N by dt leaves the sampled rows' values alike.
+def test_the_coast_meets_the_same_rows():
+    # Invariance: along the coast G changes by a rotation's congruence, so its eigenvalues, and the rows
+    # (functions of them), stay (to rounding).
     dut = NaturalMotionTerminalSet(PLANT, MpcParams())
-    state, time = natural_motion_state(0.04, 0.07, 0.5, 0.0, 0.2, N_RAD_S), 480.0
-    later = clohessy_wiltshire_stm(N_RAD_S, 60.0) @ state
-    np.testing.assert_allclose(
-        np.sort(dut.row_margins(later, time + 60.0)), np.sort(dut.row_margins(state, time)), atol=1e-9
-    )
+    state = natural_motion_state(0.04, 0.07, 0.5, 0.0, 0.2, N_RAD_S)
+    assert dut.row_margins(state).min() >= -1e-9
+    for time in (60.0, 1234.5, 3 * PLANT.orbital_period_s + 7.0):
+        later = clohessy_wiltshire_stm(N_RAD_S, time) @ state
+        np.testing.assert_allclose(dut.row_margins(later)[2:], dut.row_margins(state)[2:], rtol=1e-9)
 
 
 def test_check_measures_drift_and_the_continuous_coast():

@@ -311,8 +311,6 @@ class InspectionMpcProgram:
         guess_states[0] = state
         initial_guess[index["xi"]] = (guess_states / self._state_unit).reshape(-1)
         initial_guess[index["u"]] = np.asarray(guess.thrust_N, dtype=float).reshape(-1)
-        if self._terminal is not None:
-            self._terminal.start(time_s + self.params.horizon_steps * self._time_step_s)
         guess_terminal = self.prediction.guess(initial_guess, index, guess_states)
         self.objective.guess_extra(prog, initial_guess, guess, self.params)
         if self._slacks:

@@ -9,47 +9,38 @@ keep_out_margin_km (the planning radius):
   constant of the HCW free motion, and zero is the condition for a period-T orbit; the program carries
   it in m/s (its velocity unit), so the row holds to the solver's constraint tolerance in m/s
   (1e-6 m/s: an along-track drift of 3 * 1e-9 km/s * T = 17 mm per orbit).
-* **the coast in the shell**, sampled rows on an ABSOLUTE time grid t_s = s h, h = T / M, M =
-  :data:`COAST_SAMPLES` (87 s at the paper's orbit): r_j = r(t_N + tau_0 + j h), j = 0..M, tau_0 in
-  [0, h) the time from t_N to the next grid time, so the rows' coefficients (exp(A_c tau_0) folded into
-  them) are updated every solve.  Because the orbit is T-periodic and the grid absolute, the shifted
-  plan (one coast step appended) meets the very same rows: the set is invariant for the program too,
-  not only for the continuous check.
+* **centred on the target**, a linear row: y_N - 2 xdot_N / n = 0, the along-track centre y_c of the
+  drift-free ellipse (also a constant of the free motion).  A subset of the closed natural motion
+  trajectories (the offset ones, which need not circle the target, are left out), and the one that
+  makes the next condition closed-form.
+* **the coast in the shell, in closed form** (no sampling, so no between-sample margin): on a
+  drift-free centred orbit the coast from alpha_N is exactly
 
-**Between-sample margin (proved, not the speed bound).**  A drift-free orbit is
-r(t) = c + a cos(nt) + b sin(nt) with c = (0, y_c, 0) (x and z are harmonic at n, y - y_c too).
+      r(t_N + tau) = a cos(n tau) + b sin(n tau),   a = r_N,  b = v_N / n
 
-1. *Size.* With p = r(t) - c, the points c + p and c - p both lie on the orbit (half a period apart),
-   so by the parallelogram law 2 |p|^2 + 2 |c|^2 = |c + p|^2 + |c - p|^2 <= 2 R^2, R = max_t |r(t)|:
-   every |r(t) - c| <= R, and |c| <= R.  (The same identity bounds the speed: v(t) = n (r(t + T/4)
-   - c), so |v| <= n R, half the "2 n r_max" one would guess from the ellipse's semi-axes (A, 2A, B):
-   2 A <= R and B <= R give only n sqrt(4 A^2 + B^2) <= sqrt(2) n R.)
-2. *Arc against chord.* Between two grid times t_j, t_{j+1} (angle Delta = 2 pi / M about the
-   midpoint angle), with a' = r(mid) - c and the chord point chosen at lambda = sin(phi) / sin(Delta/2),
-   arc - chord = a' (cos(phi) - cos(Delta/2)), so |arc - chord| <= R epsilon, epsilon = 1 - cos(pi / M)
-   (1.2e-3 at M = 64).
-3. *Outer.* |.| is convex, so on the chord |r| <= max(|r_j|, |r_{j+1}|) <= r_max (1 - epsilon) (the
-   rows); then R <= r_max (1 - epsilon) + R epsilon, i.e. R <= r_max.
-4. *Vertices.* The grid points are exact orbit points Delta apart, so r_{j-1} + r_{j+1} =
-   2 cos(Delta) r_j + 2 (1 - cos Delta) c, hence r_j . (r_{j-1} + r_{j+1}) = 2 cos(Delta) |r_j|^2 +
-   2 (1 - cos Delta) r_j . c.  With both products >= rho_c^2 (the chord rows) and |c| <= R <= r_max:
-   cos(Delta) u^2 + (1 - cos Delta) r_max u >= rho_c^2 for u = |r_j|.  Choosing
-   rho_c^2 = cos(Delta) u_0^2 + (1 - cos Delta) r_max u_0 makes every vertex |r_j| >= u_0.
-5. *Inner.* On the chord r_j + lambda (r_{j+1} - r_j) the least |x|^2 is either at an end (>= u_0^2,
-   item 4) or interior, where it is >= |m|^2 - |d|^2 = r_j . r_{j+1} >= rho_c^2 > u_0^2 (m, d the
-   chord's midpoint and half-difference; |m . d| <= |d|^2 there).  So the arc stays outside
-   u_0 - R epsilon >= r_in with u_0 = r_in + r_max epsilon (at the paper's r_min = 50 m, r_max = 1.5 km,
-   M = 64: u_0 = 51.8 m, rho_c = 55.2 m; the speed bound n r_max h / 2 would need 74 m).
+  (the CW solution with ydot_0 = -2 n x_0 and y_0 = 2 xdot_0 / n), so |r|^2 = q' G q with
+  q = (cos, sin) and the Gram matrix G = [[a.a, a.b], [a.b, b.b]]: over a period |r|^2 sweeps exactly
+  [lambda_min(G), lambda_max(G)].  The coast stays in [r_in, r_max] for all time iff
+  r_in^2 I <= G <= r_max^2 I, i.e. for a 2x2 matrix, with s = |a|^2 / rho^2 - 1, t = |b|^2 / rho^2 - 1,
+  w = a.b / rho^2:  s >= 0, t >= 0 and s t - w^2 >= 0 at rho = r_in, and -s >= 0, -t >= 0 and
+  s t - w^2 >= 0 at rho = r_max: six smooth polynomial rows on alpha_N, scaled by the bound (like
+  eq. 25).  Along the coast (a, b) turn by the rotation of angle n tau, G by a congruence with it, so
+  its eigenvalues, and every row, are constant: the set is invariant exactly, for the program and
+  for the continuous check, and the shifted plan (one coast step appended) meets the same rows.
 
-So the rows are, per grid time j = 0..M-1: |r_j| <= r_max (1 - epsilon) and r_j . r_{j+1} >= rho_c^2:
-2 M quadratic rows on alpha_N, each divided by its bound squared like eq. 25 (the products' Hessians are
-indefinite).  No sample row |r_j| >= rho is needed (item 4), and r_M (= r_0 on a drift-free orbit) enters
-only through the last product.
+Why not sampled rows: sampling the coast at M = 64 times per orbit on an absolute grid (so the shifted
+plan meets the same samples), with a proven between-sample margin, is what this module first did (at
+55cbc55: outer samples at r_max (1 - eps), chord products r_j . r_{j+1} >= rho_c^2, eps = 1 - cos(pi/M)).
+Its 128 quadratic rows cost SNOPT three to four times the iterations of these six on safe.yaml (median
+106 against 30 per warm-started solve over 25 steps of the same sitting), and its margin (u_0 - r_in =
+r_max eps, rho_c = 55.2 m at r_min = 50 m) kept the orbit off the sphere.
 
 The independent check (:meth:`NaturalMotionTerminalSet.violations`) does not trust these rows: it takes
 alpha_N of the plan, its drift residual (m/s), and the coast over one period on a dense grid of
 :data:`CHECK_SAMPLES` by the ZOH propagator (:func:`~drake_inspect.dynamics.zoh.sub_step_position_maps`),
-bounding the continuous distance with the same chord argument at that grid's epsilon (sub-millimetre).
+bounding the continuous distance between grid points by the chord argument of
+:func:`coast_distance_bounds` (sub-millimetre).  It does not assume the centring: any drift-free orbit
+whose coast stays in the shell passes.
 """
 
 from __future__ import annotations
@@ -57,16 +48,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram, QuadraticConstraint
+from pydrake.solvers import MathematicalProgram
 
-from drake_inspect.dynamics.hcw import HcwPlantParams, discretize_hcw
+from drake_inspect.dynamics.hcw import HcwPlantParams
 from drake_inspect.dynamics.zoh import sub_step_position_maps
+from drake_inspect.mpc.horizon import with_analytic_jacobian
 from drake_inspect.mpc.params import VELOCITY_UNIT_KM_S, ProblemParams
 
-#: M, the program's coast samples per orbit on the absolute grid (87 s at the paper's orbit).
-COAST_SAMPLES = 64
 #: The check's dense coast samples per orbit (1.4 s at the paper's orbit; epsilon = 2.9e-7).
 CHECK_SAMPLES = 4096
+#: sigma of the shell rows' square root (scaled by the bound squared): smooth where G = rho^2 I (a
+#: circular orbit on the bound, where the exact rows have no gradient), at the price of a radius
+#: (1 + sigma / 4) rho, a relative 2.5e-4 (12 mm at r_min = 50 m), on the safe side.
+SHELL_SMOOTHING = 1e-3
 #: The check's violation groups of the set (km/s and km); the recovery program leaves both out.
 TERMINAL_SET_GROUPS = ("terminal_drift", "terminal_coast_distance")
 
@@ -82,14 +76,41 @@ def drift_residual_km_s(states: np.ndarray, mean_motion_rad_s: float) -> np.ndar
     return states[..., 4] + 2.0 * mean_motion_rad_s * states[..., 0]
 
 
+def shell_rows(ab_km: np.ndarray, inner_km: float, outer_km: float) -> tuple[np.ndarray, np.ndarray]:
+    """The two shell rows (>= 0 where met) at (a, b) = (r_N, v_N / n), km, and their Jacobian (2, 6) in (a, b).
+
+    Per bound rho, s = |a|^2/rho^2 - 1, t = |b|^2/rho^2 - 1, w = a.b/rho^2 and
+    h = sqrt((s - t)^2 + 4 w^2 + SHELL_SMOOTHING^2): the eigenvalues of G/rho^2 - I are (s + t -+ sqrt(
+    (s - t)^2 + 4 w^2)) / 2, so s + t - h >= 0 at r_in gives lambda_min(G) >= r_in^2 and -(s + t) - h >= 0
+    at r_max gives lambda_max(G) <= r_max^2 (module docstring).
+    """
+    a, b = ab_km[:3], ab_km[3:]
+    values, jacobian = [], []
+    zero = np.zeros(3)
+    for bound, sign in ((inner_km, 1.0), (outer_km, -1.0)):
+        s, t, w = a @ a / bound**2 - 1.0, b @ b / bound**2 - 1.0, a @ b / bound**2
+        ds = np.concatenate([2.0 * a, zero]) / bound**2
+        dt = np.concatenate([zero, 2.0 * b]) / bound**2
+        dw = np.concatenate([b, a]) / bound**2
+        h = math.sqrt((s - t) ** 2 + 4.0 * w * w + SHELL_SMOOTHING**2)
+        dh = ((s - t) * (ds - dt) + 4.0 * w * dw) / h
+        values.append(sign * (s + t) - h)
+        jacobian.append(sign * (ds + dt) - dh)
+    return np.array(values), np.array(jacobian)
+
+
 def coast_distance_bounds(positions_km: np.ndarray, state: np.ndarray, mean_motion_rad_s: float, samples: int):
     """(lower, upper) km on |r(t)| over the orbit from M + 1 equispaced coast positions (M + 1, 3) of ``state``.
 
-    The chord argument of the module docstring at this grid: lower = min_j min(|r_j|, sqrt(r_j . r_{j+1}))
-    - R_c epsilon, upper = max_j |r_j| + R_c epsilon, with R_c the orbit's largest |r - c| (c = (0, y - 2
-    xdot / n, 0), the ellipse's centre), itself bounded from the samples by max |r_j - c| / (1 - epsilon).
-    Exact for a drift-free orbit; for a drift residual within the solver's tolerance the error is of the
-    drift over one orbit (mm).
+    A drift-free orbit is r = c + a cos + b sin, c = (0, y - 2 xdot / n, 0).  Between two grid points
+    (angle Delta = 2 pi / M) the arc is within R_c epsilon of the chord, epsilon = 1 - cos(pi / M), R_c =
+    max |r - c| (the chord point at lambda = sin(phi) / sin(Delta / 2) differs from the arc point by
+    (r_mid - c)(cos(phi) - cos(Delta / 2))); on the chord |r| <= max(|r_j|, |r_{j+1}|) (convexity) and
+    |r|^2 >= min(|r_j|^2, |r_{j+1}|^2, r_j . r_{j+1}) (an interior minimum is |m|^2 - (m.d)^2/|d|^2 >= |m|^2
+    - |d|^2 = r_j . r_{j+1}, m and d the chord's midpoint and half-difference).  So lower = min_j min(|r_j|,
+    sqrt(r_j . r_{j+1})) - R_c epsilon and upper = max_j |r_j| + R_c epsilon, with R_c bounded from the
+    samples by max |r_j - c| / (1 - epsilon).  Exact for a drift-free orbit; for a drift residual within
+    the solver's tolerance the error is of the drift over one orbit (mm).
     """
     r = np.asarray(positions_km, dtype=float)
     epsilon = chord_epsilon(samples)
@@ -107,83 +128,43 @@ class NaturalMotionTerminalSet:
     Args:
         plant: orbit (n, T).
         params: the planning bounds (r_in = min_distance_km with the margin already applied, r_max).
-        samples: M, coast samples per orbit on the absolute grid.
     """
 
-    def __init__(self, plant: HcwPlantParams, params: ProblemParams, samples: int = COAST_SAMPLES):
-        self._plant = plant
+    def __init__(self, plant: HcwPlantParams, params: ProblemParams):
         self.mean_motion_rad_s = plant.mean_motion_rad_s
         self.period_s = plant.orbital_period_s
-        self.samples = int(samples)
-        self.sample_step_s = self.period_s / self.samples
         self.inner_km = float(params.min_distance_km)
         self.outer_km = float(params.max_terminal_distance_km)
-        epsilon = chord_epsilon(self.samples)
-        cosine = math.cos(2.0 * math.pi / self.samples)
-        # The rows' bounds (module docstring, items 3 and 4): every sample inside r_out, every vertex
-        # outside u = r_in + r_max epsilon, which the chord rows at rho_c imply.
-        self.sampled_outer_km = self.outer_km * (1.0 - epsilon)
-        self.vertex_inner_km = self.inner_km + self.outer_km * epsilon
-        u = self.vertex_inner_km
-        self.chord_km = math.sqrt(u * u * cosine + (1.0 - cosine) * self.outer_km * u)
-        if self.chord_km >= self.sampled_outer_km:
-            raise ValueError(
-                f"mpc.terminal_set nmt: the sampled shell [{self.chord_km:g}, {self.sampled_outer_km:g}] km is "
-                f"empty (r_min + margin too close to r_max for {self.samples} samples per orbit)"
-            )
-        # r_j = maps[j] @ x, j = 0..M: the coast from a state x at a grid time.
-        drift = sub_step_position_maps(plant, self.sample_step_s, self.samples)[:, :, :6]
-        self._maps = np.concatenate([np.hstack([np.eye(3), np.zeros((3, 3))])[None], drift])
-        check = sub_step_position_maps(plant, self.period_s / CHECK_SAMPLES, CHECK_SAMPLES)[:, :, :6]
-        self._check_maps = np.concatenate([self._maps[:1], check])
+        # r(j T / M) = maps[j] @ alpha, j = 0..M: the check's dense one-orbit coast, by the ZOH propagator.
+        coast = sub_step_position_maps(plant, self.period_s / CHECK_SAMPLES, CHECK_SAMPLES)[:, :, :6]
+        self._check_maps = np.concatenate([np.hstack([np.eye(3), np.zeros((3, 3))])[None], coast])
 
     # ------------------------------------------------------------- the program
     def add_rows(self, prog: MathematicalProgram, terminal: np.ndarray, state_unit: np.ndarray) -> None:
-        """Adds the drift row and the coast rows on xi_N (program units); :meth:`start` places them per solve.
+        """Adds the drift and centre rows and the six shell rows on xi_N (program units).
 
         ``state_unit``: plant state / program state, entry by entry (km; km/s per m/s).
         """
         unit = np.asarray(state_unit, dtype=float)
-        self._unit = unit
         n = self.mean_motion_rad_s
         # ydot + 2 n x = 0 in m/s: (unit_v / 1 m/s) xi_4 + 2 n (unit_x / 1 m/s) xi_0 = 0.
-        row = np.zeros(6)
-        row[0] = 2.0 * n * unit[0] / VELOCITY_UNIT_KM_S
-        row[4] = unit[4] / VELOCITY_UNIT_KM_S
-        prog.AddLinearEqualityConstraint(row[None], np.zeros(1), terminal)
-        psd = QuadraticConstraint.HessianType.kPositiveSemidefinite
-        indefinite = QuadraticConstraint.HessianType.kIndefinite
-        self._rows = []
-        for outer, chord in zip(*self._row_hessians(0.0)):
-            self._rows.append(prog.AddQuadraticConstraint(outer, np.zeros(6), -np.inf, 1.0, terminal, psd))
-            self._rows.append(prog.AddQuadraticConstraint(chord, np.zeros(6), 1.0, np.inf, terminal, indefinite))
+        drift = np.zeros(6)
+        drift[0] = 2.0 * n * unit[0] / VELOCITY_UNIT_KM_S
+        drift[4] = unit[4] / VELOCITY_UNIT_KM_S
+        # y - 2 xdot / n = 0 in the position unit.
+        centre = np.zeros(6)
+        centre[1] = 1.0
+        centre[3] = -2.0 * unit[3] / (n * unit[1])
+        prog.AddLinearEqualityConstraint(np.vstack([drift, centre]), np.zeros(2), terminal)
+        # (a, b) = (r, v / n) = E xi_N, km.
+        self._gram_map = np.diag(unit) / np.array([1.0] * 3 + [n] * 3)
+        prog.AddConstraint(
+            with_analytic_jacobian(self._shell_rows), np.zeros(2), np.full(2, np.inf), terminal
+        ).evaluator().set_description("terminal_set_shell")
 
-    def _row_hessians(self, terminal_time_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Q of the outer rows 0.5 xi' Q xi = |r_j|^2 / r_out^2 and the chord rows r_j . r_{j+1} / rho_c^2, j < M."""
-        # r_j = maps[j] exp(A_c tau_0) D xi_N.
-        maps = self._maps @ (self.phase_transition(terminal_time_s) * self._unit[None, :])
-        first, second = maps[:-1], maps[1:]
-        outer = 2.0 * first.swapaxes(1, 2) @ first / self.sampled_outer_km**2
-        products = first.swapaxes(1, 2) @ second
-        chord = (products + products.swapaxes(1, 2)) / self.chord_km**2
-        return outer, chord
-
-    def start(self, terminal_time_s: float) -> None:
-        """Moves the coast rows to the absolute grid after t_N = ``terminal_time_s`` (s)."""
-        outer, chord = self._row_hessians(terminal_time_s)
-        types = (QuadraticConstraint.HessianType.kPositiveSemidefinite, QuadraticConstraint.HessianType.kIndefinite)
-        for index, (row, Q) in enumerate(zip(self._rows, np.stack([outer, chord], axis=1).reshape(-1, 6, 6))):
-            row.evaluator().UpdateCoefficients(Q, np.zeros(6), types[index % 2])
-
-    def phase_offset_s(self, terminal_time_s: float) -> float:
-        """tau_0 in [0, h), s: from t_N to the first grid time s h at or after it."""
-        steps = math.ceil(terminal_time_s / self.sample_step_s - 1e-9)
-        return max(0.0, steps * self.sample_step_s - terminal_time_s)
-
-    def phase_transition(self, terminal_time_s: float) -> np.ndarray:
-        """exp(A_c tau_0), (6, 6): the coast from t_N to the first grid time (the ZOH step's A_d at tau_0)."""
-        tau = self.phase_offset_s(terminal_time_s)
-        return discretize_hcw(self._plant, tau)[0] if tau > 1e-9 else np.eye(6)
+    def _shell_rows(self, scaled_terminal: np.ndarray, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
+        values, jacobian = shell_rows(self._gram_map @ scaled_terminal, self.inner_km, self.outer_km)
+        return values, jacobian @ self._gram_map
 
     # --------------------------------------------------------------- the check
     def violations(self, terminal_state: np.ndarray) -> dict[str, float]:
@@ -204,21 +185,17 @@ class NaturalMotionTerminalSet:
         positions = self._check_maps @ np.asarray(state, dtype=float).reshape(6)
         return coast_distance_bounds(positions, state, self.mean_motion_rad_s, CHECK_SAMPLES)
 
-    def sampled_positions(self, state: np.ndarray, terminal_time_s: float) -> np.ndarray:
-        """(M + 1, 3) km: the program's coast samples r_j of ``state`` at t_N on the absolute grid."""
-        return self._maps @ (self.phase_transition(terminal_time_s) @ np.asarray(state, dtype=float).reshape(6))
+    def row_margins(self, state: np.ndarray) -> np.ndarray:
+        """The program's rows at ``state`` (km, km/s), each >= 0 where met, (8,): the set's membership test.
 
-    def row_margins(self, state: np.ndarray, terminal_time_s: float) -> np.ndarray:
-        """The program's rows at ``state`` (km, km/s) at t_N, each as bound-scaled slack (>= 0: met), (2 M + 1,).
-
-        [drift residual in m/s, negated absolute; 1 - |r_j|^2 / r_out^2; r_j . r_{j+1} / rho_c^2 - 1], the
-        same rows :meth:`add_rows` poses, evaluated in numpy (the set's membership test, e.g. to sample it).
+        [-|drift| (m/s), -|y_c| (km), the six shell rows] as :meth:`add_rows` poses them, in numpy.
         """
-        r = self.sampled_positions(state, terminal_time_s)
-        drift = -abs(float(drift_residual_km_s(state, self.mean_motion_rad_s))) / VELOCITY_UNIT_KM_S
-        outer = 1.0 - np.einsum("ja,ja->j", r[:-1], r[:-1]) / self.sampled_outer_km**2
-        chord = np.einsum("ja,ja->j", r[:-1], r[1:]) / self.chord_km**2 - 1.0
-        return np.concatenate([[drift], outer, chord])
+        state = np.asarray(state, dtype=float).reshape(6)
+        n = self.mean_motion_rad_s
+        drift = abs(float(drift_residual_km_s(state, n))) / VELOCITY_UNIT_KM_S
+        centre = abs(state[1] - 2.0 * state[3] / n)
+        shell, _ = shell_rows(state / np.array([1.0] * 3 + [n] * 3), self.inner_km, self.outer_km)
+        return np.concatenate([[-drift, -centre], shell])
 
 
 def terminal_set(plant: HcwPlantParams, params) -> NaturalMotionTerminalSet | None:
