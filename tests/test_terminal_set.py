@@ -109,7 +109,8 @@ def test_check_measures_drift_and_the_continuous_coast():
 
 def test_nmt_program_ends_in_the_set_and_paper_has_no_set_groups():
     scenario = load_scenario(SCENARIOS / "safe.yaml")
-    scenario.mpc = dataclasses.replace(scenario.mpc, terminal_set="nmt", horizon_steps=4)
+    assert scenario.mpc.terminal_set == "nmt"
+    scenario.mpc = dataclasses.replace(scenario.mpc, horizon_steps=4)
     dut = InspectionMpcProgram.from_scenario(scenario)
     # On a 90 m circular NMT (B = sqrt(3) A): the zero-thrust guess is in the set.
     state = natural_motion_state(0.045, 0.045 * math.sqrt(3), 0.0, 0.0, 0.3, N_RAD_S)
@@ -121,5 +122,5 @@ def test_nmt_program_ends_in_the_set_and_paper_has_no_set_groups():
     tolerance = CHECK_TOLERANCES * scenario.mpc.constraint_tolerance * VELOCITY_UNIT_KM_S
     assert abs(terminal[4] + 2 * N_RAD_S * terminal[0]) <= tolerance
     assert exact_coast_distances(terminal, 4000).min() >= scenario.mpc.min_distance_km - 1e-6
-    paper = InspectionMpcProgram.from_scenario(load_scenario(SCENARIOS / "safe.yaml"))
+    paper = InspectionMpcProgram.from_scenario(load_scenario(SCENARIOS / "paper.yaml"))
     assert "terminal_drift" not in paper.solve(state, blocks, time_s=300.0).violations

@@ -40,6 +40,7 @@ from drake_inspect.mpc.prediction import BlockCovariance, ChannelCovariance
 from drake_inspect.mpc.solution import MpcPlan, MpcSolution, better_solution
 from drake_inspect.mpc.solvers import backend, resolve_solver
 from drake_inspect.mpc.solvers.base import ProgramHints, SolverPrintFile, map_solution_result
+from drake_inspect.mpc.terminal_covariance import covariance_reach_km
 from drake_inspect.mpc.terminal_set import terminal_set
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.validation import require_choice, require_non_negative, require_positive, require_positive_int
@@ -103,7 +104,7 @@ class InspectionMpcProgram:
         self._safety = safety_rows(plant, self.params, time_step_s)
         self._coast = coast_position_maps(plant) if self.objective.bounds_coast else None
         # mpc.terminal_set nmt: the check always sees the set; the rows are the objective's to take.
-        natural_motion = terminal_set(plant, self.params)
+        natural_motion = terminal_set(plant, self.params, covariance_reach_km(self.model, self._w, self.params))
         self._terminal = natural_motion if self.objective.natural_motion_terminal else None
         self.check = ConstraintCheck(
             (self._A, self._B),

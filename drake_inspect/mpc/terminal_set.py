@@ -39,7 +39,7 @@ The independent check (:meth:`NaturalMotionTerminalSet.violations`) does not tru
 alpha_N of the plan, its drift residual (m/s), and the coast over one period on a dense grid of
 :data:`CHECK_SAMPLES` by the ZOH propagator (:func:`~drake_inspect.dynamics.zoh.sub_step_position_maps`),
 bounding the continuous distance between grid points by the chord argument of
-:func:`coast_distance_bounds` (sub-millimetre).  It does not assume the centring: any drift-free orbit
+:func:`coast_distance_bounds` (to 0.1 mm).  It does not assume the centring: any drift-free orbit
 whose coast stays in the shell passes.
 """
 
@@ -55,8 +55,9 @@ from drake_inspect.dynamics.zoh import sub_step_position_maps
 from drake_inspect.mpc.horizon import with_analytic_jacobian
 from drake_inspect.mpc.params import VELOCITY_UNIT_KM_S, ProblemParams
 
-#: The check's dense coast samples per orbit (1.4 s at the paper's orbit; epsilon = 2.9e-7).
-CHECK_SAMPLES = 4096
+#: The check's dense coast samples per orbit (0.68 s at the paper's orbit; epsilon = 7.4e-8, so the
+#: continuous bound is within 0.11 mm at r_max = 1.5 km, below the distance's tolerance, 0.5 mm at 50 m).
+CHECK_SAMPLES = 8192
 #: sigma of the shell rows' square root (scaled by the bound squared): smooth where G = rho^2 I (a
 #: circular orbit on the bound, where the exact rows have no gradient), at the price of a radius
 #: (1 + sigma / 4) rho, a relative 2.5e-4 (12 mm at r_min = 50 m), on the safe side.
@@ -105,21 +106,20 @@ def coast_distance_bounds(positions_km: np.ndarray, state: np.ndarray, mean_moti
     A drift-free orbit is r = c + a cos + b sin, c = (0, y - 2 xdot / n, 0).  Between two grid points
     (angle Delta = 2 pi / M) the arc is within R_c epsilon of the chord, epsilon = 1 - cos(pi / M), R_c =
     max |r - c| (the chord point at lambda = sin(phi) / sin(Delta / 2) differs from the arc point by
-    (r_mid - c)(cos(phi) - cos(Delta / 2))); on the chord |r| <= max(|r_j|, |r_{j+1}|) (convexity) and
-    |r|^2 >= min(|r_j|^2, |r_{j+1}|^2, r_j . r_{j+1}) (an interior minimum is |m|^2 - (m.d)^2/|d|^2 >= |m|^2
-    - |d|^2 = r_j . r_{j+1}, m and d the chord's midpoint and half-difference).  So lower = min_j min(|r_j|,
-    sqrt(r_j . r_{j+1})) - R_c epsilon and upper = max_j |r_j| + R_c epsilon, with R_c bounded from the
-    samples by max |r_j - c| / (1 - epsilon).  Exact for a drift-free orbit; for a drift residual within
-    the solver's tolerance the error is of the drift over one orbit (mm).
+    (r_mid - c)(cos(phi) - cos(Delta / 2))).  So lower = the chords' least distance from the target
+    (each segment's closest point, exactly) - R_c epsilon and upper = max_j |r_j| + R_c epsilon (|.| is
+    convex: a chord's farthest point is an end), with R_c bounded from the samples by
+    max |r_j - c| / (1 - epsilon).  Exact for a drift-free orbit.
     """
     r = np.asarray(positions_km, dtype=float)
     epsilon = chord_epsilon(samples)
     centre = np.array([0.0, state[1] - 2.0 * state[3] / mean_motion_rad_s, 0.0])
     radius = float(np.linalg.norm(r - centre, axis=1).max()) / (1.0 - epsilon)
-    distance = np.linalg.norm(r, axis=1)
-    products = np.einsum("ja,ja->j", r[:-1], r[1:])
-    closest = min(float(distance.min()), float(np.sqrt(max(products.min(), 0.0))))
-    return closest - radius * epsilon, float(distance.max()) + radius * epsilon
+    start, step = r[:-1], np.diff(r, axis=0)
+    squared = np.maximum(np.einsum("ja,ja->j", step, step), np.finfo(float).tiny)
+    along = np.clip(-np.einsum("ja,ja->j", start, step) / squared, 0.0, 1.0)
+    closest = float(np.linalg.norm(start + along[:, None] * step, axis=1).min())
+    return closest - radius * epsilon, float(np.linalg.norm(r, axis=1).max()) + radius * epsilon
 
 
 class NaturalMotionTerminalSet:
@@ -128,13 +128,23 @@ class NaturalMotionTerminalSet:
     Args:
         plant: orbit (n, T).
         params: the planning bounds (r_in = min_distance_km with the margin already applied, r_max).
+        covariance_reach_km: where the terminal covariance bound has a closed-form reach (the isotropic
+            model, :func:`~drake_inspect.mpc.terminal_covariance.covariance_reach_km`), the shell's outer
+            radius is the smaller of r_max and it, so that the bound is invariant with the set too.
     """
 
-    def __init__(self, plant: HcwPlantParams, params: ProblemParams):
+    def __init__(self, plant: HcwPlantParams, params: ProblemParams, covariance_reach_km: float | None = None):
         self.mean_motion_rad_s = plant.mean_motion_rad_s
         self.period_s = plant.orbital_period_s
         self.inner_km = float(params.min_distance_km)
         self.outer_km = float(params.max_terminal_distance_km)
+        if covariance_reach_km is not None:
+            self.outer_km = min(self.outer_km, float(covariance_reach_km))
+        if self.outer_km <= self.inner_km:
+            raise ValueError(
+                f"mpc.terminal_set nmt: the shell [{self.inner_km:g}, {self.outer_km:g}] km is empty (r_min + "
+                "delta_r against r_max and, for a hard isotropic Gamma_f, the range within which it is reachable)"
+            )
         # r(j T / M) = maps[j] @ alpha, j = 0..M: the check's dense one-orbit coast, by the ZOH propagator.
         coast = sub_step_position_maps(plant, self.period_s / CHECK_SAMPLES, CHECK_SAMPLES)[:, :, :6]
         self._check_maps = np.concatenate([np.hstack([np.eye(3), np.zeros((3, 3))])[None], coast])
@@ -171,12 +181,19 @@ class NaturalMotionTerminalSet:
         """The check's view of alpha_N (km, km/s), independent of the rows: keys of :data:`TERMINAL_SET_GROUPS`.
 
         terminal_drift: |ydot + 2 n x|, km/s; terminal_coast_distance: how far the continuous zero-thrust
-        coast over one orbit leaves [r_in, r_max], km (:func:`coast_distance_bounds` on the dense grid).
+        coast over one orbit leaves [r_in, r_outer], km (:func:`coast_distance_bounds` on the dense grid),
+        of the orbit alpha_N lies on: alpha_N with ydot set to -2 n x.  The drift the drift row's tolerance
+        allows (1e-8 km/s at ten constraint tolerances) moves the coast by up to 3 * 1e-8 km/s * T = 0.17 m
+        in one orbit, far past the distance's own tolerance (0.5 mm at r_min = 50 m), so each group
+        judges its own part: the residual by terminal_drift, the orbit's shell by the distance.
         """
         state = np.asarray(terminal_state, dtype=float).reshape(6)
-        lower, upper = self.coast_bounds(state)
+        drift = float(drift_residual_km_s(state, self.mean_motion_rad_s))
+        orbit = state.copy()
+        orbit[4] -= drift
+        lower, upper = self.coast_bounds(orbit)
         return {
-            "terminal_drift": abs(float(drift_residual_km_s(state, self.mean_motion_rad_s))),
+            "terminal_drift": abs(drift),
             "terminal_coast_distance": max(0.0, self.inner_km - lower, upper - self.outer_km),
         }
 
@@ -198,9 +215,13 @@ class NaturalMotionTerminalSet:
         return np.concatenate([[-drift, -centre], shell])
 
 
-def terminal_set(plant: HcwPlantParams, params) -> NaturalMotionTerminalSet | None:
+def terminal_set(
+    plant: HcwPlantParams, params, covariance_reach_km: float | None = None
+) -> NaturalMotionTerminalSet | None:
     """The scenario's set of natural motion (``params.terminal_set == "nmt"``, planning bounds), else None."""
-    return NaturalMotionTerminalSet(plant, params) if params.terminal_set == "nmt" else None
+    if params.terminal_set != "nmt":
+        return None
+    return NaturalMotionTerminalSet(plant, params, covariance_reach_km)
 
 
 def natural_motion_state(

@@ -1,0 +1,209 @@
+"""The smallest terminal covariance a zero-thrust orbit can hold: a reachable Gamma_f for a scenario.
+
+A terminal bound tr(Gamma_N) <= Gamma_f means something only if a plan can end where the bound can be
+kept: on the set of natural motion (:mod:`~drake_inspect.mpc.terminal_set`), coasting, the covariance
+of every point follows the Kalman map of the prediction (predict with W = w I and the target's turn,
+the smooth update with V_j and gamma_j of the :class:`~drake_inspect.sensing.model.MeasurementModel`,
+:func:`~drake_inspect.mpc.reference.propagate_blocks`) at the coast's samples every dt.  Iterated from
+any P it settles (the map is order-preserving and contracts where a point is measured often enough) to
+a regime that repeats with the coast; :func:`steady_coast_traces` iterates it for ``orbits`` orbits,
+from above and from below (the map is order-preserving, so the regime lies between), and reports the
+total trace over the last one.  The reachable Gamma_f of a scenario is its least largest
+value over the centred orbits of the set (:func:`reachable_terminal_trace`): below it no zero-thrust
+orbit keeps the bound for all time, so a bound below it acts as a hidden terminal weight (the soft
+bound's rho_s), not as a bound.
+
+Periods: the coast repeats every T; the sun turns at n, so s(t) repeats with T too; a spinning target
+(omega) and dt (T / dt = 92.6 at the paper's orbit) do not divide T, so the regime is only
+quasi-periodic: the largest trace over the last orbit is reported, and :attr:`SteadyCoast.settled`
+says whether the iterations from above and from below agree there.
+
+A point the coast never sees has no steady state (its trace grows by 3 w per step; the smooth gates of
+the prediction still measure it a little, so it settles, very high, after very many orbits): its orbit
+does not settle, which is the formal reason to seek hidden points.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from drake_inspect.dynamics.hcw import HcwPlantParams
+from drake_inspect.dynamics.zoh import sub_step_position_maps
+from drake_inspect.mpc.reference import propagate_blocks
+from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING, natural_motion_state
+from drake_inspect.sensing.model import MeasurementModel
+
+#: Orbits of the coast the Kalman map is iterated for (the regime settles within two or three).
+STEADY_ORBITS = 6
+#: Relative gap between the regime's largest total trace from above and from below, below which it has settled.
+SETTLED_TOLERANCE = 1e-3
+
+
+class SteadyCoast(NamedTuple):
+    """The covariance on one coast, iterated to its regime from above and from below."""
+
+    traces_km2: np.ndarray  # (K,) km^2: total trace at the samples of the last orbit, from above
+    point_traces_km2: np.ndarray  # (a,) km^2: each point's largest trace over the last orbit, from above
+    lower_km2: float  # the largest total trace over the last orbit from below (P = 0), km^2
+    settled: bool  # from above and from below within the tolerance of each other
+
+    @property
+    def largest_km2(self) -> float:
+        """The least Gamma_f this orbit keeps at every sample of its regime (an upper bound on it), km^2."""
+        return float(self.traces_km2.max())
+
+
+def steady_coast_traces(
+    model: MeasurementModel,
+    plant: HcwPlantParams,
+    state: np.ndarray,
+    start_time_s: float,
+    time_step_s: float,
+    process_noise_km2: float,
+    smoothing: float,
+    update: str = "weighted",
+    orbits: int = STEADY_ORBITS,
+    tolerance: float = SETTLED_TOLERANCE,
+    prior_km2: float = 1.0,
+) -> SteadyCoast:
+    """The prediction's covariance on the zero-thrust coast from ``state`` (km, km/s) at ``start_time_s`` (s).
+
+    The map runs ``orbits`` orbits of steps of dt = ``time_step_s`` twice: from ``prior_km2`` I_3 per
+    point (above the regime: the traces fall to it, so the last orbit's are an upper bound) and from 0
+    (below: they rise to it).  The Kalman map is order-preserving, so the regime lies between the two;
+    ``settled`` where they agree to ``tolerance`` (relative).  A point the coast never sees keeps rising
+    from below by about 3 w per step and never settles.  Positions by the ZOH propagator, the update as
+    the program predicts (``smoothing`` delta, ``update``).
+    """
+    steps = int(math.ceil(orbits * plant.orbital_period_s / time_step_s))
+    per_orbit = int(math.ceil(plant.orbital_period_s / time_step_s))
+    maps = sub_step_position_maps(plant, time_step_s, steps)[:, :, :6]
+    positions = maps @ np.asarray(state, dtype=float).reshape(6)
+    last = []
+    for prior in (prior_km2, 0.0):
+        blocks = np.tile(prior * np.eye(3), (model.num_points, 1, 1))
+        history = propagate_blocks(
+            model, blocks, positions, start_time_s, time_step_s, process_noise_km2, smoothing, update
+        )
+        last.append(np.trace(history[-per_orbit:], axis1=2, axis2=3))  # (per_orbit, a)
+    above, below = last
+    totals = above.sum(axis=1)
+    lower = float(below.sum(axis=1).max())
+    settled = totals.max() - lower <= tolerance * totals.max()
+    return SteadyCoast(totals, above.max(axis=0), lower, bool(settled))
+
+
+def centred_orbit(
+    inner_km: float, shape: float, tilt_rad: float, phase_rad: float, mean_motion_rad_s: float
+) -> np.ndarray:
+    """The centred drift-free state whose closest approach is ``inner_km`` (1 + SHELL_SMOOTHING / 4).
+
+    ``shape`` B / A (cross-track over radial amplitude; sqrt(3) with ``tilt_rad`` 0 is the circle of
+    radius 2 A), ``tilt_rad`` psi, ``phase_rad`` theta: :func:`~drake_inspect.mpc.terminal_set.natural_motion_state`
+    with y_c = 0, scaled so that lambda_min of its Gram matrix is the inner bound, inside the set's rows.
+    """
+    unit = natural_motion_state(1.0, shape, tilt_rad, 0.0, phase_rad, mean_motion_rad_s)
+    a, b = unit[:3], unit[3:] / mean_motion_rad_s
+    gram = np.array([[a @ a, a @ b], [a @ b, b @ b]])
+    closest = math.sqrt(np.linalg.eigvalsh(gram)[0])
+    return unit * inner_km * (1.0 + SHELL_SMOOTHING / 4.0) / closest
+
+
+class ReachableTrace(NamedTuple):
+    """The reachable terminal bound of a scenario and the orbit that holds it."""
+
+    trace_km2: float  # the least largest steady total trace over the searched orbits, km^2
+    state: np.ndarray  # (6,) km, km/s: that orbit's state at the start time
+    point_traces_km2: np.ndarray  # (a,) km^2: its points' largest steady traces
+    settled: bool
+    orbits_searched: int
+
+
+def reachable_terminal_trace(
+    scenario,
+    start_time_s: float = 0.0,
+    shapes: tuple[float, ...] = (0.0, 0.5, 1.0, math.sqrt(3.0), 3.0),
+    tilts: int = 4,
+    phases: int = 4,
+    orbits: int = STEADY_ORBITS,
+) -> ReachableTrace:
+    """The smallest total trace a zero-thrust orbit of the set can hold in steady state (module docstring).
+
+    Searches the centred orbits at the inner bound r_min + delta_r: B / A in ``shapes``, ``tilts`` values
+    of psi and ``phases`` of theta in [0, 2 pi) at ``start_time_s``, under the scenario's noise model,
+    gates, W and prediction (mpc.visibility_smoothing, visibility_update).  At the inner bound because
+    every noise model here grows with range; the search is a grid, so the value is an upper bound on
+    the true least one (a scenario's Gamma_f at or above it is reachable).
+    """
+    model = MeasurementModel.from_scenario(scenario)
+    plant, mpc = scenario.plant, scenario.mpc.planning()
+    n = plant.mean_motion_rad_s
+    best = None
+    count = 0
+    grid = itertools.product(shapes, np.arange(tilts) * 2 * math.pi / tilts, np.arange(phases) * 2 * math.pi / phases)
+    for shape, tilt, phase in grid:
+        if shape == 0.0 and tilt != 0.0:
+            continue  # in-plane: psi does not matter
+        state = centred_orbit(mpc.min_distance_km, shape, tilt, phase, n)
+        steady = steady_coast_traces(
+            model,
+            plant,
+            state,
+            start_time_s,
+            scenario.time_step_s,
+            scenario.estimator.process_noise_km2,
+            mpc.visibility_smoothing,
+            mpc.visibility_update,
+            orbits,
+        )
+        count += 1
+        # Settled orbits first: an unsettled one's upper bound is still a bound, but a loose one.
+        key = (not steady.settled, steady.largest_km2)
+        if best is None or key < best[0]:
+            best = (key, steady, state)
+    _, steady, state = best
+    return ReachableTrace(steady.largest_km2, state, steady.point_traces_km2, steady.settled, count)
+
+
+def isotropic_steady_trace(model: MeasurementModel, process_noise_km2: float, distance_km: float) -> float:
+    """Total steady trace at a constant range under the isotropic model: 3 a lambda*, km^2.
+
+    lambda* is the fixed point of the scalar Kalman map lambda -> (lambda + w) v / (lambda + w + v) with
+    v = zeta d^2 + eps, lambda* = (-w + sqrt(w^2 + 4 w v)) / 2: the floor below which no orbit at that
+    range, coasting or not, keeps the bound (and at which a circular orbit at that range holds it).
+    """
+    v = float(model.isotropic_variance(np.array([distance_km, 0.0, 0.0])))
+    w = float(process_noise_km2)
+    return 3.0 * model.num_points * (-w + math.sqrt(w * w + 4.0 * w * v)) / 2.0
+
+
+def isotropic_reach_km(model: MeasurementModel, process_noise_km2: float, bound_km2: float) -> float:
+    """The range (km) at which :func:`isotropic_steady_trace` equals ``bound_km2``: the bound's reach.
+
+    Within it the scalar Kalman map with v(d) keeps lambda <= lambda_f = Gamma_f / (3 a) (it is increasing
+    in lambda and in v, and lambda_f is above its fixed point there).  Bisection; the trace grows with range.
+    """
+    low, high = 0.0, 1e3
+    for _ in range(200):
+        middle = 0.5 * (low + high)
+        below = isotropic_steady_trace(model, process_noise_km2, middle) < bound_km2
+        low, high = (middle, high) if below else (low, middle)
+    return 0.5 * (low + high)
+
+
+def covariance_reach_km(model: MeasurementModel, process_noise_km2: float, params) -> float | None:
+    """The set's covariance part in closed form, where there is one: the reach of a hard Gamma_f, else None.
+
+    With the eigenvalue channels exact (isotropic noise, every point measured, P(t_0) isotropic: every
+    block stays lambda I) tr(Gamma) = 3 a lambda, so a coast within :func:`isotropic_reach_km` of the
+    target keeps tr(Gamma) <= Gamma_f for all time once it holds (the map is order-preserving): the
+    terminal bound is then invariant with the set.  The soft bound needs no invariance (it is always
+    feasible) and the gated models have no closed form (:func:`reachable_terminal_trace` measures them).
+    """
+    if not model.channels_exact or params.soft_terminal:
+        return None
+    return isotropic_reach_km(model, process_noise_km2, params.terminal_covariance_trace_km2)

@@ -1,0 +1,84 @@
+"""Evidence of the terminal set's invariance: states sampled in it coast for orbits and never leave the shell.
+
+    python sims/stability.py [--scenario FILE] [--states S] [--orbits K] [--seed N] [--output-dir DIR]
+                             [--no-plots]
+
+Samples S states meeting the rows of ``mpc.terminal_set: nmt`` for the scenario's bounds (two thirds on
+the set's boundaries), coasts each K orbits by the ZOH propagator (dense, every dt / 60) and counts the
+states that leave [r_min + delta_r, r_max] (drake_inspect.studies.invariance).  Writes invariance.json
+and invariance.png to the output directory; the docs' copies are docs/stability_invariance.json and
+docs/stability_invariance.png from the default run (``--output-dir docs`` renames nothing: copy them).
+Exit codes: 0 done (also with violations, which the JSON and the printout report), 2 bad input,
+130/143 interrupted.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from drake_inspect.cli.runner import OneLineErrorParser, run_main
+from drake_inspect.scenario import load_scenario
+from drake_inspect.studies.invariance import InvarianceResult, invariance_study
+from drake_inspect.validation import require_positive, require_positive_int
+
+DEFAULT_SCENARIO = Path(__file__).resolve().parent / "scenarios" / "safe.yaml"
+JSON_NAME = "invariance.json"
+FIGURE_NAME = "invariance.png"
+
+
+def simulate(
+    scenario, states: int = 1000, orbits: float = 10.0, seed: int = 0, output_dir: Path | None = None, plots=True
+) -> tuple[InvarianceResult, dict]:
+    """Runs the study; with ``output_dir``, writes its JSON (and figure, with ``plots``) there."""
+    require_positive_int("--states", states)
+    require_positive("--orbits", orbits)
+    result = invariance_study(scenario, states, orbits, seed)
+    summary = {"seed": seed, **result.summary()}
+    if output_dir is not None:
+        output_dir = Path(output_dir)
+        output_dir.mkdir(parents=True, exist_ok=True)
+        (output_dir / JSON_NAME).write_text(json.dumps(summary, indent=2) + "\n")
+        if plots:
+            from drake_inspect.viz.invariance_figures import write_invariance_figure
+
+            write_invariance_figure(result, output_dir / FIGURE_NAME)
+    return result, summary
+
+
+def invariance_sentence(summary: dict) -> str:
+    """The docs' sentence of the study's numbers (docs/stability.md quotes it; a test compares)."""
+    return (
+        f"{summary['states']} states sampled in the set (seed {summary['seed']}, {summary['candidates_drawn']} "
+        f"candidates drawn) coasted {summary['orbits']:g} orbits each with {summary['violations']} violations: the "
+        f"least distance was {summary['least_distance_km'] * 1e3:.4f} m against r_min + delta_r = "
+        f"{summary['inner_km'] * 1e3:.4f} m, the largest {summary['largest_distance_km'] * 1e3:.2f} m against "
+        f"the outer radius {summary['outer_km'] * 1e3:.2f} m."
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = OneLineErrorParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: safe.yaml)")
+    parser.add_argument("--states", type=int, default=1000, help="states sampled in the set")
+    parser.add_argument("--orbits", type=float, default=10.0, help="orbits each state coasts")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--output-dir", type=Path, default=Path("output/stability"))
+    parser.add_argument("--no-plots", action="store_true", help="skip the figure")
+    return run_main(parser, argv, _run)
+
+
+def _run(args) -> int:
+    _, summary = simulate(
+        load_scenario(args.scenario), args.states, args.orbits, args.seed, args.output_dir, not args.no_plots
+    )
+    for key, value in summary.items():
+        print(f"{key:<28}{value}")
+    print(invariance_sentence(summary))
+    print(f"outputs in {args.output_dir}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
