@@ -2,12 +2,16 @@
 
     python sims/stability.py [--scenario FILE] [--states S] [--orbits K] [--seed N] [--output-dir DIR]
                              [--no-plots]
+    python sims/stability.py --compare NAME RUN_DIR BASELINE_DIR [--compare ...] --output-dir DIR
 
 Samples S states meeting the rows of ``mpc.terminal_set: nmt`` for the scenario's bounds (two thirds on
 the set's boundaries), coasts each K orbits by the ZOH propagator (dense, every dt / 60) and counts the
 states that leave [r_min + delta_r, r_max] (drake_inspect.studies.invariance).  Writes invariance.json
 and invariance.png to the output directory; the docs' copies are docs/stability_invariance.json and
 docs/stability_invariance.png from the default run (``--output-dir docs`` renames nothing: copy them).
+With --compare it runs nothing: it reads the summary.json of closed-loop runs (sims/inspection_diagram.py
+--output-dir RUN_DIR) and of their baselines and writes scenarios.json, the issue's targets per scenario
+(docs/stability_scenarios.json is its copy; docs/stability.md quotes its table, :func:`scenario_table`).
 Exit codes: 0 done (also with violations, which the JSON and the printout report), 2 bad input,
 130/143 interrupted.
 """
@@ -58,6 +62,51 @@ def invariance_sentence(summary: dict) -> str:
     )
 
 
+SCENARIOS_JSON = "scenarios.json"
+
+
+def run_numbers(run_dir: Path) -> dict:
+    """The targets' numbers of one closed-loop run, from its summary.json."""
+    summary = json.loads((Path(run_dir) / "summary.json").read_text())
+    counts = summary["solver_status_counts"]
+    return {
+        "steps": summary["steps"],
+        "terminal_set": summary["scenario"]["mpc"].get("terminal_set", "paper"),
+        "status_1_share": counts.get("CONVERGED", 0) / summary["steps"],
+        "plan_sources": summary["plan_source_counts"],
+        "samples_inside_r_min": summary["samples_inside_r_min"],
+        "min_distance_continuous_km": summary["min_distance_continuous_km"],
+        "max_final_point_trace_km2": summary["max_final_point_trace_km2"],
+        "solve_time_median_s": summary["solve_time_median_s"],
+        "total_delta_v_m_s": summary["total_delta_v_m_s"],
+    }
+
+
+def compare_runs(comparisons: list[tuple[str, Path, Path]]) -> dict:
+    """{name: {"run": run_numbers, "baseline": run_numbers}} for (name, run dir, baseline dir)."""
+    return {name: {"run": run_numbers(run), "baseline": run_numbers(base)} for name, run, base in comparisons}
+
+
+def scenario_table(scenarios: dict) -> str:
+    """The docs' markdown table of :func:`compare_runs` (docs/stability.md quotes it; a test compares)."""
+    lines = [
+        "| scenario | status 1 | plans followed | inside r_min | continuous min [m] | final max tr P_j [km^2] "
+        "(x baseline) | median solve [ms] (baseline) | delta-v [m/s] (baseline) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, pair in scenarios.items():
+        run, base = pair["run"], pair["baseline"]
+        sources = ", ".join(f"{key.lower()} {value}" for key, value in sorted(run["plan_sources"].items()) if value)
+        ratio = run["max_final_point_trace_km2"] / base["max_final_point_trace_km2"]
+        lines.append(
+            f"| {name} | {run['status_1_share']:.1%} | {sources} | {run['samples_inside_r_min']} | "
+            f"{run['min_distance_continuous_km'] * 1e3:.2f} | {run['max_final_point_trace_km2']:.3g} ({ratio:.2f}) | "
+            f"{run['solve_time_median_s'] * 1e3:.0f} ({base['solve_time_median_s'] * 1e3:.0f}) | "
+            f"{run['total_delta_v_m_s']:.1f} ({base['total_delta_v_m_s']:.1f}) |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = OneLineErrorParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: safe.yaml)")
@@ -66,10 +115,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--output-dir", type=Path, default=Path("output/stability"))
     parser.add_argument("--no-plots", action="store_true", help="skip the figure")
+    parser.add_argument(
+        "--compare",
+        nargs=3,
+        action="append",
+        metavar=("NAME", "RUN_DIR", "BASELINE_DIR"),
+        help="tabulate a closed-loop run against its baseline instead (repeatable)",
+    )
     return run_main(parser, argv, _run)
 
 
 def _run(args) -> int:
+    if args.compare:
+        scenarios = compare_runs([(name, Path(run), Path(base)) for name, run, base in args.compare])
+        args.output_dir.mkdir(parents=True, exist_ok=True)
+        (args.output_dir / SCENARIOS_JSON).write_text(json.dumps(scenarios, indent=2) + "\n")
+        print(scenario_table(scenarios))
+        return 0
     _, summary = simulate(
         load_scenario(args.scenario), args.states, args.orbits, args.seed, args.output_dir, not args.no_plots
     )

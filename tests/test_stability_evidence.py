@@ -86,3 +86,33 @@ def test_reachable_covariance_prints_the_isotropic_floor(capsys):
     assert "Gamma_f reachable within [km]               0.15548" in out
     assert "floor 3 a lambda* at r_min [km^2]           8.125e-07" in out
     assert reachable_covariance.main(["--scenario", str(SAFE), "--orbits", "1"]) == 2
+
+
+def test_docs_quote_the_scenario_json():
+    scenarios = json.loads((ROOT / "docs" / "stability_scenarios.json").read_text())
+    text = (ROOT / "docs" / "stability.md").read_text()
+    assert stability.scenario_table(scenarios) in text
+    # The runs are of the shipped safe.yaml's set and the geometry scenarios with nmt, against paper rows.
+    assert all(pair["run"]["terminal_set"] == "nmt" for pair in scenarios.values())
+    assert all(pair["baseline"]["terminal_set"] == "paper" for pair in scenarios.values())
+
+
+def test_compare_tabulates_summaries(tmp_path):
+    run, base = tmp_path / "run", tmp_path / "base"
+    for directory, trace, source in ((run, 2e-6, {"SOLVED": 9, "FALLBACK": 1}), (base, 1e-6, {"SOLVED": 10})):
+        directory.mkdir()
+        summary = {
+            "steps": 10,
+            "scenario": {"mpc": {"terminal_set": "nmt" if directory == run else "paper"}},
+            "solver_status_counts": {"CONVERGED": 9 if directory == run else 10},
+            "plan_source_counts": source,
+            "samples_inside_r_min": 0,
+            "min_distance_continuous_km": 0.0499,
+            "max_final_point_trace_km2": trace,
+            "solve_time_median_s": 0.1,
+            "total_delta_v_m_s": 12.0,
+        }
+        (directory / "summary.json").write_text(json.dumps(summary))
+    assert stability.main(["--compare", "x", str(run), str(base), "--output-dir", str(tmp_path / "out")]) == 0
+    row = stability.scenario_table(json.loads((tmp_path / "out" / stability.SCENARIOS_JSON).read_text()))
+    assert "| x | 90.0% | fallback 1, solved 9 | 0 | 49.90 | 2e-06 (2.00) | 100 (100) | 12.0 (12.0) |" in row

@@ -2,8 +2,8 @@
 
 With ``mpc.terminal_set: paper`` the terminal rows are eq. 26 (|r_N| <= r_max) and eq. 33, which admit
 drifting states that leave them under zero thrust.  With ``nmt`` alpha_N must also lie on a closed
-natural motion trajectory whose zero-thrust coast stays in [r_in, r_max] for all time, r_in = r_min +
-keep_out_margin_km (the planning radius):
+natural motion trajectory whose zero-thrust coast stays in [r_in, r_outer] for all time, r_in = r_min +
+keep_out_margin_km (the planning radius), r_outer = r_max (or less, see ``covariance_reach_km``):
 
 * **drift-free**, a linear row: ydot_N + 2 n x_N = 0 (x radial, y along-track).  ydot + 2 n x is a
   constant of the HCW free motion, and zero is the condition for a period-T orbit; the program carries
@@ -20,20 +20,25 @@ keep_out_margin_km (the planning radius):
 
   (the CW solution with ydot_0 = -2 n x_0 and y_0 = 2 xdot_0 / n), so |r|^2 = q' G q with
   q = (cos, sin) and the Gram matrix G = [[a.a, a.b], [a.b, b.b]]: over a period |r|^2 sweeps exactly
-  [lambda_min(G), lambda_max(G)].  The coast stays in [r_in, r_max] for all time iff
-  r_in^2 I <= G <= r_max^2 I, i.e. for a 2x2 matrix, with s = |a|^2 / rho^2 - 1, t = |b|^2 / rho^2 - 1,
-  w = a.b / rho^2:  s >= 0, t >= 0 and s t - w^2 >= 0 at rho = r_in, and -s >= 0, -t >= 0 and
-  s t - w^2 >= 0 at rho = r_max: six smooth polynomial rows on alpha_N, scaled by the bound (like
-  eq. 25).  Along the coast (a, b) turn by the rotation of angle n tau, G by a congruence with it, so
-  its eigenvalues, and every row, are constant: the set is invariant exactly, for the program and
-  for the continuous check, and the shifted plan (one coast step appended) meets the same rows.
+  [lambda_min(G), lambda_max(G)].  The coast stays in [r_in, r_outer] for all time iff
+  r_in^2 I <= G <= r_outer^2 I (r_outer = r_max, or less: ``covariance_reach_km``).  The eigenvalues of
+  G / rho^2 - I are (s + t -+ sqrt((s - t)^2 + 4 w^2)) / 2 with s = |a|^2 / rho^2 - 1, t = |b|^2 / rho^2 -
+  1, w = a.b / rho^2, so two rows (:func:`shell_rows`), each scaled by its bound squared like eq. 25:
+  s + t - h >= 0 at rho = r_in and -(s + t) - h >= 0 at rho = r_outer, h = sqrt((s - t)^2 + 4 w^2 +
+  sigma^2).  sigma = :data:`SHELL_SMOOTHING` keeps them smooth on a circle at the bound (where the
+  exact eigenvalue has no gradient) and only tightens them (h grows): a circle must then be (1 + sigma/4)
+  rho, 12 mm more at 50 m.  Along the coast (a, b) turn by the rotation of angle n tau and G by a
+  congruence with it, so its eigenvalues, and the rows, are constant: the set is invariant exactly, for
+  the program and for the continuous check, and the shifted plan (one coast step appended) meets the
+  same rows.
 
 Why not sampled rows: sampling the coast at M = 64 times per orbit on an absolute grid (so the shifted
 plan meets the same samples), with a proven between-sample margin, is what this module first did (at
 55cbc55: outer samples at r_max (1 - eps), chord products r_j . r_{j+1} >= rho_c^2, eps = 1 - cos(pi/M)).
-Its 128 quadratic rows cost SNOPT three to four times the iterations of these six on safe.yaml (median
-106 against 30 per warm-started solve over 25 steps of the same sitting), and its margin (u_0 - r_in =
-r_max eps, rho_c = 55.2 m at r_min = 50 m) kept the orbit off the sphere.
+Its 128 quadratic rows cost SNOPT several times the iterations of the closed form on safe.yaml (median
+106 against 21 to 30 per warm-started solve over 25 steps of the same sitting; 446 against 115 ms median
+over 20 closed-loop steps), and its margin (rho_c = 55.2 m at r_min = 50 m) kept the orbit off the
+sphere.
 
 The independent check (:meth:`NaturalMotionTerminalSet.violations`) does not trust these rows: it takes
 alpha_N of the plan, its drift residual (m/s), and the coast over one period on a dense grid of

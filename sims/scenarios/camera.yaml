@@ -8,14 +8,11 @@ sensor:
   cross_range_variance_scale: 1.0e-05  # zeta_c [-]
   min_variance_km2: 1.0e-08          # eps [km^2]
 mpc:
-  # The terminal set of natural motion (drake_inspect/mpc/terminal_set.py): alpha_N on a centred drift-free
-  # orbit whose coast stays in [r_min, r_max] for all time.  No coasting orbit keeps less than 1.54e-4 km^2
-  # (python sims/reachable_covariance.py --scenario sims/scenarios/camera.yaml),
-  # so Gamma_f = 5e-6 is not reachable: the soft bound acts as a terminal weight rho_s S on tr Gamma_N, which
-  # is what brings the far side in (with Gamma_f = 1.54e-4 the final largest per-point trace is ~12 times
-  # this one's on camera.yaml: docs/stability.md).
-  terminal_set: nmt
-  terminal_covariance_trace_km2: 5.0e-06  # Gamma_f [km^2]: kept below the reachable value on purpose
+  # Gamma_f = 5e-6 km^2 (paper.yaml's) is not reachable here: no zero-thrust orbit of the set of natural motion
+  # keeps less than 1.542e-4 km^2 (python sims/reachable_covariance.py --scenario sims/scenarios/camera.yaml), so
+  # the soft bound acts as a terminal weight rho_s S on tr Gamma_N, which is what brings the far side in.
+  # terminal_set stays paper: with nmt one orbit gave 100% status 1, but the final largest per-point trace 4.5 times this one's
+  # (docs/stability.md, docs/stability_scenarios.json).
   terminal_covariance_bound: soft
   terminal_slack_weight: 1000.0      # rho_s [-]
   visibility_smoothing: 0.05         # delta [-]
