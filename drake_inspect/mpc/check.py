@@ -11,6 +11,7 @@ from drake_inspect.mpc.keep_out import SafetyRows
 from drake_inspect.mpc.params import N2_PER_KN2, VELOCITY_UNIT_KM_S, MpcParams, terminal_slack
 from drake_inspect.mpc.reference import reference_traces
 from drake_inspect.mpc.solution import MpcPlan, SolverStatus
+from drake_inspect.mpc.terminal_set import NaturalMotionTerminalSet
 from drake_inspect.sensing.model import MeasurementModel
 
 #: A constraint holds if its violation is within this many constraint tolerances of its bound
@@ -40,6 +41,9 @@ class ConstraintCheck:
             the plan can move, while the measured state inside r_min + delta_r but outside r_min is
             safe and no plan can change it (judged against the margin, every such step reported a
             converged, passing plan as infeasible).
+        terminal_set: ``mpc.terminal_set: nmt``'s set (:class:`NaturalMotionTerminalSet`), checked on
+            alpha_N as the groups "terminal_drift" (km/s) and "terminal_coast_distance" (km, the
+            continuous one-orbit coast outside [r_min, r_max]); None (the paper) leaves both out.
     """
 
     def __init__(
@@ -52,6 +56,7 @@ class ConstraintCheck:
         *,
         time_step_s: float,
         state_min_distance_km: float | None = None,
+        terminal_set: NaturalMotionTerminalSet | None = None,
     ):
         self._A, self._B = dynamics
         self._state_min_distance_km = params.min_distance_km if state_min_distance_km is None else state_min_distance_km
@@ -60,6 +65,7 @@ class ConstraintCheck:
         self._w = float(process_noise_km2)
         self.params = params
         self.safety = safety
+        self.terminal_set = terminal_set
 
     def assess(
         self,
@@ -100,7 +106,8 @@ class ConstraintCheck:
         at k = 0: the given state inside r_min), min_distance (km, eq. 25 at k = 1..N),
         terminal_distance (km), terminal_covariance (km^2) and, with safety rows,
         between_samples_distance and passive_safety_distance (km, below r_min at
-        the sub-samples of :meth:`between_sample_positions` and :meth:`passive_positions`).
+        the sub-samples of :meth:`between_sample_positions` and :meth:`passive_positions`) and, with
+        a terminal set, terminal_drift (km/s) and terminal_coast_distance (km).
         Zero means satisfied.
         """
         p = self.params
@@ -126,6 +133,8 @@ class ConstraintCheck:
             ):
                 closest = float(np.linalg.norm(positions, axis=-1).min()) if positions.size else np.inf
                 violations[name] = max(0.0, p.min_distance_km - closest)
+        if self.terminal_set is not None:
+            violations.update(self.terminal_set.violations(states[-1]))
         return violations
 
     def between_sample_positions(self, plan: MpcPlan) -> np.ndarray:
@@ -180,6 +189,9 @@ class ConstraintCheck:
             "terminal_covariance": p.terminal_covariance_trace_km2,
             "between_samples_distance": p.min_distance_km,
             "passive_safety_distance": p.min_distance_km,
+            # The drift row holds to the constraint tolerance in m/s, the program's velocity unit.
+            "terminal_drift": VELOCITY_UNIT_KM_S,
+            "terminal_coast_distance": p.min_distance_km,
         }
         if p.soft_terminal:
             # The soft bound is a penalty, not a constraint (terminal_slack measures it).

@@ -8,6 +8,11 @@ sensor:
   cross_range_variance_scale: 1.0e-05  # zeta_c [-]
   min_variance_km2: 1.0e-08          # eps [km^2]
 mpc:
+  # Gamma_f = 5e-6 km^2 (paper.yaml's) is not reachable here: no zero-thrust orbit of the set of natural motion
+  # keeps less than 1.542e-4 km^2 (python sims/reachable_covariance.py --scenario sims/scenarios/camera.yaml), so
+  # the soft bound acts as a terminal weight rho_s S on tr Gamma_N, which is what brings the far side in.
+  # terminal_set stays paper: with nmt one orbit gave 100% status 1, but the final largest per-point trace 4.5 times this one's
+  # (docs/stability.md, docs/stability_scenarios.json).
   terminal_covariance_bound: soft
   terminal_slack_weight: 1000.0      # rho_s [-]
   visibility_smoothing: 0.05         # delta [-]: a 60 deg gate's width, each gate's scaled to its angle
