@@ -160,7 +160,13 @@ def targets(name: str, result: dict) -> list[tuple[str, bool]]:
         seen, blind = result["look_ahead"]["truth"], result["look_ahead"]["twin"]
         checks += [
             ("every point seen", not aware["points_never_seen"]),
-            ("measurements lost to the shadow counted", aware["measurements_lost_to_shadow"] > 0),
+            # Counted where the gates would have let them through: the blind plan, which rides the close orbit
+            # through the shadow, loses some; the plan that knows the shadow is coming loses fewer (none, where it
+            # spends the shadow where no point would be in view anyway).
+            (
+                "measurements lost to the shadow counted, fewer knowing the shadow",
+                result["twin"]["measurements_lost_to_shadow"] > aware["measurements_lost_to_shadow"],
+            ),
             # The prediction's update with weight 0 is the filter's propagation: equal to rounding.
             ("the plan expects no measurement in the shadow", abs(seen["in_shadow_prediction_ratio"] - 1) < 1e-9),
             ("the blind plan counts on measurements there", blind["in_shadow_prediction_ratio"] < 0.5),
