@@ -7,7 +7,8 @@ MPC program, the solvers or the viewers.  Where each name lives shows the archit
 * ``dynamics``: HCW matrices, the one ZOH propagator, the plant section, the orbit kernels and ephemeris;
 * ``sensing``: the target, the noise models, the gates, the sun and Earth's shadow, the MeasurementModel;
 * ``estimation``: the Kalman kernels;
-* ``mpc``: parameters, the program, the independent check, the safety policy, the solvers, the literal;
+* ``mpc``: parameters, the program, the independent check, the safety policy, the certificate, the solvers,
+  the literal;
 * ``systems``: the Drake systems (the HCW and orbital plants, sensor, estimator, faults, controller);
 * ``sim``: the diagram, its simulation and outputs;
 * ``studies``: sweeps, the feasibility mesh, the Monte Carlo;
@@ -24,6 +25,7 @@ _EXPORTS = {
     "AddInspectionLoop": "drake_inspect.sim.diagram",
     "AnimationParams": "drake_inspect.viz.scene",
     "BuildInspectionDiagram": "drake_inspect.sim.diagram",
+    "Certificate": "drake_inspect.mpc.certificate",
     "ClosedLoopRun": "drake_inspect.sim.closed_loop",
     "ConstraintCheck": "drake_inspect.mpc.check",
     "CovarianceEstimator": "drake_inspect.systems.covariance_estimator",
@@ -103,6 +105,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, eagerly
     )
     from drake_inspect.dynamics.params import PlantParams
     from drake_inspect.estimation.params import EstimatorParams
+    from drake_inspect.mpc.certificate import Certificate
     from drake_inspect.mpc.channels import covariance_channels
     from drake_inspect.mpc.check import ConstraintCheck
     from drake_inspect.mpc.horizon import HorizonCovariance

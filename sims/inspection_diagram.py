@@ -4,7 +4,7 @@
         [--duration SECONDS | --orbits K] [--output-dir DIR] [--no-plots]
         [--meshcat] [--meshcat-live] [--time-scale S] [--ellipsoid-scale K] [--target-scale K]
 
-Writes trajectory.csv, points.csv, summary.json and the paper's figures into the output
+Writes trajectory.csv, points.csv, plans.csv, summary.json and the paper's figures into the output
 directory (under an orbital truth, plant.model two_body or j2, also inertial.csv and
 hcw_departure.png: docs/orbital_truth.md) and prints a short summary.  --meshcat also writes animation.html, a
 3-D Meshcat animation of the run that opens from disk with no server and no
@@ -125,6 +125,7 @@ def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
         (f"steps (dt = {run.scenario.time_step_s:g} s)", s["steps"]),
         ("solver status counts", ", ".join(f"{k}={v}" for k, v in s["solver_status_counts"].items() if v)),
         ("plan followed", ", ".join(f"{k}={v}" for k, v in s["plan_source_counts"].items() if v)),
+        ("certified / shifted plan feasible", _shares(s["certified_share"], s["shifted_feasible_share"])),
         ("solve time median / max [ms]", f"{1e3 * s['solve_time_median_s']:.1f} / {1e3 * s['solve_time_max_s']:.1f}"),
         (
             "total delta-v |F|_2 / per axis |F|_1 [m/s]",
@@ -153,6 +154,11 @@ def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
     for name, value in rows:
         print(f"{name:<{width}}  {value}")
     print(f"outputs in {paths[0].parent}: " + ", ".join(p.name for p in paths))
+
+
+def _shares(*shares: float | None) -> str:
+    """Shares as percentages, "n/a" where there is no step to count (a one-step run)."""
+    return " / ".join("n/a" if share is None else f"{share:.1%}" for share in shares)
 
 
 def main(argv: list[str] | None = None) -> int:

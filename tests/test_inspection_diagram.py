@@ -140,7 +140,7 @@ def test_cli_exits_5_after_writing_everything_when_the_inspection_is_incomplete(
     assert len(err) == 1 and err[0] == "inspection incomplete: " + "; ".join(summary["inspection_failures"])
     assert f"final covariance trace {final:.3g} km^2 is {final / gamma_f:.3g} times the terminal bound" in err[0]
     assert f"largest final per-point trace [km^2]        {summary['max_final_point_trace_km2']:.4g}" in captured.out
-    assert {p.name for p in tmp_path.iterdir()} == {"trajectory.csv", "summary.json", "points.csv"}
+    assert {p.name for p in tmp_path.iterdir()} == {"trajectory.csv", "summary.json", "points.csv", "plans.csv"}
 
 
 def test_inspection_failures_name_the_points_never_seen_and_the_factor_is_the_boundary():
@@ -310,4 +310,5 @@ def test_a_sun_that_lights_only_plus_z_leaves_the_minus_z_corners_unseen_and_exi
     assert len(err) == 1 and err[0] == "inspection incomplete: " + "; ".join(summary["inspection_failures"])
     assert err[0].startswith(f"inspection incomplete: {len(never)} of 8 points never seen (point")
     assert "points never seen                           " + ", ".join(map(str, never)) in captured.out
-    assert {p.name for p in out.iterdir()} == {"trajectory.csv", "summary.json", "points.csv"}  # written first
+    # Written first.
+    assert {p.name for p in out.iterdir()} == {"trajectory.csv", "summary.json", "points.csv", "plans.csv"}

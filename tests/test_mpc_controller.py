@@ -37,6 +37,7 @@ def test_ports_and_sizes():
         "planned_thrust": N * 3,
         "planned_covariance_trace": N + 1,
         "plan_source": 1,
+        "certificate": 4,
     }
     for name, size in sizes.items():
         port = getattr(dut, f"get_{name}_output_port")()

@@ -8,6 +8,8 @@ A failed or infeasible solve is a normal event.  At every step:
    group within tolerance, including the between-sample and passive-safety rows when they are on, but
    not the measured state's own keep-out (k = 0, which no plan changes; it still counts in
    solver_status).  A fallback that passed at t_{i-1} but no longer does is not followed.
+   The fallback's verdict is returned whatever is followed: it is the certificate's shifted_feasible
+   (:mod:`~drake_inspect.mpc.certificate`).
 2. Of the candidates that pass, the cheaper by eq. 22 is followed (the solve's J*, or eq. 22
    re-evaluated by ConstraintCheck.cost where it did not converge, against ConstraintCheck.cost of the
    fallback); a tie goes to the new solve: "solved" or "fallback".
@@ -55,6 +57,8 @@ class PlanChoice:
     plan: MpcPlan
     value: float  # eq. 22 of the plan (J* where the solve converged and was followed)
     trace: np.ndarray  # (N+1,) km^2: tr(Gamma_k) along the plan
+    # Whether the fallback (the previous followed plan, shifted) passes the check; None at the first step.
+    fallback_passes: bool | None = None
 
 
 def choose_plan(
@@ -83,23 +87,27 @@ def choose_plan(
         choice = PlanChoice(PlanSource.SOLVED, solution.plan, solution.value, solution.covariance_trace_km2)
     else:
         choice = None
+    fallback_passes = None
     if fallback is not None:
-        # Its cost first: where the solve passed and is no dearer, the fallback's check can be skipped.
+        # Checked whatever the solve gave: its verdict is the certificate's (the trace is reused, so
+        # the check adds no second covariance propagation).
         cost, fallback_trace = check.cost_and_trace(covariance_blocks, fallback)
-        if choice is None or cost < choice.value:
-            violations = check.violations(state, covariance_blocks, fallback, fallback_trace)
-            if all(check.holds(violations, STATE_GROUPS).values()):
-                choice = PlanChoice(PlanSource.FALLBACK, fallback, cost, fallback_trace)
+        violations = check.violations(state, covariance_blocks, fallback, fallback_trace)
+        fallback_passes = all(check.holds(violations, STATE_GROUPS).values())
+        if fallback_passes and (choice is None or cost < choice.value):
+            choice = PlanChoice(PlanSource.FALLBACK, fallback, cost, fallback_trace)
     if choice is not None:
-        return choice
+        return dataclasses.replace(choice, fallback_passes=fallback_passes)
     recovery = recover()
     if all(recovery.holds.values()):
         # Recovery reports eq. 22 re-evaluated at its plan (its own objective is the penalty's).
-        return PlanChoice(PlanSource.RECOVERY, recovery.plan, recovery.value, recovery.covariance_trace_km2)
+        return PlanChoice(
+            PlanSource.RECOVERY, recovery.plan, recovery.value, recovery.covariance_trace_km2, fallback_passes
+        )
     candidates = [recovery.plan, solution.plan] + ([fallback] if fallback is not None else [])
     plan = least_keep_out_violation(state, candidates + [escape_plan(state, time_s, guesses)], time_s, guesses)
     value, trace = check.cost_and_trace(covariance_blocks, plan)
-    return PlanChoice(PlanSource.LAST_RESORT, plan, value, trace)
+    return PlanChoice(PlanSource.LAST_RESORT, plan, value, trace, fallback_passes)
 
 
 def escape_plan(state: np.ndarray, time_s: float, guesses: PlanGuesses) -> MpcPlan:

@@ -94,6 +94,39 @@ class ClosedLoopRun:
     shadow_intervals_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)))
     # Measurements t_1.. the shadow alone took: points every other gate and the dropout passed, in shadow.
     measurements_lost_to_shadow: int = 0
+    # (M, 4) the certificate of the step t_{i-1} -> t_i (mpc.certificate.Certificate; NaN in row 0): columns
+    # shifted_feasible (1/0), value_decrease and tail_bound (eq. 22's units), certified (1/0).
+    certificate: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 4)))
+
+    @property
+    def shifted_feasible(self) -> np.ndarray:
+        """(M,) 1 where the previous followed plan, shifted, passed the check at t_i; 0 where not; NaN at t_0."""
+        return self.certificate[:, 0]
+
+    @property
+    def value_decrease(self) -> np.ndarray:
+        """(M,) J(i) - J(i-1) + l_{i-1}, eq. 22's units; NaN at t_0."""
+        return self.certificate[:, 1]
+
+    @property
+    def tail_bound(self) -> np.ndarray:
+        """(M,) the tail term the theory allows value_decrease (mpc.certificate); NaN at t_0."""
+        return self.certificate[:, 2]
+
+    @property
+    def certified(self) -> np.ndarray:
+        """(M,) 1 where the step to t_i is certified (shifted plan feasible, the value within its bound); NaN at t_0."""
+        return self.certificate[:, 3]
+
+    def certificate_shares(self) -> dict[str, float | None]:
+        """Shares of the steps with a certificate (t_1..) that are certified and whose shifted plan is feasible."""
+        defined = np.isfinite(self.shifted_feasible)
+        if not defined.any():
+            return {"certified_share": None, "shifted_feasible_share": None}
+        return {
+            "certified_share": float(self.certified[defined].mean()),
+            "shifted_feasible_share": float(self.shifted_feasible[defined].mean()),
+        }
 
     def hcw_one_step_errors(self) -> np.ndarray:
         """x(t_{i+1}) - (A_d x(t_i) + B_d u_i), (M-1, 6) km and km/s: the truth against the MPC's one-step HCW
@@ -155,6 +188,7 @@ class ClosedLoopRun:
             "solver_status_counts": {SolverStatus(s).name: counts.get(int(s), 0) for s in SolverStatus},
             "plan_source_counts": {s.word: sources.get(s.word, 0) for s in PlanSource},
             "recovery_share": self.recovery_share,
+            **self.certificate_shares(),
             "samples_inside_r_min": self.samples_inside_r_min,
             "final_distance_km": float(distances[-1]),
             "safety_failures": self.safety_failures(),
@@ -371,6 +405,7 @@ def run_closed_loop(
         in_shadow=in_shadow,
         shadow_intervals_s=model.sunlight.shadow_intervals(end_time) if shadowed else np.zeros((0, 2)),
         measurements_lost_to_shadow=_lost_to_shadow(loop, states, times, in_shadow),
+        certificate=data["certificate"],
     )
 
 

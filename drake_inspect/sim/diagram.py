@@ -31,6 +31,7 @@ DECIDED_BEFORE_SAMPLE = (
     "planned_thrust",
     "planned_covariance_trace",
     "plan_source",
+    "certificate",
 )
 
 
@@ -114,8 +115,9 @@ def BuildInspectionDiagram(
     covariance_trace, estimate, noise_covariance (the sensor's V_j(x(t)), 9a),
     visible and true_points (the sensor's), thrust (commanded), applied_thrust
     (the thruster's output, what the plant receives), value, solver_status,
-    solve_time, iterations, planned_states, planned_thrust, planned_covariance_trace, plan_source; with an
-    OrbitalPlant also target_inertial_state and agent_inertial_state (ECI, km and km/s).
+    solve_time, iterations, planned_states, planned_thrust, planned_covariance_trace, plan_source,
+    certificate (:class:`~drake_inspect.mpc.certificate.Certificate`); with an OrbitalPlant also
+    target_inertial_state and agent_inertial_state (ECI, km and km/s).
     A sample at t_i holds the values before the updates at t_i: the plant state, the navigation state
     and the estimator's posterior at t_i are what the controller used at t_i; the loggers of
     :data:`DECIDED_BEFORE_SAMPLE` hold the controller's step at t_{i-1}.
@@ -142,6 +144,7 @@ def BuildInspectionDiagram(
         "planned_covariance_trace": loop.controller.get_planned_covariance_trace_output_port(),
         "planned_thrust": loop.controller.get_planned_thrust_output_port(),
         "plan_source": loop.controller.get_plan_source_output_port(),
+        "certificate": loop.controller.get_certificate_output_port(),
     }
     if isinstance(loop.plant, OrbitalPlant):
         ports["target_inertial_state"] = loop.plant.get_target_inertial_state_output_port()

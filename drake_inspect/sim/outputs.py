@@ -1,15 +1,16 @@
-"""A run's files: trajectory.csv, points.csv, summary.json and, under an orbital truth, inertial.csv."""
+"""A run's files: trajectory.csv, points.csv, plans.csv, summary.json and, under an orbital truth, inertial.csv."""
 
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 from drake_inspect.files import write_json
 from drake_inspect.sim.closed_loop import ClosedLoopRun
 
 #: The files :func:`write_run` writes, in order.
-RUN_FILES = ("trajectory.csv", "summary.json", "points.csv")
+RUN_FILES = ("trajectory.csv", "summary.json", "points.csv", "plans.csv")
 #: What it writes besides under an orbital truth (plant.model two_body or j2).
 ORBITAL_RUN_FILES = ("inertial.csv",)
 
@@ -17,7 +18,13 @@ ORBITAL_RUN_FILES = ("inertial.csv",)
 TRAJECTORY_COLUMNS = (
     "t_s", "r_x_km", "r_y_km", "r_z_km", "v_x_km_s", "v_y_km_s", "v_z_km_s", "u_x_N", "u_y_N", "u_z_N",
     "meas_var_km2", "cov_trace_km2", "value", "solver_status", "solve_time_s", "plan_source",
-    "terminal_slack", "points_visible",
+    "terminal_slack", "points_visible", "shifted_feasible", "value_decrease", "tail_bound", "certified",
+)  # fmt: skip
+#: Columns of plans.csv, in order: one row per step t_i and stage k = 0..N of the plan followed at t_i (u at
+#: stage N, which has no thrust, is nan).
+PLANS_COLUMNS = (
+    "t_s", "stage", "r_x_km", "r_y_km", "r_z_km", "v_x_km_s", "v_y_km_s", "v_z_km_s", "u_x_N", "u_y_N", "u_z_N",
+    "plan_source",
 )  # fmt: skip
 #: Columns of points.csv, in order: one row per step and point, sorted by time then point.
 POINTS_COLUMNS = (
@@ -46,7 +53,32 @@ def write_trajectory_csv(run: ClosedLoopRun, path: Path) -> None:
                 + [repr(float(run.measurement_variance_km2[i])), repr(float(run.covariance_trace_km2[i]))]
                 + [repr(float(run.value[i])), int(run.solver_status[i]), repr(float(run.solve_time_s[i]))]
                 + [run.plan_source[i], repr(float(run.terminal_slack[i])), int(run.visible[i].sum())]
+                + [_flag(run.shifted_feasible[i]), repr(float(run.value_decrease[i]))]
+                + [repr(float(run.tail_bound[i])), _flag(run.certified[i])]
             )
+
+
+def _flag(value: float) -> str:
+    """A 1/0 flag, or nan where it is undefined (the certificate's first step)."""
+    return "nan" if math.isnan(value) else str(int(value))
+
+
+def write_plans_csv(run: ClosedLoopRun, path: Path) -> None:
+    """plans.csv: per step t_i and stage k the plan followed at t_i (alpha_k, beta_k), so that a check outside
+    the project can verify every plan and the certificate; stage 0 is the state the controller saw at t_i."""
+    num_stages = run.planned_states.shape[1]
+    with open(path, "w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(PLANS_COLUMNS)
+        for i, t in enumerate(run.times_s):
+            for k in range(num_stages):
+                thrust = run.planned_thrust_N[i, k] if k < num_stages - 1 else (math.nan,) * 3
+                writer.writerow(
+                    [repr(float(t)), k]
+                    + [repr(float(v)) for v in run.planned_states[i, k]]
+                    + [repr(float(v)) for v in thrust]
+                    + [run.plan_source[i]]
+                )
 
 
 def write_points_csv(run: ClosedLoopRun, path: Path) -> None:
@@ -85,14 +117,15 @@ def write_summary(run: ClosedLoopRun, path: Path) -> None:
 
 
 def write_run(run: ClosedLoopRun, output_dir: Path) -> list[Path]:
-    """trajectory.csv, summary.json, points.csv and (orbital truths) inertial.csv into ``output_dir`` (created if
-    missing); returns their paths."""
+    """trajectory.csv, summary.json, points.csv, plans.csv and (orbital truths) inertial.csv into ``output_dir``
+    (created if missing); returns their paths."""
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     paths = [output_dir / name for name in RUN_FILES]
     write_trajectory_csv(run, paths[0])
     write_summary(run, paths[1])
     write_points_csv(run, paths[2])
+    write_plans_csv(run, paths[3])
     if run.inertial_states is not None:
         paths.append(output_dir / ORBITAL_RUN_FILES[0])
         write_inertial_csv(run, paths[-1])

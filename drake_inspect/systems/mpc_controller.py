@@ -6,6 +6,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_inspect.estimation.kalman import vector_to_blocks
+from drake_inspect.mpc.certificate import StepTerms, certify, step_terms
 from drake_inspect.mpc.channels import channels_needed
 from drake_inspect.mpc.program import InspectionMpcProgram
 from drake_inspect.mpc.safety import choose_plan
@@ -31,6 +32,7 @@ class InspectionMpcController(LeafSystem):
         - planned_thrust
         - planned_covariance_trace
         - plan_source
+        - certificate
 
     At each t_i = i dt it solves
 
@@ -62,7 +64,11 @@ class InspectionMpcController(LeafSystem):
     (a recovery solve, where one runs, comes on top); ``planned_states`` ((N+1)*6, km and
     km/s, row k = alpha_k), ``planned_thrust`` (N*3, N) and
     ``planned_covariance_trace`` (N+1, km^2) of the plan followed;
-    ``plan_source`` (:class:`~drake_inspect.mpc.safety.PlanSource` number; NaN before the first solve).
+    ``plan_source`` (:class:`~drake_inspect.mpc.safety.PlanSource` number; NaN before the first solve);
+    ``certificate`` (4: shifted_feasible, value_decrease, tail_bound, certified of the step t_{i-1} -> t_i,
+    :class:`~drake_inspect.mpc.certificate.Certificate`; NaN at the first step).  The certificate of t_i
+    uses what the step at t_{i-1} left in the Context (J(i-1), l_{i-1} and its tail term, from P(t_{i-1}))
+    and the check of its shifted plan from x(t_i) and P(t_i): both read before the update at t_i writes.
 
     Args:
         program: the inspection program the controller solves (its horizon, dt, bounds and model).
@@ -86,6 +92,7 @@ class InspectionMpcController(LeafSystem):
         N = program.horizon_steps
         num_points = program.model.num_points
         self._max_thrust = program.params.max_thrust_N
+        self._state_matrix = program.dynamics_matrices[0]  # A_d: the certificate's coast step
 
         self._state_port = self.DeclareVectorInputPort(name="state", size=6)
         self._covariance_port = self.DeclareVectorInputPort(name="covariance", size=9 * num_points)
@@ -103,6 +110,9 @@ class InspectionMpcController(LeafSystem):
         self._plan_trace_index = state(N + 1)
         self._plan_source_index = state(1)
         self._warm_start_valid_index = state(1, 0.0)
+        # J(i), l_i and the tail term of the plan followed at t_i: the next step's certificate needs them.
+        self._step_terms_index = state(3)
+        self._certificate_index = state(4)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
 
         self._thrust_port = self.DeclareStateOutputPort("thrust", self._thrust_index)
@@ -114,6 +124,7 @@ class InspectionMpcController(LeafSystem):
         self._plan_thrust_port = self.DeclareStateOutputPort("planned_thrust", self._plan_thrust_index)
         self._plan_trace_port = self.DeclareStateOutputPort("planned_covariance_trace", self._plan_trace_index)
         self._plan_source_port = self.DeclareStateOutputPort("plan_source", self._plan_source_index)
+        self._certificate_port = self.DeclareStateOutputPort("certificate", self._certificate_index)
 
     @property
     def program(self) -> InspectionMpcProgram:
@@ -157,6 +168,9 @@ class InspectionMpcController(LeafSystem):
     def get_plan_source_output_port(self):
         return self._plan_source_port
 
+    def get_certificate_output_port(self):
+        return self._certificate_port
+
     @classmethod
     def from_scenario(cls, scenario, model=None) -> InspectionMpcController:
         """The controller of a :class:`~drake_inspect.scenario.Scenario`: both programs built from it.
@@ -175,8 +189,9 @@ class InspectionMpcController(LeafSystem):
         blocks = vector_to_blocks(self._covariance_port.Eval(context))
         program = self._program
         time = context.get_time()
-        fallback = None
+        fallback = previous_terms = None
         if context.get_discrete_state(self._warm_start_valid_index).GetAtIndex(0) > 0:
+            previous_terms = StepTerms.from_vector(context.get_discrete_state(self._step_terms_index).get_value())
             previous = MpcPlan(
                 states=context.get_discrete_state(self._plan_states_index).get_value().reshape(-1, 6),
                 thrust_N=context.get_discrete_state(self._plan_thrust_index).get_value().reshape(-1, 3),
@@ -211,5 +226,7 @@ class InspectionMpcController(LeafSystem):
         put(self._plan_thrust_index, plan.thrust_N)
         put(self._plan_trace_index, trace)
         put_scalar(self._plan_source_index, int(source))
+        put(self._certificate_index, certify(previous_terms, value, choice.fallback_passes, program.params).as_vector())
+        put(self._step_terms_index, step_terms(program.check, self._state_matrix, blocks, plan, value).as_vector())
         # The plan followed, whatever its source, is the next step's warm start and fallback candidate.
         put_scalar(self._warm_start_valid_index, 1.0)
