@@ -3,10 +3,15 @@
     python sims/feasibility_mesh.py [--scenario FILE] [--solver snopt|ipopt]
         [--b-range MIN MAX] [--b-points K] [--phi-range MIN MAX] [--phi-points K]
         [--workers W | --dask-scheduler ADDRESS] [--resume] [--output-dir DIR] [--no-plots]
+        [--closed-loop-orbits K]
 
 Writes mesh.csv (one row per initial condition, sorted by b then phi) and the
 maps value_function.png, solver_status.png, constraint_feasibility.png and
 min_thrust_needed.png into the output directory, then prints a summary.
+With --closed-loop-orbits K, the closed loop then flies K orbits from every feasible point of the mesh
+(drake_inspect.studies.recursive_feasibility: recursive feasibility, certified per step; with
+mpc.terminal_set nmt for docs/stability.md's theorem), on the same workers, into closed_loop.csv, and a
+second summary says which share of the starts is certified at every step.
 """
 
 from __future__ import annotations
@@ -28,7 +33,14 @@ from drake_inspect.studies.feasibility_mesh import (
     run_mesh,
     summarize,
 )
-from drake_inspect.validation import require_positive_int
+from drake_inspect.studies.recursive_feasibility import (
+    CLOSED_LOOP_CSV,
+    ClosedLoopRow,
+    feasible_points,
+    run_closed_loop_mesh,
+    summarize_closed_loop,
+)
+from drake_inspect.validation import require_positive, require_positive_int
 from drake_inspect.viz.mesh_figures import write_mesh_figures
 
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
@@ -40,7 +52,10 @@ class MeshResult:
 
     rows: list[MeshRow]  # one per initial condition, sorted by (b, phi)
     summary: dict  # see drake_inspect.studies.feasibility_mesh.summarize, plus wall_time_s
-    paths: list[Path]  # mesh.csv, then the figures
+    paths: list[Path]  # mesh.csv, then the figures (and closed_loop.csv, with closed_loop_orbits)
+    # With closed_loop_orbits: the closed loop from every feasible start, and its summary (else empty).
+    closed_loop_rows: list[ClosedLoopRow] = dataclasses.field(default_factory=list)
+    closed_loop_summary: dict = dataclasses.field(default_factory=dict)
 
 
 def simulate(
@@ -56,13 +71,20 @@ def simulate(
     resume: bool = False,
     plots: bool = True,
     progress: bool = False,
+    closed_loop_orbits: float | None = None,
 ) -> MeshResult:
-    """Runs the mesh (Table 1 unless ``scenario``) and writes its CSV and figures into ``output_dir``."""
+    """Runs the mesh (Table 1 unless ``scenario``) and writes its CSV and figures into ``output_dir``.
+
+    With ``closed_loop_orbits`` K, then the closed loop from every feasible point for K orbits
+    (closed_loop.csv; :mod:`~drake_inspect.studies.recursive_feasibility`).
+    """
     scenario = dataclasses.replace(scenario) if scenario is not None else Scenario()
     scenario.validate()
     grid = make_grid(b_range_km, b_points, phi_range_deg, phi_points)
     if workers is not None:
         require_positive_int("workers", workers)
+    if closed_loop_orbits is not None:
+        require_positive("closed_loop_orbits", closed_loop_orbits)
     output_dir = Path(output_dir)
     csv_path = output_dir / "mesh.csv"
     start = time.perf_counter()
@@ -85,7 +107,25 @@ def simulate(
         with staged_outputs(output_dir, FIGURE_FILES) as staging:
             drawn = write_mesh_figures(rows, staging, scenario.mpc.max_thrust_N) if plots else []
         paths += [output_dir / path.name for path in drawn]
-    return MeshResult(rows=rows, summary=summary, paths=paths)
+        result = MeshResult(rows=rows, summary=summary, paths=paths)
+        if closed_loop_orbits is not None:
+            starts = feasible_points(rows)
+            with CountProgress("closed loop from the feasible starts") as bar:
+                result.closed_loop_rows = run_closed_loop_mesh(
+                    scenario,
+                    starts,
+                    output_dir / CLOSED_LOOP_CSV,
+                    closed_loop_orbits,
+                    workers=workers,
+                    dask_scheduler=dask_scheduler,
+                    resume=resume,
+                    on_progress=bar if progress else None,
+                )
+            result.closed_loop_summary = summarize_closed_loop(
+                result.closed_loop_rows, grid.size, scenario.mpc.min_distance_km
+            )
+            paths.append(output_dir / CLOSED_LOOP_CSV)
+    return result
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -96,6 +136,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--b-points", type=int, default=40, metavar="K", help="b values, ends included")
     parser.add_argument("--phi-range", type=float, nargs=2, metavar=("MIN", "MAX"), default=(0.0, 360.0), help="deg")
     parser.add_argument("--phi-points", type=int, default=37, metavar="K", help="phi values, ends included")
+    parser.add_argument(
+        "--closed-loop-orbits", type=float, default=None, metavar="K",
+        help="then fly the closed loop K orbits from every feasible point (closed_loop.csv, certified per step)",
+    )  # fmt: skip
     add_sweep_arguments(parser, "output/feasibility_mesh", "rows")
     return run_main(parser, argv, _run, _interrupted)
 
@@ -114,10 +158,33 @@ def _run(args) -> int:
         resume=args.resume,
         plots=not args.no_plots,
         progress=True,
+        closed_loop_orbits=args.closed_loop_orbits,
     )
     print_summary(result.summary)
+    if result.closed_loop_summary:
+        print_closed_loop_summary(result.closed_loop_summary)
     print(f"outputs in {args.output_dir}: " + ", ".join(p.name for p in result.paths))
     return 0
+
+
+def print_closed_loop_summary(summary: dict) -> None:
+    """The closed-loop study's lines: starts certified at every step, step shares, the closest approach."""
+
+    def share(value: float | None) -> str:
+        return "n/a" if value is None else f"{100 * value:.1f} %"
+
+    lines = [
+        ("feasible starts flown", summary["feasible_starts"]),
+        ("certified at every step", f"{summary['starts_certified_at_every_step']} "
+         f"({share(summary['starts_certified_at_every_step_share'])})"),
+        ("steps certified / shifted plan feasible", f"{share(summary['certified_step_share'])} / "
+         f"{share(summary['shifted_feasible_step_share'])}"),
+        ("min distance samples / continuous [km]", f"{summary['min_distance_samples_km']} / "
+         f"{summary['min_distance_continuous_km']}"),
+    ]  # fmt: skip
+    width = max(len(name) for name, _ in lines)
+    for name, value in lines:
+        print(f"{name:<{width}}  {value}")
 
 
 def _interrupted(args) -> str:

@@ -1,0 +1,128 @@
+"""docs/stability.md's evidence: recursive feasibility over the mesh, practical stability, average performance.
+
+    python sims/stability_evidence.py --study recursive|practical|average [--scenario FILE]
+        [--terminal-set paper|nmt] [--orbits K] [--horizons N ...]
+        [--b-points K] [--phi-points K] [--workers W | --dask-scheduler ADDRESS]
+        [--work-dir DIR] [--docs-dir DIR]
+
+Each study runs its function of drake_inspect.studies (recursive_feasibility through the feasibility
+mesh's --closed-loop-orbits, practical_stability's practical_stability and average_performance), puts
+its numbers under its key of DOCS/stability_evidence.json (with the command that made them), draws
+its figure into DOCS (stability_recursive_feasibility.png, stability_practical.png,
+stability_average.png) and renders its section of DOCS/stability.md from the JSON
+(drake_inspect.studies.stability_report).  The mesh's CSVs go into the work directory.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shlex
+import sys
+from pathlib import Path
+
+import feasibility_mesh
+
+from drake_inspect.cli.runner import OneLineErrorParser, run_main
+from drake_inspect.files import write_json
+from drake_inspect.scenario import load_scenario
+from drake_inspect.studies.practical_stability import average_performance, practical_stability
+from drake_inspect.studies.stability_report import update_doc
+from drake_inspect.viz.stability_figures import (
+    average_performance_figure,
+    practical_stability_figure,
+    recursive_feasibility_figure,
+)
+
+DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+EVIDENCE_JSON = "stability_evidence.json"
+#: The paper's mesh grid (Fig. 10): the study's default; a coarser one is said in the doc.
+PAPER_GRID = {"b_points": 40, "phi_points": 37}
+
+
+def run_study(args) -> dict:
+    """The study's JSON entry: its numbers, the settings and the command."""
+    scenario = load_scenario(args.scenario)
+    mpc = dataclasses.replace(scenario.mpc, terminal_set=args.terminal_set)
+    scenario = dataclasses.replace(scenario, mpc=mpc)
+    scenario.validate()
+    command = "python sims/stability_evidence.py " + shlex.join(args.argv)
+    # The regime's radius: the planning r_min (r_min + keep_out_margin_km), the least range any plan may fly.
+    radius = scenario.mpc.planning().min_distance_km
+    entry = {"command": command, "scenario": args.scenario.name, "terminal_set": args.terminal_set}
+    if args.study == "recursive":
+        grid = (args.b_points, args.phi_points)
+        paper = grid == (PAPER_GRID["b_points"], PAPER_GRID["phi_points"])
+        result = feasibility_mesh.simulate(
+            scenario,
+            b_points=args.b_points,
+            phi_points=args.phi_points,
+            workers=args.workers,
+            dask_scheduler=args.dask_scheduler,
+            output_dir=args.work_dir,
+            plots=False,
+            progress=True,
+            closed_loop_orbits=args.orbits,
+        )
+        feasibility_mesh.print_closed_loop_summary(result.closed_loop_summary)
+        recursive_feasibility_figure(
+            result.rows, result.closed_loop_rows, args.docs_dir / "stability_recursive_feasibility.png"
+        )
+        note = "the paper's 40 x 37 grid" if paper else (
+            f"a coarse {args.b_points} x {args.phi_points} grid over the paper's ranges: the paper's 40 x 37 is "
+            "too slow for this machine; the code runs it by default"
+        )  # fmt: skip
+        entry.update(orbits=args.orbits, grid_note=note, summary=result.closed_loop_summary)
+    elif args.study == "practical":
+        result = practical_stability(scenario, tuple(args.horizons), args.orbits, radius)
+        practical_stability_figure(result, args.docs_dir / "stability_practical.png")
+        entry.update(result=result)
+    else:
+        result = average_performance(scenario, args.orbits, radius)
+        average_performance_figure(result, args.docs_dir / "stability_average.png")
+        entry.update(result=result)
+    return entry
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = OneLineErrorParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--study", choices=("recursive", "practical", "average"), required=True)
+    parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: paper.yaml)")
+    parser.add_argument("--terminal-set", choices=("paper", "nmt"), default="nmt", help="mpc.terminal_set")
+    parser.add_argument(
+        "--orbits", type=float, default=None, help="orbits flown (3 recursive, 3 practical, 10 average)"
+    )
+    parser.add_argument("--horizons", type=int, nargs="+", default=[4, 8, 16, 32], help="N of the practical study")
+    parser.add_argument("--b-points", type=int, default=PAPER_GRID["b_points"], metavar="K")
+    parser.add_argument("--phi-points", type=int, default=PAPER_GRID["phi_points"], metavar="K")
+    parser.add_argument("--workers", type=int, default=None, metavar="W", help="local processes (all cores)")
+    parser.add_argument("--dask-scheduler", default=None, metavar="ADDRESS")
+    parser.add_argument("--work-dir", type=Path, default=Path("output/stability_evidence"), metavar="DIR")
+    parser.add_argument("--docs-dir", type=Path, default=DOCS, metavar="DIR")
+    return run_main(parser, argv, lambda args: _run(args, argv), _interrupted)
+
+
+def _run(args, argv: list[str] | None) -> int:
+    args.argv = list(sys.argv[1:] if argv is None else argv)
+    if args.orbits is None:
+        args.orbits = 10.0 if args.study == "average" else 3.0
+    entry = run_study(args)
+    path = args.docs_dir / EVIDENCE_JSON
+    evidence = json.loads(path.read_text()) if path.exists() else {}
+    key = {"recursive": "recursive_feasibility", "practical": "practical_stability", "average": "average_performance"}
+    evidence[key[args.study]] = entry
+    write_json(path, evidence)
+    doc = args.docs_dir / "stability.md"
+    if doc.exists():
+        update_doc(doc, json.loads(path.read_text()))
+    print(f"{path} and {doc.name} updated")
+    return 0
+
+
+def _interrupted(args) -> str:
+    return "interrupted; the evidence JSON and the doc are as they were"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

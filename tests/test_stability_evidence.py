@@ -1,0 +1,76 @@
+"""The evidence studies of docs/stability.md: the steady regime, the closed loop over the mesh, the doc's numbers."""
+
+import math
+
+import feasibility_mesh as mesh_sim
+import numpy as np
+
+from drake_inspect.dynamics.hcw import discretize_hcw
+from drake_inspect.mpc.reference import reference_traces
+from drake_inspect.scenario import Scenario
+from drake_inspect.sensing.model import MeasurementModel
+from drake_inspect.studies.feasibility_mesh import read_mesh_csv
+from drake_inspect.studies.practical_stability import REGIME_PHASES, steady_regime
+from drake_inspect.studies.recursive_feasibility import CLOSED_LOOP_CSV, feasible_points, read_closed_loop_csv
+
+
+def _circular_nmt(radius_km: float, theta: float, sign: float, n: float) -> np.ndarray:
+    A, k = radius_km / 2, sign * math.sqrt(3.0)
+    s, c = math.sin(theta), math.cos(theta)
+    return np.array([A * s, 2 * A * c, k * A * s, A * n * c, -2 * A * n * s, k * A * n * c])
+
+
+def test_the_steady_regime_is_a_drift_free_circle_holding_the_kalman_maps_fixed_point():
+    scenario = Scenario()
+    dut = steady_regime(scenario, scenario.mpc.min_distance_km)
+    n, dt = scenario.plant.mean_motion_rad_s, scenario.time_step_s
+    A, _ = discretize_hcw(scenario.plant, dt)
+    # A zero-thrust orbit: the regime's states map onto the regime, at |r| = rho* throughout.
+    state = _circular_nmt(dut.radius_km, 0.3, 1.0, n)
+    positions = []
+    for _ in range(300):
+        state = A @ state
+        positions.append(state[:3])
+    positions = np.array(positions)
+    np.testing.assert_allclose(np.linalg.norm(positions, axis=1), dut.radius_km, rtol=1e-9)
+    # The reference propagation along it from the prior converges to tr P* (300 steps: the transient,
+    # ~(v/(v+w))^k, is far below round-off).
+    model = MeasurementModel.from_scenario(scenario)
+    prior = np.tile(np.eye(3), (model.num_points, 1, 1))
+    traces = reference_traces(model, prior, positions, 0.0, dt, scenario.estimator.process_noise_km2, scenario.mpc)
+    np.testing.assert_allclose(traces[-1], dut.covariance_trace_km2, rtol=1e-9)
+    np.testing.assert_allclose(dut.stage_cost, scenario.mpc.covariance_weight_per_km2 * traces[-1], rtol=1e-9)
+
+
+def test_the_distance_to_the_regime_is_zero_on_it_and_one_hovering_on_the_sphere():
+    scenario = Scenario()
+    dut = steady_regime(scenario, scenario.mpc.min_distance_km)
+    n = scenario.plant.mean_motion_rad_s
+    off_grid = 0.5 * 2 * math.pi / REGIME_PHASES  # halfway between two searched phases
+    on = np.array([_circular_nmt(dut.radius_km, off_grid + k, s, n) for k, s in ((0.0, 1.0), (2.0, -1.0))])
+    trace = np.full(2, dut.covariance_trace_km2)
+    # The grid's half spacing bounds the miss: each scaled coordinate moves at most rho* theta per radian.
+    assert np.all(dut.distance(on, trace) <= 2 * off_grid)
+    # Hovering at r_min: on the sphere, but still at the NMT's speed n rho* (scaled 1) from the regime.
+    hover = np.array([[0.0, dut.radius_km, 0.0, 0.0, 0.0, 0.0]])
+    np.testing.assert_allclose(dut.distance(hover, trace[:1]), 1.0, rtol=1e-3)
+    np.testing.assert_allclose(dut.distance(on[:1], trace[:1] * math.e), math.sqrt(1 + 0), atol=2 * off_grid)
+
+
+def test_the_mesh_flies_the_closed_loop_from_its_feasible_points_only(tmp_path, capsys):
+    argv = ["--b-range", "0.3", "0.6", "--b-points", "2", "--phi-range", "0", "90", "--phi-points", "2"]
+    argv += ["--workers", "1", "--no-plots", "--closed-loop-orbits", "0.05", "--output-dir", str(tmp_path)]
+    assert mesh_sim.main(argv) == 0
+    mesh = read_mesh_csv(tmp_path / "mesh.csv")
+    dut = read_closed_loop_csv(tmp_path / CLOSED_LOOP_CSV)
+    starts = feasible_points(mesh)
+    # Some but not every point is feasible here (one stops at the iteration limit), so the filter is tested.
+    assert 0 < len(starts) < len(mesh)
+    assert [row.key for row in dut] == starts
+    steps = round(0.05 * Scenario().plant.orbital_period_s / Scenario().time_step_s + 0.5)
+    for row in dut:
+        assert row.steps == steps and row.certificate_steps == steps - 1
+        assert row.certified_steps <= row.shifted_feasible_steps <= row.certificate_steps
+        assert row.min_distance_samples_km <= math.hypot(2 * row.b_km * math.cos(math.radians(row.phi_deg)), row.b_km)
+    out = capsys.readouterr().out
+    assert f"feasible starts flown                    {len(dut)}" in out
