@@ -2,8 +2,8 @@
 
     python sims/stability_evidence.py --study recursive|practical|average [--scenario FILE]
         [--terminal-set paper|nmt] [--orbits K] [--horizons N ...]
-        [--b-points K] [--phi-points K] [--workers W | --dask-scheduler ADDRESS]
-        [--work-dir DIR] [--docs-dir DIR]
+        [--horizon-orbits N K ...] [--b-range MIN MAX] [--b-points K] [--phi-range MIN MAX] [--phi-points K]
+        [--workers W | --dask-scheduler ADDRESS] [--work-dir DIR] [--docs-dir DIR]
 
 Each study runs its function of drake_inspect.studies (recursive_feasibility through the feasibility
 mesh's --closed-loop-orbits, practical_stability's practical_stability and average_performance), puts
@@ -38,7 +38,7 @@ DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 EVIDENCE_JSON = "stability_evidence.json"
 #: The paper's mesh grid (Fig. 10): the study's default; a coarser one is said in the doc.
-PAPER_GRID = {"b_points": 40, "phi_points": 37}
+PAPER_GRID = {"b_range": (0.05, 10.0), "b_points": 40, "phi_range": (0.0, 360.0), "phi_points": 37}
 
 
 def run_study(args) -> dict:
@@ -52,11 +52,13 @@ def run_study(args) -> dict:
     radius = scenario.mpc.planning().min_distance_km
     entry = {"command": command, "scenario": args.scenario.name, "terminal_set": args.terminal_set}
     if args.study == "recursive":
-        grid = (args.b_points, args.phi_points)
-        paper = grid == (PAPER_GRID["b_points"], PAPER_GRID["phi_points"])
+        grid = {"b_range": tuple(args.b_range), "b_points": args.b_points}
+        grid |= {"phi_range": tuple(args.phi_range), "phi_points": args.phi_points}
         result = feasibility_mesh.simulate(
             scenario,
+            b_range_km=grid["b_range"],
             b_points=args.b_points,
+            phi_range_deg=grid["phi_range"],
             phi_points=args.phi_points,
             workers=args.workers,
             dask_scheduler=args.dask_scheduler,
@@ -69,13 +71,15 @@ def run_study(args) -> dict:
         recursive_feasibility_figure(
             result.rows, result.closed_loop_rows, args.docs_dir / "stability_recursive_feasibility.png"
         )
-        note = "the paper's 40 x 37 grid" if paper else (
-            f"a coarse {args.b_points} x {args.phi_points} grid over the paper's ranges: the paper's 40 x 37 is "
-            "too slow for this machine; the code runs it by default"
+        note = "the paper's 40 x 37 grid" if grid == PAPER_GRID else (
+            f"a coarse grid, b in [{grid['b_range'][0]:g}, {grid['b_range'][1]:g}] km at {args.b_points} points and "
+            f"phi in [{grid['phi_range'][0]:g}, {grid['phi_range'][1]:g}] deg at {args.phi_points}: the paper's "
+            "40 x 37 is too slow for this machine; the code runs it by default"
         )  # fmt: skip
-        entry.update(orbits=args.orbits, grid_note=note, summary=result.closed_loop_summary)
+        entry.update(orbits=args.orbits, grid=grid, grid_note=note, summary=result.closed_loop_summary)
     elif args.study == "practical":
-        result = practical_stability(scenario, tuple(args.horizons), args.orbits, radius)
+        shorter = {int(N): float(K) for N, K in zip(args.horizon_orbits[::2], args.horizon_orbits[1::2])}
+        result = practical_stability(scenario, tuple(args.horizons), args.orbits, radius, shorter)
         practical_stability_figure(result, args.docs_dir / "stability_practical.png")
         entry.update(result=result)
     else:
@@ -94,7 +98,13 @@ def main(argv: list[str] | None = None) -> int:
         "--orbits", type=float, default=None, help="orbits flown (3 recursive, 3 practical, 10 average)"
     )
     parser.add_argument("--horizons", type=int, nargs="+", default=[4, 8, 16, 32], help="N of the practical study")
+    parser.add_argument(
+        "--horizon-orbits", type=float, nargs="+", default=[], metavar="N K",
+        help="pairs N K: fly N's practical run K orbits instead of --orbits (a long horizon's slow solves)",
+    )  # fmt: skip
+    parser.add_argument("--b-range", type=float, nargs=2, default=PAPER_GRID["b_range"], metavar=("MIN", "MAX"))
     parser.add_argument("--b-points", type=int, default=PAPER_GRID["b_points"], metavar="K")
+    parser.add_argument("--phi-range", type=float, nargs=2, default=PAPER_GRID["phi_range"], metavar=("MIN", "MAX"))
     parser.add_argument("--phi-points", type=int, default=PAPER_GRID["phi_points"], metavar="K")
     parser.add_argument("--workers", type=int, default=None, metavar="W", help="local processes (all cores)")
     parser.add_argument("--dask-scheduler", default=None, metavar="ADDRESS")

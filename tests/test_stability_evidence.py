@@ -10,8 +10,9 @@ from drake_inspect.mpc.reference import reference_traces
 from drake_inspect.scenario import Scenario
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.studies.feasibility_mesh import read_mesh_csv
-from drake_inspect.studies.practical_stability import REGIME_PHASES, steady_regime
+from drake_inspect.studies.practical_stability import REGIME_PHASES, average_performance, steady_regime
 from drake_inspect.studies.recursive_feasibility import CLOSED_LOOP_CSV, feasible_points, read_closed_loop_csv
+from drake_inspect.studies.stability_report import render_sections, section_bodies, update_doc
 
 
 def _circular_nmt(radius_km: float, theta: float, sign: float, n: float) -> np.ndarray:
@@ -74,3 +75,37 @@ def test_the_mesh_flies_the_closed_loop_from_its_feasible_points_only(tmp_path, 
         assert row.min_distance_samples_km <= math.hypot(2 * row.b_km * math.cos(math.radians(row.phi_deg)), row.b_km)
     out = capsys.readouterr().out
     assert f"feasible starts flown                    {len(dut)}" in out
+
+
+def test_the_average_stage_cost_stays_under_the_certificates_bound():
+    scenario = Scenario()
+    scenario.mpc.terminal_set = "nmt"
+    orbits = 8 * scenario.time_step_s / scenario.plant.orbital_period_s
+    dut = average_performance(scenario, orbits, scenario.mpc.min_distance_km)
+    assert dut["steps"] == 8 and dut["mean_stage_cost_after_first_orbit"] is None
+    # From the start at 1 km every step is certified with the set of natural motion (Table 1's model,
+    # where the prediction is the filter), so the summed certificate bounds the mean stage cost.
+    assert dut["certified_share"] == 1.0
+    assert dut["mean_stage_cost"] <= dut["certificate_bound_on_mean"]
+    # The regime is the least steady cost: the terminal orbit's periodic mean is no lower.
+    assert dut["terminal_orbit_mean_stage_cost"] >= dut["regime_stage_cost"] * (1 - 1e-9)
+
+
+def test_the_docs_sections_are_written_from_the_json(tmp_path):
+    doc = tmp_path / "stability.md"
+    doc.write_text("# t\n\n## Recursive feasibility over the mesh\n\n(placeholder)\n\n## Practical stability\n\nx\n")
+    study = {"command": "c", "terminal_set": "nmt", "result": _practical_result()}
+    update_doc(doc, {"practical_stability": study})
+    text = doc.read_text()
+    assert "(placeholder)" in text and "\nx\n" not in text
+    assert section_bodies(text) == {
+        "recursive_feasibility": "(placeholder)",
+        **render_sections({"practical_stability": study}),
+    }
+    assert "| 8 | 3 | 0.25 | 0.125 | 50.00 | 100.0% | 12.0 |" in text
+
+
+def _practical_result() -> dict:
+    horizon = {"orbits": 3.0, "last_orbit_max_distance": 0.25, "final_distance": 0.125, "final_range_km": 0.05}
+    horizon |= {"certified_share": 1.0, "solve_time_median_s": 0.012}
+    return {"regime_radius_km": 0.05, "regime_covariance_trace_km2": 8.1e-7, "orbits": 3.0, "horizons": {"8": horizon}}

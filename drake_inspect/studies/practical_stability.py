@@ -138,20 +138,30 @@ def horizon_run(scenario: Scenario, horizon_steps: int, orbits: float) -> Closed
     return run_closed_loop(dataclasses.replace(scenario, mpc=mpc, duration_orbits=float(orbits)))
 
 
-def practical_stability(scenario: Scenario, horizons: tuple[int, ...], orbits: float, radius_km: float) -> dict:
-    """Per N of ``horizons``: d(t_i) to the steady regime of radius ``radius_km`` over ``orbits`` periods.
+def practical_stability(
+    scenario: Scenario,
+    horizons: tuple[int, ...],
+    orbits: float,
+    radius_km: float,
+    horizon_orbits: dict[int, float] | None = None,
+) -> dict:
+    """Per N of ``horizons``: d(t_i) to the steady regime of radius ``radius_km`` over ``orbits`` periods
+    (``horizon_orbits[N]`` for the N it names: a long horizon's solves are slow).
 
-    Returns the regime, and per N the times, d, the largest d over the last orbit, the certified share
-    and the median solve time.
+    Returns the regime, and per N the orbits flown, the times, d, the largest d over the last orbit (over
+    the whole run if shorter), the certified share and the median solve time.
     """
+    horizon_orbits = horizon_orbits or {}
     regime = steady_regime(scenario, radius_km)
     steps_per_orbit = round(scenario.plant.orbital_period_s / scenario.time_step_s)
     results = {}
     for N in horizons:
-        run = horizon_run(scenario, N, orbits)
+        flown = float(horizon_orbits.get(N, orbits))
+        run = horizon_run(scenario, N, flown)
         d = regime.distance(run.states, run.covariance_trace_km2)
         shares = run.certificate_shares()
         results[str(N)] = {
+            "orbits": flown,
             "times_s": run.times_s.tolist(),
             "distance": d.tolist(),
             "last_orbit_max_distance": float(d[-steps_per_orbit:].max()),
@@ -187,7 +197,7 @@ def average_performance(scenario: Scenario, orbits: float, radius_km: float) -> 
         "orbits": float(orbits),
         "steps": M,
         "mean_stage_cost": float(costs.mean()),
-        "mean_stage_cost_after_first_orbit": float(costs[steps_per_orbit:].mean()),
+        "mean_stage_cost_after_first_orbit": float(costs[steps_per_orbit:].mean()) if M > steps_per_orbit else None,
         "last_orbit_mean_stage_cost": float(costs[-steps_per_orbit:].mean()),
         "terminal_orbit_mean_stage_cost": terminal_orbit_average(run),
         "regime_stage_cost": regime.stage_cost,

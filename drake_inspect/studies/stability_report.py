@@ -47,14 +47,14 @@ def practical_stability_markdown(study: dict) -> str:
         f"Command: `{study['command']}`.\n",
         f"The optimal steady regime is the circular NMT of radius rho* = {1e3 * r['regime_radius_km']:g} m with "
         f"tr P* = {r['regime_covariance_trace_km2']:.4g} km^2 (drake_inspect/studies/practical_stability.py derives "
-        f"it); d is the distance of (x, log tr P) to it, over {r['orbits']:g} orbits of "
+        f"it); d is the distance of (x, log tr P) to it, with "
         f"`mpc.terminal_set: {study['terminal_set']}`.\n",
-        "| N | max d over the last orbit | final d | final range [m] | certified | median solve [ms] |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| N | orbits | max d over the last orbit | final d | final range [m] | certified | median solve [ms] |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for N, h in r["horizons"].items():
         lines.append(
-            f"| {N} | {h['last_orbit_max_distance']:.3g} | {h['final_distance']:.3g} | "
+            f"| {N} | {h['orbits']:g} | {h['last_orbit_max_distance']:.3g} | {h['final_distance']:.3g} | "
             f"{1e3 * h['final_range_km']:.2f} | {_percent(h['certified_share'])} | "
             f"{1e3 * h['solve_time_median_s']:.1f} |"
         )
