@@ -59,13 +59,13 @@ def test_the_distance_to_the_regime_is_zero_on_it_and_one_hovering_on_the_sphere
 
 
 def test_the_mesh_flies_the_closed_loop_from_its_feasible_points_only(tmp_path, capsys):
-    argv = ["--b-range", "0.3", "0.6", "--b-points", "2", "--phi-range", "0", "90", "--phi-points", "2"]
+    argv = ["--b-range", "0.3", "5.0", "--b-points", "2", "--phi-range", "0", "90", "--phi-points", "2"]
     argv += ["--workers", "1", "--no-plots", "--closed-loop-orbits", "0.05", "--output-dir", str(tmp_path)]
     assert mesh_sim.main(argv) == 0
     mesh = read_mesh_csv(tmp_path / "mesh.csv")
     dut = read_closed_loop_csv(tmp_path / CLOSED_LOOP_CSV)
     starts = feasible_points(mesh)
-    # Some but not every point is feasible here (one stops at the iteration limit), so the filter is tested.
+    # Some but not every point is feasible here (b = 5 km is beyond the horizon's reach), so the filter is tested.
     assert 0 < len(starts) < len(mesh)
     assert [row.key for row in dut] == starts
     steps = round(0.05 * Scenario().plant.orbital_period_s / Scenario().time_step_s + 0.5)

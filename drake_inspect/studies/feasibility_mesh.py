@@ -97,6 +97,10 @@ class MeshRow:
     terminal_distance_ok: bool  # |r_N| <= r_max
     terminal_covariance_ok: bool  # tr(Gamma_N) <= Gamma_f (full Kalman propagation)
     min_thrust_needed_N: float  # u*, N: smallest per-axis bound with a verified feasible plan; NaN if none found
+    # The returned plan passes every group of the independent check (MpcSolution.plan_passes, the measured
+    # state's own keep-out apart), whatever the status: a feasible plan exists even where the solver stopped
+    # at its iteration limit (with mpc.terminal_set nmt, also its groups, which the four above leave out).
+    plan_passes: bool = False
 
     @property
     def key(self) -> tuple[float, float]:
@@ -171,6 +175,7 @@ class InitialConditionEvaluator:
             terminal_distance_ok=holds["terminal_distance"],
             terminal_covariance_ok=holds["terminal_covariance"],
             min_thrust_needed_N=self.min_thrust_needed(state),
+            plan_passes=solution.plan_passes,
         )
 
 

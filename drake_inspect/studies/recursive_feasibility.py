@@ -1,12 +1,12 @@
 """Recursive feasibility over the feasibility mesh: the closed loop from every feasible start, certified per step.
 
-For each mesh point whose first horizon is feasible (converged, every constraint of the independent check
-holding: :func:`feasible_points`), the closed loop (:func:`~drake_inspect.sim.closed_loop.run_closed_loop`)
-flies K orbits from the point's natural-motion circumnavigation x(t_0), with the mesh's scenario otherwise
-(``mpc.terminal_set: nmt`` for the theorem of docs/stability.md); its row keeps the certificate's shares
-(:mod:`~drake_inspect.mpc.certificate`) and the safety numbers.  The runs are a sweep like the mesh's
-(:func:`~drake_inspect.studies.sweep.run_sweep`: local processes or Dask, resumable), every row a
-deterministic function of (b, phi).
+For each mesh point whose first horizon is feasible (the solve's plan passes every group of the
+independent check, at status 1 or at an iteration-limit stop: :func:`feasible_points`), the closed loop
+(:func:`~drake_inspect.sim.closed_loop.run_closed_loop`) flies K orbits from the point's natural-motion
+circumnavigation x(t_0), with the mesh's scenario otherwise (``mpc.terminal_set: nmt`` for the theorem
+of docs/stability.md); its row keeps the certificate's shares (:mod:`~drake_inspect.mpc.certificate`)
+and the safety numbers.  The runs are a sweep like the mesh's (:func:`~drake_inspect.studies.sweep.run_sweep`:
+local processes or Dask, resumable), every row a deterministic function of (b, phi).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from drake_inspect.dynamics.hcw import natural_motion_circumnavigation
 from drake_inspect.mpc.solution import SolverStatus
 from drake_inspect.scenario import Scenario
 from drake_inspect.sim.closed_loop import run_closed_loop
-from drake_inspect.studies.feasibility_mesh import CONSTRAINTS, MeshRow
+from drake_inspect.studies.feasibility_mesh import MeshRow
 from drake_inspect.studies.rows import RowTable, read_rows
 from drake_inspect.studies.sweep import run_sweep
 from drake_inspect.studies.workers import Sweep
@@ -62,12 +62,9 @@ CLOSED_LOOP_CSV = "closed_loop.csv"
 
 
 def feasible_points(rows: list[MeshRow]) -> list[tuple[float, float]]:
-    """The (b, phi) whose first-horizon solve converged with every mapped constraint holding, sorted."""
-    return sorted(
-        row.key
-        for row in rows
-        if row.solver_status == int(SolverStatus.CONVERGED) and all(getattr(row, f"{c}_ok") for c in CONSTRAINTS)
-    )
+    """The (b, phi) whose first horizon has a feasible plan, sorted: the solve's plan passes the independent
+    check (MeshRow.plan_passes: at status 1, or at an iteration-limit stop with a plan that passes)."""
+    return sorted(row.key for row in rows if row.plan_passes)
 
 
 class ClosedLoopEvaluator:
