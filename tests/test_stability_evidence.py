@@ -1,6 +1,8 @@
 """The evidence studies of docs/stability.md: the steady regime, the closed loop over the mesh, the doc's numbers."""
 
+import json
 import math
+from pathlib import Path
 
 import feasibility_mesh as mesh_sim
 import numpy as np
@@ -12,7 +14,9 @@ from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.studies.feasibility_mesh import read_mesh_csv
 from drake_inspect.studies.practical_stability import REGIME_PHASES, average_performance, steady_regime
 from drake_inspect.studies.recursive_feasibility import CLOSED_LOOP_CSV, feasible_points, read_closed_loop_csv
-from drake_inspect.studies.stability_report import render_sections, section_bodies, update_doc
+from drake_inspect.studies.stability_report import SECTIONS, render_sections, section_bodies, update_doc
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
 def _circular_nmt(radius_km: float, theta: float, sign: float, n: float) -> np.ndarray:
@@ -109,3 +113,14 @@ def _practical_result() -> dict:
     horizon = {"orbits": 3.0, "last_orbit_max_distance": 0.25, "final_distance": 0.125, "final_range_km": 0.05}
     horizon |= {"certified_share": 1.0, "solve_time_median_s": 0.012}
     return {"regime_radius_km": 0.05, "regime_covariance_trace_km2": 8.1e-7, "orbits": 3.0, "horizons": {"8": horizon}}
+
+
+def test_docs_stability_md_evidence_is_its_json_rendering():
+    """docs/stability.md's three evidence sections are render_sections of docs/stability_evidence.json, no
+    number typed by hand; the figures they show are beside them."""
+    evidence = json.loads((DOCS / "stability_evidence.json").read_text())
+    assert set(evidence) == set(SECTIONS)
+    assert section_bodies((DOCS / "stability.md").read_text()) == render_sections(evidence)
+    for name in ("stability_recursive_feasibility.png", "stability_practical.png", "stability_average.png"):
+        assert (DOCS / name).is_file()
+    assert all(entry["terminal_set"] == "nmt" for entry in evidence.values())

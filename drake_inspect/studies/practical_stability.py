@@ -9,7 +9,10 @@ trajectory of radius rho*,
 has |r| = rho* at every instant, the least range any of them can have.  Under an isotropic noise model
 whose variance grows with range (eq. 16: v = zeta |r|^2 + eps) its v is therefore pointwise the least,
 and since the Kalman map is order-preserving in V its periodic covariance is the least at every instant
-too: with no thrust, it is the cheapest periodic regime of eq. 22's stage cost in the set.  There v is
+too: with no thrust, it is the cheapest periodic regime of eq. 22's stage cost in the set.  The same
+argument holds against any motion with |r(t)| >= rho*, thrusting or not (hovering on the sphere
+included): from any P(t_0), its covariance dominates the one a constant v(rho*) gives, which converges
+to P*, so no admissible motion has a lower mean stage cost than S tr P*.  There v is
 constant, so the periodic covariance is the steady one of the scalar Riccati map per eigenvalue,
 p = (-w + sqrt(w^2 + 4 w v)) / 2, and tr P* = 3 a p (a points).  The regime is the set
 R* = {(x*(theta, s), log tr P*)}; the distance of the closed loop to it is

@@ -25,9 +25,21 @@ def recursive_feasibility_markdown(study: dict) -> str:
     s = study["summary"]
     uncertified = ", ".join(f"(b = {b:g} km, phi = {phi:g} deg)" for b, phi in s["uncertified_starts"]) or "none"
     return (
-        f"Command: `{study['command']}` ({study['grid_note']}).\n\n"
-        f"Of the {s['mesh_points']} mesh points, {s['feasible_starts']} have a feasible first horizon (status 1, "
-        f"every constraint of the independent check holding); from each, the closed loop with "
+        "The per-step certificate (drake_inspect/mpc/certificate.py, in trajectory.csv and summary.json): a step "
+        "t_{i-1} -> t_i is certified where the plan followed at t_{i-1}, shifted one step with one zero-thrust step "
+        "appended, passes the independent check at t_i (shifted_feasible), and value_decrease = J(i) - J(i-1) + "
+        "l_{i-1} <= tail_bound, with l the applied stage cost (eq. 22's k = 0 terms, beta_0' R beta_0 + S tr P) and "
+        "tail_bound = S tr Gamma_{N+1|i-1} (+ the soft bound's penalty change): the shifted plan's eq. 22 is, term "
+        "by term, J(i-1) - l_{i-1} + tail_bound where the prediction is the filter, and the controller follows "
+        "nothing dearer than a passing shifted plan. No terminal cost makes the tail <= 0 (S tr Gamma > 0 at every "
+        "stage), so the cost result is practical: the mean stage cost is bounded by the tail's mean (Average "
+        "performance below). A step fails the certificate with its shifted plan feasible where the filter's P "
+        "exceeds the prediction (hard gates against smooth ones): the theorem's assumption, not the solver, broke "
+        "there.\n\n"
+        f"Command: `{study['command']}` ({study['grid_note']}). A start is feasible where the first horizon's "
+        "plan passes the independent check (mesh.csv's plan_passes: at status 1, or at an iteration-limit stop).\n\n"
+        f"Of the {s['mesh_points']} mesh points, {s['feasible_starts']} have a feasible first horizon; from each, "
+        "the closed loop with "
         f"`mpc.terminal_set: {study['terminal_set']}` flew {study['orbits']:g} orbits. "
         f"{s['starts_certified_at_every_step']} of them ({_percent(s['starts_certified_at_every_step_share'])}) "
         f"are certified at every step; over all {s['certificate_steps']} steps with a certificate, "
@@ -47,7 +59,10 @@ def practical_stability_markdown(study: dict) -> str:
         f"Command: `{study['command']}`.\n",
         f"The optimal steady regime is the circular NMT of radius rho* = {1e3 * r['regime_radius_km']:g} m with "
         f"tr P* = {r['regime_covariance_trace_km2']:.4g} km^2 (drake_inspect/studies/practical_stability.py derives "
-        f"it); d is the distance of (x, log tr P) to it, with "
+        "it: every motion with |r| >= rho* has v >= v(rho*) at every instant, so, the Kalman map being "
+        "order-preserving, its covariance is no smaller than the one this orbit's constant v converges to, "
+        "and the orbit needs no thrust; its mean stage cost S tr P* is the least of any admissible motion); "
+        "d is the distance of (x, log tr P) to it (positions per rho*, velocities per n rho*), with "
         f"`mpc.terminal_set: {study['terminal_set']}`.\n",
         "| N | orbits | max d over the last orbit | final d | final range [m] | certified | median solve [ms] |",
         "| --- | --- | --- | --- | --- | --- | --- |",
