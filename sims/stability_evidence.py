@@ -1,6 +1,6 @@
 """docs/stability.md's evidence: recursive feasibility over the mesh, practical stability, average performance.
 
-    python sims/stability_evidence.py --study recursive|practical|average [--scenario FILE]
+    python sims/stability_evidence.py --study recursive|practical|average|render [--scenario FILE]
         [--terminal-set paper|nmt] [--orbits K] [--horizons N ...]
         [--horizon-orbits N K ...] [--b-range MIN MAX] [--b-points K] [--phi-range MIN MAX] [--phi-points K]
         [--workers W | --dask-scheduler ADDRESS] [--work-dir DIR] [--docs-dir DIR]
@@ -10,7 +10,8 @@ mesh's --closed-loop-orbits, practical_stability's practical_stability and avera
 its numbers under its key of DOCS/stability_evidence.json (with the command that made them), draws
 its figure into DOCS (stability_recursive_feasibility.png, stability_practical.png,
 stability_average.png) and renders its section of DOCS/stability.md from the JSON
-(drake_inspect.studies.stability_report).  The mesh's CSVs go into the work directory.
+(drake_inspect.studies.stability_report).  The mesh's CSVs go into the work directory.  ``--study render``
+runs nothing: it renders the three sections from the JSON as it is (after a merge of the doc's text).
 """
 
 from __future__ import annotations
@@ -37,6 +38,12 @@ from drake_inspect.viz.stability_figures import (
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "paper.yaml"
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 EVIDENCE_JSON = "stability_evidence.json"
+#: Each study's key in the JSON (drake_inspect.studies.stability_report.SECTIONS).
+STUDY_KEYS = {
+    "recursive": "recursive_feasibility",
+    "practical": "practical_stability",
+    "average": "average_performance",
+}
 #: The paper's mesh grid (Fig. 10): the study's default; a coarser one is said in the doc.
 PAPER_GRID = {"b_range": (0.05, 10.0), "b_points": 40, "phi_range": (0.0, 360.0), "phi_points": 37}
 
@@ -91,7 +98,7 @@ def run_study(args) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     parser = OneLineErrorParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--study", choices=("recursive", "practical", "average"), required=True)
+    parser.add_argument("--study", choices=("recursive", "practical", "average", "render"), required=True)
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: paper.yaml)")
     parser.add_argument("--terminal-set", choices=("paper", "nmt"), default="nmt", help="mpc.terminal_set")
     parser.add_argument(
@@ -117,12 +124,12 @@ def _run(args, argv: list[str] | None) -> int:
     args.argv = list(sys.argv[1:] if argv is None else argv)
     if args.orbits is None:
         args.orbits = 10.0 if args.study == "average" else 3.0
-    entry = run_study(args)
     path = args.docs_dir / EVIDENCE_JSON
-    evidence = json.loads(path.read_text()) if path.exists() else {}
-    key = {"recursive": "recursive_feasibility", "practical": "practical_stability", "average": "average_performance"}
-    evidence[key[args.study]] = entry
-    write_json(path, evidence)
+    if args.study != "render":
+        entry = run_study(args)
+        evidence = json.loads(path.read_text()) if path.exists() else {}
+        evidence[STUDY_KEYS[args.study]] = entry
+        write_json(path, evidence)
     doc = args.docs_dir / "stability.md"
     if doc.exists():
         update_doc(doc, json.loads(path.read_text()))
