@@ -1,4 +1,4 @@
-"""The evidence studies of docs/stability.md: the steady regime, the closed loop over the mesh, the doc's numbers."""
+"""The certificate's evidence for docs/stability.md: the steady regime, the closed loop over the mesh, the doc."""
 
 import json
 import math
