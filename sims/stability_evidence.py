@@ -3,7 +3,7 @@
     python sims/stability_evidence.py --study recursive|practical|average|render [--scenario FILE]
         [--terminal-set paper|nmt] [--orbits K] [--horizons N ...]
         [--horizon-orbits N K ...] [--b-range MIN MAX] [--b-points K] [--phi-range MIN MAX] [--phi-points K]
-        [--workers W | --dask-scheduler ADDRESS] [--work-dir DIR] [--docs-dir DIR]
+        [--workers W | --dask-scheduler ADDRESS] [--work-dir DIR] [--resume] [--docs-dir DIR]
 
 Each study runs its function of drake_inspect.studies (recursive_feasibility through the feasibility
 mesh's --closed-loop-orbits, practical_stability's practical_stability and average_performance), puts
@@ -70,6 +70,7 @@ def run_study(args) -> dict:
             workers=args.workers,
             dask_scheduler=args.dask_scheduler,
             output_dir=args.work_dir,
+            resume=args.resume,
             plots=False,
             progress=True,
             closed_loop_orbits=args.orbits,
@@ -116,6 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=None, metavar="W", help="local processes (all cores)")
     parser.add_argument("--dask-scheduler", default=None, metavar="ADDRESS")
     parser.add_argument("--work-dir", type=Path, default=Path("output/stability_evidence"), metavar="DIR")
+    parser.add_argument("--resume", action="store_true", help="keep the work directory's finished rows")
     parser.add_argument("--docs-dir", type=Path, default=DOCS, metavar="DIR")
     return run_main(parser, argv, lambda args: _run(args, argv), _interrupted)
 
