@@ -106,12 +106,12 @@ def test_the_docs_sections_are_written_from_the_json(tmp_path):
         "recursive_feasibility": "(placeholder)",
         **render_sections({"practical_stability": study}),
     }
-    assert "| 8 | 3 | 0.25 | 0.125 | 50.00 | 100.0% | 12.0 |" in text
+    assert "| 8 | 3 | 0.25 | 0.125 | 50.00 | 100.0% | 0.0% | 12.0 |" in text
 
 
 def _practical_result() -> dict:
     horizon = {"orbits": 3.0, "last_orbit_max_distance": 0.25, "final_distance": 0.125, "final_range_km": 0.05}
-    horizon |= {"certified_share": 1.0, "solve_time_median_s": 0.012}
+    horizon |= {"certified_share": 1.0, "recovery_share": 0.0, "solve_time_median_s": 0.012}
     return {"regime_radius_km": 0.05, "regime_covariance_trace_km2": 8.1e-7, "orbits": 3.0, "horizons": {"8": horizon}}
 
 

@@ -64,16 +64,21 @@ def practical_stability_markdown(study: dict) -> str:
         "and the orbit needs no thrust; its mean stage cost S tr P* is the least of any admissible motion); "
         "d is the distance of (x, log tr P) to it (positions per rho*, velocities per n rho*), with "
         f"`mpc.terminal_set: {study['terminal_set']}`.\n",
-        "| N | orbits | max d over the last orbit | final d | final range [m] | certified | median solve [ms] |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| N | orbits | max d, last orbit | final d | final range [m] | certified | recovery | median solve [ms] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for N, h in r["horizons"].items():
         lines.append(
             f"| {N} | {h['orbits']:g} | {h['last_orbit_max_distance']:.3g} | {h['final_distance']:.3g} | "
-            f"{1e3 * h['final_range_km']:.2f} | {_percent(h['certified_share'])} | "
+            f"{1e3 * h['final_range_km']:.2f} | {_percent(h['certified_share'])} | {_percent(h['recovery_share'])} | "
             f"{1e3 * h['solve_time_median_s']:.1f} |"
         )
-    lines.append("\n![practical stability](stability_practical.png)\n")
+    lines.append(
+        "\nThe last orbit's d is over the whole run where it is shorter than an orbit. A step not certified "
+        "follows a recovery step (no fallback passes): from the start at 1 km a short horizon cannot reach the "
+        "set at once, and where the first solve fails the next step's shifted plan is recovery's, which the set "
+        "does not bind.\n\n![practical stability](stability_practical.png)\n"
+    )
     return "\n".join(lines)
 
 
