@@ -98,7 +98,7 @@ def test_the_average_stage_cost_stays_under_the_certificates_bound():
 def test_the_docs_sections_are_written_from_the_json(tmp_path):
     doc = tmp_path / "stability.md"
     doc.write_text("# t\n\n## Recursive feasibility over the mesh\n\n(placeholder)\n\n## Practical stability\n\nx\n")
-    study = {"command": "c", "terminal_set": "nmt", "result": _practical_result()}
+    study = {"command": "c", "scenario": "paper.yaml", "terminal_set": "nmt", "result": _practical_result()}
     update_doc(doc, {"practical_stability": study})
     text = doc.read_text()
     assert "(placeholder)" in text and "\nx\n" not in text

@@ -38,7 +38,8 @@ def recursive_feasibility_markdown(study: dict) -> str:
         "there.\n\n"
         f"Command: `{study['command']}` ({study['grid_note']}). A start is feasible where the first horizon's "
         "plan passes the independent check (mesh.csv's plan_passes: at status 1, or at an iteration-limit stop).\n\n"
-        f"Of the {s['mesh_points']} mesh points, {s['feasible_starts']} have a feasible first horizon; from each, "
+        f"Of the {s['mesh_points']} mesh points ({study['scenario']}), {s['feasible_starts']} have a feasible first "
+        "horizon; from each, "
         "the closed loop with "
         f"`mpc.terminal_set: {study['terminal_set']}` flew {study['orbits']:g} orbits. "
         f"{s['starts_certified_at_every_step']} of them ({_percent(s['starts_certified_at_every_step_share'])}) "
@@ -47,7 +48,8 @@ def recursive_feasibility_markdown(study: dict) -> str:
         f"{_percent(s['shifted_feasible_step_share'])}; status 1 at {_percent(s['converged_step_share'])} of the "
         f"solves. The largest value_decrease - tail_bound is {s['max_value_excess']:.3g}; the closest approach "
         f"{1e3 * s['min_distance_samples_km']:.3f} m at the samples and {1e3 * s['min_distance_continuous_km']:.3f} m "
-        f"between them (r_min {1e3 * s['min_distance_km']:g} m); the largest recovery share "
+        f"between them (r_min {1e3 * s['min_distance_km']:g} m; between the samples keep-out is a constraint only "
+        "with mpc.keep_out_between_samples > 0, which paper.yaml leaves at 0); the largest recovery share "
         f"{_percent(s['max_recovery_share'])}. Starts not certified at every step: {uncertified}.\n\n"
         "![recursive feasibility](stability_recursive_feasibility.png)\n"
     )
@@ -63,7 +65,7 @@ def practical_stability_markdown(study: dict) -> str:
         "order-preserving, its covariance is no smaller than the one this orbit's constant v converges to, "
         "and the orbit needs no thrust; its mean stage cost S tr P* is the least of any admissible motion); "
         "d is the distance of (x, log tr P) to it (positions per rho*, velocities per n rho*), with "
-        f"`mpc.terminal_set: {study['terminal_set']}`.\n",
+        f"`mpc.terminal_set: {study['terminal_set']}` on {study['scenario']}.\n",
         "| N | orbits | max d, last orbit | final d | final range [m] | certified | recovery | median solve [ms] |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
@@ -86,7 +88,7 @@ def average_performance_markdown(study: dict) -> str:
     r = study["result"]
     return (
         f"Command: `{study['command']}` ({r['orbits']:g} orbits, {r['steps']} steps, "
-        f"`mpc.terminal_set: {study['terminal_set']}`).\n\n"
+        f"`mpc.terminal_set: {study['terminal_set']}` on {study['scenario']}).\n\n"
         "| mean stage cost | value |\n| --- | --- |\n"
         f"| closed loop, every step | {r['mean_stage_cost']:.6g} |\n"
         f"| closed loop, after the first orbit | {r['mean_stage_cost_after_first_orbit']:.6g} |\n"

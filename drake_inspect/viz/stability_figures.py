@@ -24,7 +24,8 @@ def recursive_feasibility_figure(mesh_rows: list[MeshRow], closed_rows: list[Clo
         fig.colorbar(dots, ax=ax, label="steps certified [%]")
     ax.set(xlabel="NMC semi-minor axis b [km]", ylabel="in-plane phase $\\phi$ [deg]")
     ax.set_title("closed loop from every feasible start: certified steps", fontsize=10)
-    ax.legend(loc="upper right", fontsize=8)
+    # Below the axes: inside, it would hide a mesh point.
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), fontsize=8)
     save(fig, path)
     return path
 
