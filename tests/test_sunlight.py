@@ -73,13 +73,14 @@ def test_orbital_sun_follows_the_ephemeris():
 
 
 def test_scenario_model_spans_the_run_and_the_horizon():
-    # The prediction asks up to (M + N) dt (a solve at t_f = M dt too): the ephemeris reaches it and refuses
-    # beyond.  Three steps of dt exactly: the run solves at t_f = 180 s as well (sims' --duration 180).
+    # The prediction asks up to (M + N) dt (a solve at t_f = M dt too) and the certificate one coast step
+    # further: the ephemeris reaches (M + N + 1) dt and refuses beyond.  Three steps of dt exactly: the run
+    # solves at t_f = 180 s as well (sims' --duration 180).
     scenario = Scenario(plant=PlantParams(model="two_body"))
     scenario = scenario.with_overrides(duration_s=3 * scenario.time_step_s)
     dut = MeasurementModel.from_scenario(scenario)
-    reach = (scenario.num_steps + scenario.mpc.horizon_steps) * scenario.time_step_s
-    assert reach == 660.0
+    reach = (scenario.num_steps + scenario.mpc.horizon_steps + 1) * scenario.time_step_s
+    assert reach == 720.0
     assert dut.sunlight.orbit.duration_s == reach
     dut.sun_direction(reach)
     with pytest.raises(ValueError, match="time_s must be in"):

@@ -78,14 +78,14 @@ class MeasurementModel:
         """The model of a :class:`~drake_inspect.scenario.Scenario` (sensor, target, orbit).
 
         Under an orbital truth the target's ephemeris spans what the run asks of it: t_f, and the MPC's
-        horizon from its last solve, (M + N) dt (the controller also solves at t_f = M dt when t_f is a
-        multiple of dt).
+        horizon from its last solve plus the certificate's coast step (mpc.certificate), (M + N + 1) dt
+        (the controller also solves at t_f = M dt when t_f is a multiple of dt).
         """
         scenario.sensor.validate("sensor")
         target = Target(scenario.sensor.cube_side_length_km, scenario.target)
         orbit = scenario.plant
         if orbit.orbital:
-            reach = (scenario.num_steps + scenario.mpc.horizon_steps) * scenario.time_step_s
+            reach = (scenario.num_steps + scenario.mpc.horizon_steps + 1) * scenario.time_step_s
             orbit = TargetEphemeris(scenario.plant, max(scenario.duration_s, reach))
         return cls(scenario.sensor, target, orbit)
 
