@@ -38,6 +38,8 @@ def test_a_result_holds_what_its_run_did(short_result):
     # Every corner is measured from t_1 on: the last first sight is t_1.
     assert dut.points_never_seen == [] and dut.last_first_sight_s == 60.0
     np.testing.assert_allclose(dut.delta_v_per_orbit_m_s, dut.delta_v_m_s / dut.orbits, rtol=0)
+    # The certificate's share over the steps t_1.. (t_0 has none), as summary.json gives it.
+    assert dut.certified_share == summary["certified_share"] == np.mean(run.certified[1:])
 
 
 def test_tables_render_from_the_data_and_round_trip_through_the_file(short_result, tmp_path):

@@ -59,7 +59,7 @@ class ScenarioResult:
     min_distance_continuous_m: float
     delta_v_m_s: float  # of |F|_2, the command
     exit_code: int  # of sims/inspection_diagram.py: 0, 3 unsafe, 5 inspection missed
-    certified_share: float | None = None  # steps whose shifted previous plan passed the check (terminal_set: nmt)
+    certified_share: float | None = None  # of the steps t_1.., those certified (mpc.certificate); None in a one-step run
 
     @property
     def delta_v_per_orbit_m_s(self) -> float:
@@ -72,7 +72,6 @@ def result_of(run: ClosedLoopRun, name: str, scenario_text: str, exit_code: int)
     seen = run.visible.max(axis=0) > 0
     first = [float(run.times_s[np.flatnonzero(run.visible[:, j] > 0)[0]]) for j in np.flatnonzero(seen)]
     times_ms = 1e3 * np.asarray(run.solve_time_s)
-    certified = getattr(run, "certified_share", None)
     return ScenarioResult(
         name=name,
         scenario_sha256=hashlib.sha256(scenario_text.encode()).hexdigest(),
@@ -93,7 +92,7 @@ def result_of(run: ClosedLoopRun, name: str, scenario_text: str, exit_code: int)
         min_distance_continuous_m=1e3 * float(summary["min_distance_continuous_km"]),
         delta_v_m_s=float(summary["total_delta_v_m_s"]),
         exit_code=int(exit_code),
-        certified_share=None if certified is None else float(certified() if callable(certified) else certified),
+        certified_share=run.certificate_shares()["certified_share"],
     )
 
 
