@@ -59,7 +59,7 @@ class ScenarioResult:
     min_distance_continuous_m: float
     delta_v_m_s: float  # of |F|_2, the command
     exit_code: int  # of sims/inspection_diagram.py: 0, 3 unsafe, 5 inspection missed
-    certified_share: float | None = None  # of the steps t_1.., those certified (mpc.certificate); None in a one-step run
+    certified_share: float | None = None  # of the steps t_1.., those certified (mpc.certificate); None: one step
 
     @property
     def delta_v_per_orbit_m_s(self) -> float:
