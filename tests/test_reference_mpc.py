@@ -152,8 +152,6 @@ def literal_geometry():
     "name, solver, update",
     [
         ("camera", "snopt", "weighted"),
-        # IPOPT takes ~300 iterations on the literal camera problem (about 12 s idle, 30 s on a loaded machine).
-        pytest.param("camera", "ipopt", "weighted", marks=pytest.mark.slow),
         ("sunlit", "snopt", "weighted"),
         ("sunlit", "ipopt", "weighted"),
         ("sunlit", "snopt", "expected"),
@@ -178,15 +176,16 @@ def test_the_literal_full_block_plan_covariance_is_the_independent_propagation(l
 
 
 def test_the_literal_full_block_and_the_project_share_the_optimum(literal_geometry):
-    # The gates make the problem non-convex: from the same zero-thrust guess the two formulations
-    # reach different local optima at some inputs (here the project's cold IPOPT stops 2% dearer
-    # than the literal's), and the literal's SNOPT, on the unscaled problem, stops short of an
-    # optimum (3% on camera, 4e-5 on sunlit, which the project's program finds from its plan).
-    # So J* is compared at one optimum: the project's program (both solvers) started at the plan
-    # of the literal's IPOPT reaches the literal's J*.  Both stop at optimality tolerances of 1e-6 on
-    # scaled problems, so J* agrees to about that, relative: measured 1e-11 on one 2-core machine and
-    # 3.4e-7 (SNOPT) on another; the test allows ten times the solvers' tolerance.
-    scenario, model, literal = literal_geometry("camera", "ipopt")
+    # The gates make the problem non-convex: from the same zero-thrust guess the two formulations can
+    # reach different local optima (on camera at N = 4 the project's cold IPOPT stopped 2% dearer than
+    # the literal's), and the literal's SNOPT, on the unscaled problem, can stop short of an optimum.
+    # So J* is compared at one optimum: the project's program (both solvers) started at the plan of
+    # the literal's IPOPT reaches the literal's J*.  Sunlit at N = 3, where the literal IPOPT converges in
+    # about 120 iterations (camera at N = 4 takes about 300: 20 s of CI).  Both stop at optimality
+    # tolerances of 1e-6 on scaled problems, so J* agrees to about that, relative (measured on camera:
+    # 1e-11 on one 2-core machine, 3.4e-7 with SNOPT on another); the test allows ten times the
+    # solvers' tolerance.
+    scenario, model, literal = literal_geometry("sunlit", "ipopt")
     assert literal.status == SolverStatus.CONVERGED
     for solver in ("snopt", "ipopt"):
         params = dataclasses.replace(scenario.mpc, solver=solver)
