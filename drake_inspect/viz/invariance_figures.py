@@ -18,7 +18,8 @@ def write_invariance_figure(result: InvarianceResult, path: str | Path) -> Path:
     low = 0.5 * result.inner_km
     high = 2.0 * result.outer_km
     ax.axvspan(low, result.inner_km, color="tab:red", alpha=0.15, label="inside r_min + delta_r (forbidden)")
-    ax.axhspan(result.outer_km, high, color="tab:orange", alpha=0.15, label="beyond r_max (forbidden)")
+    outer = "beyond the outer radius, min(r_max, the covariance reach) (forbidden)"
+    ax.axhspan(result.outer_km, high, color="tab:orange", alpha=0.15, label=outer)
     ax.scatter(result.min_distance_km, result.max_distance_km, s=6, color="tab:blue", label="sampled states")
     ax.set(
         xlim=(low, high),
