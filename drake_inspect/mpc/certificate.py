@@ -35,7 +35,7 @@ import dataclasses
 import numpy as np
 
 from drake_inspect.mpc.check import CHECK_TOLERANCES, ConstraintCheck
-from drake_inspect.mpc.params import N2_PER_KN2, MpcParams, terminal_slack
+from drake_inspect.mpc.params import MpcParams, control_cost, terminal_penalty
 from drake_inspect.mpc.solution import MpcPlan
 
 
@@ -74,17 +74,7 @@ UNDEFINED = Certificate(np.nan, np.nan, np.nan, np.nan)
 
 def stage_cost(params: MpcParams, thrust_N: np.ndarray, covariance_trace_km2: float) -> float:
     """beta' R beta + S tr Gamma (eq. 22's stage k, R = r I in N^-2 via the kN^-2 weight, S per km^2)."""
-    thrust = np.asarray(thrust_N, dtype=float)
-    control = params.control_weight_per_kN2 * N2_PER_KN2 * float(thrust @ thrust)
-    return control + params.covariance_weight_per_km2 * float(covariance_trace_km2)
-
-
-def terminal_penalty(params: MpcParams, terminal_trace_km2: float) -> float:
-    """pen(tr Gamma_N): S Gamma_f rho_s sigma of the soft terminal bound, zero for the hard bound."""
-    if not params.soft_terminal:
-        return 0.0
-    scale = params.covariance_weight_per_km2 * params.terminal_covariance_trace_km2 * params.terminal_slack_weight
-    return scale * terminal_slack(terminal_trace_km2, params)
+    return control_cost(thrust_N, params) + params.covariance_weight_per_km2 * float(covariance_trace_km2)
 
 
 def coast_appended(plan: MpcPlan, state_matrix: np.ndarray) -> MpcPlan:
@@ -105,7 +95,7 @@ def step_terms(
     p = check.params
     traces = check.covariance_trace(covariance_blocks, coast_appended(plan, state_matrix))
     tail = p.covariance_weight_per_km2 * float(traces[-1])
-    tail += terminal_penalty(p, traces[-1]) - terminal_penalty(p, traces[-2])
+    tail += terminal_penalty(traces[-1], p) - terminal_penalty(traces[-2], p)
     return StepTerms(float(value), stage_cost(p, plan.thrust_N[0], traces[0]), tail)
 
 

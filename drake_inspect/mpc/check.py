@@ -8,7 +8,7 @@ report feasibility the same way.  Its covariance is the reference propagation
 import numpy as np
 
 from drake_inspect.mpc.keep_out import SafetyRows
-from drake_inspect.mpc.params import N2_PER_KN2, VELOCITY_UNIT_KM_S, MpcParams, terminal_slack
+from drake_inspect.mpc.params import VELOCITY_UNIT_KM_S, MpcParams, control_cost, terminal_penalty
 from drake_inspect.mpc.reference import reference_traces
 from drake_inspect.mpc.solution import MpcPlan, SolverStatus
 from drake_inspect.mpc.terminal_set import NaturalMotionTerminalSet
@@ -220,12 +220,9 @@ class ConstraintCheck:
         """(:meth:`cost`, :meth:`covariance_trace`) from one Kalman propagation along ``plan``."""
         p = self.params
         trace = self.covariance_trace(covariance_blocks, plan)
-        thrust_cost = p.control_weight_per_kN2 * N2_PER_KN2 * float(np.sum(plan.thrust_N**2))
-        cost = thrust_cost + p.covariance_weight_per_km2 * float(trace.sum())
-        if p.soft_terminal:
-            # S Gamma_f rho_s sigma, sigma = the slack the plan needs: the soft program's J.
-            slack = terminal_slack(trace[-1], p)
-            cost += p.covariance_weight_per_km2 * p.terminal_covariance_trace_km2 * p.terminal_slack_weight * slack
+        cost = control_cost(plan.thrust_N, p) + p.covariance_weight_per_km2 * float(trace.sum())
+        # The soft program's J: S Gamma_f rho_s sigma with sigma the slack the plan needs (0 for the hard bound).
+        cost += terminal_penalty(trace[-1], p)
         return cost, trace
 
     def covariance_trace(self, covariance_blocks: np.ndarray, plan: MpcPlan) -> np.ndarray:

@@ -6,6 +6,8 @@ Four dataclasses, one concern each; :class:`MpcParams`, the scenario's ``mpc`` s
 
 import dataclasses
 
+import numpy as np
+
 from drake_inspect.estimation.kalman import SMOOTH_UPDATES
 from drake_inspect.mpc.solvers import SOLVERS
 from drake_inspect.sensing.gates import SMOOTHING_SIDES, Smoothing
@@ -206,3 +208,16 @@ def cost_scale(params: ProblemParams) -> float:
 def terminal_slack(terminal_trace_km2: float, params: ProblemParams) -> float:
     """sigma >= 0 of the soft terminal bound: max(0, tr(Gamma_N) / Gamma_f - 1)."""
     return max(0.0, float(terminal_trace_km2) / params.terminal_covariance_trace_km2 - 1.0)
+
+
+def terminal_penalty(terminal_trace_km2: float, params: ProblemParams) -> float:
+    """S Gamma_f rho_s sigma of the soft terminal bound in J (eq. 22's units); zero for the hard bound."""
+    if not params.soft_terminal:
+        return 0.0
+    scale = params.covariance_weight_per_km2 * params.terminal_covariance_trace_km2 * params.terminal_slack_weight
+    return scale * terminal_slack(terminal_trace_km2, params)
+
+
+def control_cost(thrust_N, params: ProblemParams) -> float:
+    """sum_k beta_k' R beta_k over the thrusts given (N), R = r I_3 with r per kN^2 (eq. 22's control term)."""
+    return params.control_weight_per_kN2 * N2_PER_KN2 * float(np.sum(np.square(thrust_N)))
