@@ -7,9 +7,8 @@ import numpy as np
 import reachable_covariance
 import stability
 
-from drake_inspect.dynamics.hcw import HcwPlantParams
+from drake_inspect.dynamics.hcw import HcwPlantParams, natural_motion_state
 from drake_inspect.mpc.terminal_covariance import isotropic_reach_km, isotropic_steady_trace, steady_coast_traces
-from drake_inspect.mpc.terminal_set import natural_motion_state
 from drake_inspect.scenario import load_scenario
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.studies.invariance import coast_extremes, invariance_study

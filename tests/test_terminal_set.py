@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drake_inspect.dynamics.hcw import HcwPlantParams, clohessy_wiltshire_stm
+from drake_inspect.dynamics.hcw import HcwPlantParams, clohessy_wiltshire_stm, natural_motion_state
 from drake_inspect.mpc.check import CHECK_TOLERANCES
 from drake_inspect.mpc.params import VELOCITY_UNIT_KM_S, MpcParams
 from drake_inspect.mpc.program import InspectionMpcProgram
-from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING, NaturalMotionTerminalSet, natural_motion_state
+from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING, NaturalMotionTerminalSet
 from drake_inspect.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "sims" / "scenarios"

@@ -102,3 +102,22 @@ def natural_motion_circumnavigation(
     b, phi, n = semi_minor_axis_km, phase_rad, mean_motion_rad_s
     s, c = math.sin(phi), math.cos(phi)
     return np.array([b * s, 2 * b * c, 0.2 * b * s, b * n * c, -2 * b * n * s, 0.2 * b * n * c])
+
+
+def natural_motion_state(
+    radial_amplitude_km: float,
+    cross_track_amplitude_km: float,
+    cross_track_phase_rad: float,
+    along_track_centre_km: float,
+    phase_rad: float,
+    mean_motion_rad_s: float,
+) -> np.ndarray:
+    """A drift-free HCW state (km, km/s): x = A sin(theta), y = y_c + 2 A cos(theta), z = B sin(theta + psi).
+
+    ``radial_amplitude_km`` A, ``cross_track_amplitude_km`` B, ``cross_track_phase_rad`` psi,
+    ``along_track_centre_km`` y_c, ``phase_rad`` theta = n t: every closed natural motion trajectory.
+    """
+    A, B, psi, n = radial_amplitude_km, cross_track_amplitude_km, cross_track_phase_rad, mean_motion_rad_s
+    s, c = math.sin(phase_rad), math.cos(phase_rad)
+    sz, cz = math.sin(phase_rad + psi), math.cos(phase_rad + psi)
+    return np.array([A * s, along_track_centre_km + 2 * A * c, B * sz, n * A * c, -2 * n * A * s, n * B * cz])

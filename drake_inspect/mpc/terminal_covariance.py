@@ -31,10 +31,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from drake_inspect.dynamics.hcw import HcwPlantParams
+from drake_inspect.dynamics.hcw import HcwPlantParams, natural_motion_state
 from drake_inspect.dynamics.zoh import sub_step_position_maps
 from drake_inspect.mpc.reference import propagate_blocks
-from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING, natural_motion_state
+from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING
 from drake_inspect.sensing.model import MeasurementModel
 
 #: Orbits of the coast the Kalman map is iterated for (the regime settles within two or three).
@@ -103,7 +103,7 @@ def centred_orbit(
     """The centred drift-free state whose closest approach is ``inner_km`` (1 + SHELL_SMOOTHING / 4).
 
     ``shape`` B / A (cross-track over radial amplitude; sqrt(3) with ``tilt_rad`` 0 is the circle of
-    radius 2 A), ``tilt_rad`` psi, ``phase_rad`` theta: :func:`~drake_inspect.mpc.terminal_set.natural_motion_state`
+    radius 2 A), ``tilt_rad`` psi, ``phase_rad`` theta: :func:`~drake_inspect.dynamics.hcw.natural_motion_state`
     with y_c = 0, scaled so that lambda_min of its Gram matrix is the inner bound, inside the set's rows.
     """
     unit = natural_motion_state(1.0, shape, tilt_rad, 0.0, phase_rad, mean_motion_rad_s)

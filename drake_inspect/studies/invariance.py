@@ -16,10 +16,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from drake_inspect.dynamics.hcw import discretize_hcw
+from drake_inspect.dynamics.hcw import discretize_hcw, natural_motion_state
 from drake_inspect.dynamics.zoh import dense_trajectory
 from drake_inspect.mpc.terminal_covariance import covariance_reach_km
-from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING, NaturalMotionTerminalSet, natural_motion_state
+from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING, NaturalMotionTerminalSet
 from drake_inspect.sensing.model import MeasurementModel
 
 #: A dense position counts as outside the shell past this, km: 1 mm, far above the rounding of ten
