@@ -37,9 +37,10 @@ import math
 
 import numpy as np
 
-from drake_inspect.dynamics.hcw import discretize_hcw
+from drake_inspect.dynamics.zoh import sub_step_position_maps
 from drake_inspect.mpc.certificate import stage_cost
 from drake_inspect.mpc.reference import reference_traces
+from drake_inspect.mpc.terminal_covariance import isotropic_steady_trace
 from drake_inspect.scenario import Scenario
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.sim.closed_loop import ClosedLoopRun, run_closed_loop
@@ -91,10 +92,7 @@ def steady_regime(scenario: Scenario, radius_km: float) -> SteadyRegime:
             "steady_regime: the closed form needs the isotropic noise model with every point measured "
             f"(sensor.noise_model {scenario.sensor.noise_model!r} with its gates is not)"
         )
-    w = scenario.estimator.process_noise_km2
-    v = float(model.isotropic_variance(np.array([radius_km, 0.0, 0.0])))
-    p = (-w + math.sqrt(w * w + 4 * w * v)) / 2
-    trace = 3 * model.num_points * p
+    trace = isotropic_steady_trace(model, scenario.estimator.process_noise_km2, radius_km)
     S = scenario.mpc.covariance_weight_per_km2
     return SteadyRegime(float(radius_km), scenario.plant.mean_motion_rad_s, trace, S * trace)
 
@@ -120,18 +118,14 @@ def terminal_orbit_average(run: ClosedLoopRun) -> float:
     scenario = run.scenario
     dt = scenario.time_step_s
     steps = round(scenario.plant.orbital_period_s / dt)
-    A, _ = discretize_hcw(scenario.plant, dt)
-    state = run.planned_states[-1, -1]
-    positions = []
-    for _ in range(TERMINAL_ORBIT_PERIODS * steps):
-        state = A @ state
-        positions.append(state[:3])
+    coast = sub_step_position_maps(scenario.plant, dt, TERMINAL_ORBIT_PERIODS * steps)[:, :, :6]
+    positions = coast @ run.planned_states[-1, -1]
     model = MeasurementModel.from_scenario(scenario)
     N = scenario.mpc.horizon_steps
     start = run.times_s[-1] + N * dt
     blocks = run.covariance_km2[-1].reshape(-1, 3, 3)
     w = scenario.estimator.process_noise_km2
-    traces = reference_traces(model, blocks, np.array(positions), start, dt, w, scenario.mpc)
+    traces = reference_traces(model, blocks, positions, start, dt, w, scenario.mpc)
     return scenario.mpc.covariance_weight_per_km2 * float(traces[-steps:].mean())
 
 
