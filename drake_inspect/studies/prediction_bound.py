@@ -14,6 +14,7 @@ runs.
 
 import numpy as np
 
+from drake_inspect.estimation.kalman import predict
 from drake_inspect.mpc.horizon import HorizonCovariance
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.sim.closed_loop import ClosedLoopRun
@@ -44,7 +45,7 @@ class PredictionBound:
         horizon = HorizonCovariance(model, w, 1, scenario.time_step_s, p.smoothing, p.visibility_update)
         steps = len(run.times_s)
         blocks = run.covariance_km2.reshape(steps, -1, 3, 3)
-        rotation = model.target.step_rotation(scenario.time_step_s) if model.target.tumbling else np.eye(3)
+        rotation = model.target.step_rotation(scenario.time_step_s) if model.target.tumbling else None
         self.min_eigenvalue = np.empty((steps - 1, model.num_points))
         self.tolerance = np.empty_like(self.min_eigenvalue)
         self.plan_gap_km = np.abs(run.planned_states[:-1, 1, :3] - run.states[1:, :3]).max(axis=1)
@@ -53,7 +54,7 @@ class PredictionBound:
             # At x(t_{i+1}) itself, where the sensor measured: the plan's alpha_1 differs from it by plan_gap_km.
             predicted = horizon.evaluate(run.states[i + 1, :3]).blocks[1]
             self.min_eigenvalue[i] = np.linalg.eigvalsh(predicted - blocks[i + 1])[:, 0]
-            prior = rotation @ blocks[i] @ rotation.T + w * np.eye(3)
+            prior = predict(blocks[i], w, rotation)
             self.tolerance[i] = ROUNDING_ULPS * np.finfo(float).eps * np.linalg.eigvalsh(prior)[:, -1]
 
     @property
