@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 
 from drake_inspect.cli.runner import OneLineErrorParser, run_main
+from drake_inspect.files import write_json
 from drake_inspect.scenario import load_scenario
 from drake_inspect.studies.invariance import InvarianceResult, invariance_study
 from drake_inspect.validation import require_positive, require_positive_int
@@ -43,7 +44,7 @@ def simulate(
     if output_dir is not None:
         output_dir = Path(output_dir)
         output_dir.mkdir(parents=True, exist_ok=True)
-        (output_dir / JSON_NAME).write_text(json.dumps(summary, indent=2) + "\n")
+        write_json(output_dir / JSON_NAME, summary)
         if plots:
             from drake_inspect.viz.invariance_figures import write_invariance_figure
 
@@ -129,7 +130,7 @@ def _run(args) -> int:
     if args.compare:
         scenarios = compare_runs([(name, Path(run), Path(base)) for name, run, base in args.compare])
         args.output_dir.mkdir(parents=True, exist_ok=True)
-        (args.output_dir / SCENARIOS_JSON).write_text(json.dumps(scenarios, indent=2) + "\n")
+        write_json(args.output_dir / SCENARIOS_JSON, scenarios)
         print(scenario_table(scenarios))
         return 0
     _, summary = simulate(
