@@ -11,7 +11,8 @@ from drake_inspect.estimation.kalman import joseph_update, predict
 from drake_inspect.mpc.program import InspectionMpcProgram
 from drake_inspect.scenario import load_scenario
 from drake_inspect.sensing.model import MeasurementModel
-from drake_inspect.studies.coverage import CASES, case_scenario, phantom_information, read_row, run_inputs
+from drake_inspect.sim.outputs import read_states_and_covariances
+from drake_inspect.studies.coverage import CASES, case_scenario, phantom_information, read_row
 from drake_inspect.studies.coverage_report import coverage_markdown, write_study
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -167,10 +168,10 @@ def test_a_row_is_read_from_the_runs_files(tmp_path):
     np.testing.assert_allclose(dut.solve_time_total_s, run.solve_time_s.sum())
     assert dut.max_final_point_trace_km2 == summary["max_final_point_trace_km2"]
     # The probe's inputs are the run's own state and covariance at the step (the CSV holds every digit).
-    time_s, state, blocks = run_inputs(tmp_path, 1, 8)
-    assert time_s == run.times_s[1]
-    np.testing.assert_array_equal(state, run.states[1])
-    np.testing.assert_array_equal(blocks, run.covariance_km2[1].reshape(8, 3, 3))
+    times, states, blocks = read_states_and_covariances(tmp_path)
+    np.testing.assert_array_equal(times, run.times_s)
+    np.testing.assert_array_equal(states, run.states)
+    np.testing.assert_array_equal(blocks, run.covariance_km2.reshape(len(run.times_s), 8, 3, 3))
     elevations = np.degrees(np.arcsin(run.states[:, 2] / np.linalg.norm(run.states[:, :3], axis=1)))
     np.testing.assert_allclose([dut.min_elevation_deg, dut.max_elevation_deg], [elevations.min(), elevations.max()])
 

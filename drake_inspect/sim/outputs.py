@@ -6,6 +6,8 @@ import csv
 import math
 from pathlib import Path
 
+import numpy as np
+
 from drake_inspect.files import write_json
 from drake_inspect.sim.closed_loop import ClosedLoopRun
 
@@ -95,6 +97,26 @@ def write_points_csv(run: ClosedLoopRun, path: Path) -> None:
                     + [repr(float(blocks[i, j][entry])) for entry in _UPPER_TRIANGLE]
                     + [repr(float(v)) for v in errors[i, j]]
                 )
+
+
+def read_states_and_covariances(output_dir: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t_i (M,) s, x(t_i) (M, 6) km and km/s, P(t_i) (M, a, 3, 3) km^2) read back from a run's trajectory.csv
+    and points.csv, each file once: what the controller used at every step (the CSVs hold every digit)."""
+    output_dir = Path(output_dir)
+    with open(output_dir / "trajectory.csv", newline="") as stream:
+        rows = list(csv.DictReader(stream))
+    times = np.array([float(row["t_s"]) for row in rows])
+    states = np.array([[float(row[name]) for name in TRAJECTORY_COLUMNS[1:7]] for row in rows])
+    with open(output_dir / "points.csv", newline="") as stream:
+        points = list(csv.DictReader(stream))
+    num_points = len(points) // len(rows)
+    blocks = np.zeros((len(rows), num_points, 3, 3))
+    upper = POINTS_COLUMNS[3:9]
+    for index, point in enumerate(points):
+        block = blocks[index // num_points, int(point["point"])]
+        for (row, column), name in zip(_UPPER_TRIANGLE, upper):
+            block[row, column] = block[column, row] = float(point[name])
+    return times, states, blocks
 
 
 def write_inertial_csv(run: ClosedLoopRun, path: Path) -> None:

@@ -27,7 +27,7 @@ from drake_inspect.estimation.kalman import predict, smooth_update_gain
 from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.sim.closed_loop import run_closed_loop
-from drake_inspect.sim.outputs import write_run
+from drake_inspect.sim.outputs import read_states_and_covariances, write_run
 
 #: Issue 17's targets: every point seen within this many orbits ...
 SEEN_WITHIN_ORBITS = 2.0
@@ -213,25 +213,6 @@ PROBE_STEPS = (30, 60, 90, 120, 150, 180)
 UNSEEN_TRACE_KM2 = 1e-3
 
 
-def run_inputs(directory: str | Path, step: int, num_points: int) -> tuple[float, np.ndarray, np.ndarray]:
-    """(t_i s, x(t_i) (6,) km and km/s, P(t_i) (a, 3, 3) km^2) of step i from a run's trajectory.csv and points.csv."""
-    directory = Path(directory)
-    with open(directory / "trajectory.csv", newline="") as stream:
-        row = list(csv.DictReader(stream))[step]
-    state = np.array(
-        [float(row[f"{kind}_{axis}_{unit}"]) for kind, unit in (("r", "km"), ("v", "km_s")) for axis in "xyz"]
-    )
-    blocks = np.zeros((num_points, 3, 3))
-    with open(directory / "points.csv", newline="") as stream:
-        for point in list(csv.DictReader(stream))[step * num_points : (step + 1) * num_points]:
-            block = np.zeros((3, 3))
-            block[np.triu_indices(3)] = [
-                float(point[f"p_{entry}_km2"]) for entry in ("xx", "xy", "xz", "yy", "yz", "zz")
-            ]
-            blocks[int(point["point"])] = block + np.triu(block, 1).T
-    return float(row["t_s"]), state, blocks
-
-
 def plan_probe(scenario: Scenario, directory: str | Path, steps=PROBE_STEPS) -> list[dict]:
     """The plans of a run made again from its files: what they predict for the unseen points, and when they
     bring one into sight.
@@ -252,9 +233,10 @@ def plan_probe(scenario: Scenario, directory: str | Path, steps=PROBE_STEPS) -> 
     horizon = program.prediction.horizon
     seeking = dataclasses.replace(program.params, seek_hidden_points=True)
     seek = PlanGuesses(program.dynamics_matrices, program.model, seeking, scenario.time_step_s, horizon).seek
+    times, states, covariances = read_states_and_covariances(directory)
     probes = []
     for step in steps:
-        time_s, state, blocks = run_inputs(directory, step, program.model.num_points)
+        time_s, state, blocks = float(times[step]), states[step], covariances[step]
         plan = program.solve(state, blocks, None, time_s).plan
         unseen = np.flatnonzero(np.trace(blocks, axis1=1, axis2=2) > UNSEEN_TRACE_KM2)
         horizon.set_start(time_s, blocks)
@@ -291,17 +273,19 @@ def paired_solve_times(scenarios_dir: str | Path, output_dir: str | Path, sample
     """
     from drake_inspect.mpc.program import InspectionMpcProgram  # the solver stack only where timing runs
 
-    programs, steps = {}, {}
+    programs, steps, inputs = {}, {}, {}
     for case in CASES:
         programs[case.name] = InspectionMpcProgram.from_scenario(case_scenario(case, scenarios_dir))
-        count = read_row(case, Path(output_dir) / case.name).steps
+        inputs[case.name] = read_states_and_covariances(Path(output_dir) / case.name)
+        count = len(inputs[case.name][0])
         steps[case.name] = [int(round(i)) for i in np.linspace(1, count - 1, samples)]
     times = {name: [] for name in programs}
     iterations = {name: [] for name in programs}
     for sample in range(samples):
         for name, program in programs.items():
             step = steps[name][sample]
-            time_s, state, blocks = run_inputs(Path(output_dir) / name, step, program.model.num_points)
+            times, states, covariances = inputs[name]
+            time_s, state, blocks = float(times[step]), states[step], covariances[step]
             solution = program.solve(state, blocks, None, time_s)
             times[name].append(solution.solve_time_s)
             iterations[name].append(solution.iterations)
