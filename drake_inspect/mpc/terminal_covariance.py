@@ -35,6 +35,7 @@ from drake_inspect.dynamics.hcw import HcwPlantParams, natural_motion_state
 from drake_inspect.dynamics.zoh import sub_step_position_maps
 from drake_inspect.mpc.reference import propagate_blocks
 from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING
+from drake_inspect.sensing.gates import Smoothing
 from drake_inspect.sensing.model import MeasurementModel
 
 #: Orbits of the coast the Kalman map is iterated for (the regime settles within two or three).
@@ -64,7 +65,7 @@ def steady_coast_traces(
     start_time_s: float,
     time_step_s: float,
     process_noise_km2: float,
-    smoothing: float,
+    smoothing: Smoothing | float,
     update: str = "weighted",
     orbits: int = STEADY_ORBITS,
     tolerance: float = SETTLED_TOLERANCE,
@@ -77,7 +78,7 @@ def steady_coast_traces(
     (below: they rise to it).  The Kalman map is order-preserving, so the regime lies between the two;
     ``settled`` where they agree to ``tolerance`` (relative).  A point the coast never sees keeps rising
     from below by about 3 w per step and never settles.  Positions by the ZOH propagator, the update as
-    the program predicts (``smoothing`` delta, ``update``).
+    the program predicts (``smoothing``: delta and the side, or a bare delta, centred; ``update``).
     """
     steps = int(math.ceil(orbits * plant.orbital_period_s / time_step_s))
     per_orbit = int(math.ceil(plant.orbital_period_s / time_step_s))
@@ -156,7 +157,7 @@ def reachable_terminal_trace(
             start_time_s,
             scenario.time_step_s,
             scenario.estimator.process_noise_km2,
-            mpc.visibility_smoothing,
+            mpc.smoothing,
             mpc.visibility_update,
             orbits,
         )
