@@ -6,13 +6,13 @@ Every results table in README.md and docs/*.md sits between ``<!-- results:scena
 ``<!-- /results:scenarios -->`` markers.  With --run, the named scenarios (all the tables name, if none
 is given) are run from sims/scenarios/NAME.yaml, one after another, and their results replace theirs in
 the results file (docs/results/scenarios.json); then every table is rendered from that file.  --check
-renders nothing: it exits 1 if a table differs from its rendering, or a scenario file from the one run.
+renders nothing: it exits 1 if a table differs from its rendering, or a scenario file from the one run
+(its fields, by scenario_digest: a comment edited keeps the results).
 Exit codes: 0 done, 1 a table or a scenario is stale (--check), 2 bad input, 130/143 interrupted.
 """
 
 from __future__ import annotations
 
-import hashlib
 import sys
 from pathlib import Path
 
@@ -25,6 +25,7 @@ from drake_inspect.studies.scenario_results import (
     read_results,
     render_markdown,
     result_of,
+    scenario_digest,
     tabled_scenarios,
     write_results,
 )
@@ -51,7 +52,7 @@ def stale(results_path: Path) -> list[str]:
         scenario = SCENARIOS / f"{name}.yaml"
         if not scenario.is_file():
             problems.append(f"{name}: its scenario file is gone")
-        elif hashlib.sha256(scenario.read_text().encode()).hexdigest() != result.scenario_sha256:
+        elif scenario_digest(load_scenario(scenario)) != result.scenario_sha256:
             problems.append(f"{name}: sims/scenarios/{name}.yaml changed since its run")
     return problems
 
@@ -77,10 +78,9 @@ def _run(args) -> int:
             if not (SCENARIOS / f"{name}.yaml").is_file():
                 raise ValueError(f"no scenario sims/scenarios/{name}.yaml")
         for name in names:
-            text = (SCENARIOS / f"{name}.yaml").read_text()
             print(f"{name}:", file=sys.stderr)
             run = simulate(load_scenario(SCENARIOS / f"{name}.yaml"), progress=True)
-            results[name] = result_of(run, name, text, outcome(run))
+            results[name] = result_of(run, name, outcome(run))
         meta = provenance()
         args.results.parent.mkdir(parents=True, exist_ok=True)
         write_results(args.results, results, meta)

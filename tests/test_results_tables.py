@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 import results_tables
 
-from drake_inspect.scenario import Scenario
+from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.sim.closed_loop import run_closed_loop
 from drake_inspect.studies.scenario_results import (
     read_results,
     render_markdown,
     result_of,
+    scenario_digest,
     tabled_scenarios,
     write_results,
 )
@@ -24,7 +25,7 @@ def short_result():
     scenario = Scenario()
     scenario.duration_orbits = 5 * scenario.time_step_s / scenario.plant.orbital_period_s
     run = run_closed_loop(scenario)
-    return run, result_of(run, "paper", "text of the file", 5)
+    return run, result_of(run, "paper", 5)
 
 
 def test_a_result_holds_what_its_run_did(short_result):
@@ -40,6 +41,20 @@ def test_a_result_holds_what_its_run_did(short_result):
     np.testing.assert_allclose(dut.delta_v_per_orbit_m_s, dut.delta_v_m_s / dut.orbits, rtol=0)
     # The certificate's share over the steps t_1.. (t_0 has none), as summary.json gives it.
     assert dut.certified_share == summary["certified_share"] == np.mean(run.certified[1:])
+    assert dut.scenario_sha256 == scenario_digest(run.scenario)
+
+
+def test_a_scenario_file_is_stale_when_a_field_changes_not_a_comment(tmp_path):
+    text = (results_tables.SCENARIOS / "camera.yaml").read_text()
+    digests = []
+    for edited in (
+        text,
+        "# a new comment\n" + text,
+        text.replace("keep_out_between_samples: 14", "keep_out_between_samples: 13"),
+    ):
+        (tmp_path / "camera.yaml").write_text(edited)
+        digests.append(scenario_digest(load_scenario(tmp_path / "camera.yaml")))
+    assert digests[0] == digests[1] != digests[2]
 
 
 def test_tables_render_from_the_data_and_round_trip_through_the_file(short_result, tmp_path):

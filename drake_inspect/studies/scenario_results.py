@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_inspect.files import write_json
+from drake_inspect.scenario import Scenario
 from drake_inspect.sim.closed_loop import ClosedLoopRun
 
 #: The marker that opens a results table; its words after the kind are the scenarios, in order.
@@ -41,7 +42,7 @@ class ScenarioResult:
     """What one run of a scenario file did (units in the names)."""
 
     name: str  # the scenario file's stem
-    scenario_sha256: str  # of the file's text, to tell a stale result
+    scenario_sha256: str  # of the scenario's fields (scenario_digest; comments aside), to tell a stale result
     plant_model: str  # the truth: hcw, two_body or j2
     orbits: float  # t_f / T
     steps: int
@@ -66,15 +67,20 @@ class ScenarioResult:
         return self.delta_v_m_s / self.orbits
 
 
-def result_of(run: ClosedLoopRun, name: str, scenario_text: str, exit_code: int) -> ScenarioResult:
-    """The result of ``run`` of the scenario file ``name`` whose text is ``scenario_text``."""
+def scenario_digest(scenario: Scenario) -> str:
+    """sha256 of a scenario's fields: what a run depends on, so that editing a file's comments keeps its results."""
+    return hashlib.sha256(json.dumps(dataclasses.asdict(scenario), sort_keys=True).encode()).hexdigest()
+
+
+def result_of(run: ClosedLoopRun, name: str, exit_code: int) -> ScenarioResult:
+    """The result of ``run`` of the scenario file ``name``."""
     summary = run.summary()
     seen = run.visible.max(axis=0) > 0
     first = [float(run.times_s[np.flatnonzero(run.visible[:, j] > 0)[0]]) for j in np.flatnonzero(seen)]
     times_ms = 1e3 * np.asarray(run.solve_time_s)
     return ScenarioResult(
         name=name,
-        scenario_sha256=hashlib.sha256(scenario_text.encode()).hexdigest(),
+        scenario_sha256=scenario_digest(run.scenario),
         plant_model=getattr(run.scenario.plant, "model", "hcw"),
         orbits=float(run.scenario.duration_orbits),
         steps=int(summary["steps"]),
