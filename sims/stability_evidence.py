@@ -48,13 +48,30 @@ STUDY_KEYS = {
 PAPER_GRID = {"b_range": (0.05, 10.0), "b_points": 40, "phi_range": (0.0, 360.0), "phi_points": 37}
 
 
+#: Where and how a study runs, not what it computes: left out of the command the JSON records.
+EXECUTION_OPTIONS = {"--workers": 1, "--dask-scheduler": 1, "--work-dir": 1, "--docs-dir": 1, "--resume": 0}
+
+
+def recorded_arguments(argv: list[str]) -> list[str]:
+    """``argv`` without :data:`EXECUTION_OPTIONS` (each with its value): the command that gives the same numbers."""
+    kept, skip = [], 0
+    for argument in argv:
+        if skip:
+            skip -= 1
+        elif argument.split("=")[0] in EXECUTION_OPTIONS:
+            skip = 0 if "=" in argument else EXECUTION_OPTIONS[argument]
+        else:
+            kept.append(argument)
+    return kept
+
+
 def run_study(args) -> dict:
     """The study's JSON entry: its numbers, the settings and the command."""
     scenario = load_scenario(args.scenario)
     mpc = dataclasses.replace(scenario.mpc, terminal_set=args.terminal_set)
     scenario = dataclasses.replace(scenario, mpc=mpc)
     scenario.validate()
-    command = "python sims/stability_evidence.py " + shlex.join(args.argv)
+    command = "python sims/stability_evidence.py " + shlex.join(recorded_arguments(args.argv))
     # The regime's radius: the planning r_min (r_min + keep_out_margin_km), the least range any plan may fly.
     radius = scenario.mpc.planning().min_distance_km
     entry = {"command": command, "scenario": args.scenario.name, "terminal_set": args.terminal_set}

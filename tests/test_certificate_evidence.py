@@ -6,6 +6,7 @@ from pathlib import Path
 
 import feasibility_mesh as mesh_sim
 import numpy as np
+import stability_evidence
 
 from drake_inspect.dynamics.hcw import discretize_hcw
 from drake_inspect.mpc.reference import reference_traces
@@ -124,3 +125,10 @@ def test_docs_stability_md_evidence_is_its_json_rendering():
     for name in ("stability_recursive_feasibility.png", "stability_practical.png", "stability_average.png"):
         assert (DOCS / name).is_file()
     assert all(entry["terminal_set"] == "nmt" for entry in evidence.values())
+
+
+def test_the_recorded_command_keeps_what_sets_the_numbers_only():
+    argv = ["--study", "recursive", "--workers", "2", "--phi-points", "19", "--work-dir=/tmp/w", "--resume"]
+    argv += ["--docs-dir", "/tmp/d", "--orbits", "3"]
+    dut = stability_evidence.recorded_arguments(argv)
+    assert dut == ["--study", "recursive", "--phi-points", "19", "--orbits", "3"]

@@ -75,8 +75,11 @@ def practical_stability_markdown(study: dict) -> str:
             f"{1e3 * h['final_range_km']:.2f} | {_percent(h['certified_share'])} | {_percent(h['recovery_share'])} | "
             f"{1e3 * h['solve_time_median_s']:.1f} |"
         )
+    shorter = any(h["orbits"] < 1 for h in r["horizons"].values())
     lines.append(
-        "\nThe last orbit's d is over the whole run where it is shorter than an orbit. A step not certified "
+        "\n"
+        + ("The last orbit's d is over the whole run where it is shorter than an orbit. " if shorter else "")
+        + "A step not certified "
         "follows a recovery step (no fallback passes): from the start at 1 km a short horizon cannot reach the "
         "set at once, and where the first solve fails the next step's shifted plan is recovery's, which the set "
         "does not bind.\n\n![practical stability](stability_practical.png)\n"
