@@ -73,7 +73,9 @@ def run_numbers(run_dir: Path) -> dict:
     return {
         "steps": summary["steps"],
         "terminal_set": summary["scenario"]["mpc"].get("terminal_set", "paper"),
+        "horizon_steps": summary["scenario"]["mpc"]["horizon_steps"],
         "status_1_share": counts.get("CONVERGED", 0) / summary["steps"],
+        "certified_share": summary["certified_share"],
         "plan_sources": summary["plan_source_counts"],
         "samples_inside_r_min": summary["samples_inside_r_min"],
         "min_distance_continuous_km": summary["min_distance_continuous_km"],
@@ -91,16 +93,17 @@ def compare_runs(comparisons: list[tuple[str, Path, Path]]) -> dict:
 def scenario_table(scenarios: dict) -> str:
     """The docs' markdown table of :func:`compare_runs` (docs/stability.md quotes it; a test compares)."""
     lines = [
-        "| scenario | status 1 | plans followed | inside r_min | continuous min [m] | final max tr P_j [km^2] "
-        "(x baseline) | median solve [ms] (baseline) | delta-v [m/s] (baseline) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| scenario | N (baseline) | certified | status 1 | plans followed | inside r_min | continuous min [m] | "
+        "final max tr P_j [km^2] (x baseline) | median solve [ms] (baseline) | delta-v [m/s] (baseline) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, pair in scenarios.items():
         run, base = pair["run"], pair["baseline"]
         sources = ", ".join(f"{key.lower()} {value}" for key, value in sorted(run["plan_sources"].items()) if value)
         ratio = run["max_final_point_trace_km2"] / base["max_final_point_trace_km2"]
         lines.append(
-            f"| {name} | {run['status_1_share']:.1%} | {sources} | {run['samples_inside_r_min']} | "
+            f"| {name} | {run['horizon_steps']} ({base['horizon_steps']}) | {run['certified_share']:.1%} | "
+            f"{run['status_1_share']:.1%} | {sources} | {run['samples_inside_r_min']} | "
             f"{run['min_distance_continuous_km'] * 1e3:.2f} | {run['max_final_point_trace_km2']:.3g} ({ratio:.2f}) | "
             f"{run['solve_time_median_s'] * 1e3:.0f} ({base['solve_time_median_s'] * 1e3:.0f}) | "
             f"{run['total_delta_v_m_s']:.1f} ({base['total_delta_v_m_s']:.1f}) |"

@@ -102,8 +102,9 @@ def test_compare_tabulates_summaries(tmp_path):
         directory.mkdir()
         summary = {
             "steps": 10,
-            "scenario": {"mpc": {"terminal_set": "nmt" if directory == run else "paper"}},
+            "scenario": {"mpc": {"terminal_set": "nmt" if directory == run else "paper", "horizon_steps": 8}},
             "solver_status_counts": {"CONVERGED": 9 if directory == run else 10},
+            "certified_share": 0.8 if directory == run else 0.5,
             "plan_source_counts": source,
             "samples_inside_r_min": 0,
             "min_distance_continuous_km": 0.0499,
@@ -114,4 +115,7 @@ def test_compare_tabulates_summaries(tmp_path):
         (directory / "summary.json").write_text(json.dumps(summary))
     assert stability.main(["--compare", "x", str(run), str(base), "--output-dir", str(tmp_path / "out")]) == 0
     row = stability.scenario_table(json.loads((tmp_path / "out" / stability.SCENARIOS_JSON).read_text()))
-    assert "| x | 90.0% | fallback 1, solved 9 | 0 | 49.90 | 2e-06 (2.00) | 100 (100) | 12.0 (12.0) |" in row
+    assert (
+        "| x | 8 (8) | 80.0% | 90.0% | fallback 1, solved 9 | 0 | 49.90 | 2e-06 (2.00) | 100 (100) | 12.0 (12.0) |"
+        in row
+    )
