@@ -24,6 +24,7 @@ from pathlib import Path
 from drake_inspect.cli.progress import CountProgress
 from drake_inspect.cli.runner import OneLineErrorParser, add_solver_argument, add_sweep_arguments, run_main
 from drake_inspect.files import lock_output_dir, staged_outputs
+from drake_inspect.formatting import percent
 from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.studies.feasibility_mesh import (
     FIGURE_FILES,
@@ -170,15 +171,12 @@ def _run(args) -> int:
 def print_closed_loop_summary(summary: dict) -> None:
     """The closed-loop study's lines: starts certified at every step, step shares, the closest approach."""
 
-    def share(value: float | None) -> str:
-        return "n/a" if value is None else f"{100 * value:.1f} %"
-
     lines = [
         ("feasible starts flown", summary["feasible_starts"]),
         ("certified at every step", f"{summary['starts_certified_at_every_step']} "
-         f"({share(summary['starts_certified_at_every_step_share'])})"),
-        ("steps certified / shifted plan feasible", f"{share(summary['certified_step_share'])} / "
-         f"{share(summary['shifted_feasible_step_share'])}"),
+         f"({percent(summary['starts_certified_at_every_step_share'])})"),
+        ("steps certified / shifted plan feasible", f"{percent(summary['certified_step_share'])} / "
+         f"{percent(summary['shifted_feasible_step_share'])}"),
         ("min distance samples / continuous [km]", f"{summary['min_distance_samples_km']} / "
          f"{summary['min_distance_continuous_km']}"),
     ]  # fmt: skip

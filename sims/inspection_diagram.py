@@ -43,6 +43,7 @@ from drake_inspect.cli.runner import (
     run_main,
 )
 from drake_inspect.files import staged_outputs
+from drake_inspect.formatting import percent
 from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.sim.closed_loop import ClosedLoopRun, run_closed_loop
 from drake_inspect.sim.outputs import ORBITAL_RUN_FILES, RUN_FILES, write_run
@@ -158,7 +159,7 @@ def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
 
 def _shares(*shares: float | None) -> str:
     """Shares as percentages, "n/a" where there is no step to count (a one-step run)."""
-    return " / ".join("n/a" if share is None else f"{share:.1%}" for share in shares)
+    return " / ".join(percent(share) for share in shares)
 
 
 def main(argv: list[str] | None = None) -> int:

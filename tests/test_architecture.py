@@ -12,7 +12,13 @@ import drake_inspect
 PACKAGE = Path(drake_inspect.__file__).resolve().parent
 #: Lowest first.  A module imports only from its own layer or lower ones; __init__.py loads lazily.
 LAYERS = (
-    ("drake_inspect.validation", "drake_inspect.sampling", "drake_inspect.interrupts", "drake_inspect.files"),
+    (
+        "drake_inspect.validation",
+        "drake_inspect.sampling",
+        "drake_inspect.interrupts",
+        "drake_inspect.files",
+        "drake_inspect.formatting",
+    ),
     ("drake_inspect.dynamics",),
     ("drake_inspect.sensing",),
     ("drake_inspect.estimation",),

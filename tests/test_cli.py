@@ -13,6 +13,7 @@ import monte_carlo as monte_carlo_sim
 import pytest
 
 from drake_inspect.cli.runner import OneLineErrorParser, Terminated, require_output_dir, run_main
+from drake_inspect.formatting import percent
 from drake_inspect.studies.workers import WorkerDiedError
 
 
@@ -138,3 +139,7 @@ def test_bad_input_creates_nothing_on_disk(sim, case, tmp_path, capsys):
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and message in error, error
     assert not (tmp_path / "not").exists()
+
+
+def test_shares_print_as_percentages_or_na():
+    assert [percent(share) for share in (0.97849, 1.0, 0.0, None)] == ["97.8%", "100.0%", "0.0%", "n/a"]

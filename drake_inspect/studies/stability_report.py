@@ -9,16 +9,14 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from drake_inspect.formatting import percent
+
 #: The doc's evidence sections, by the JSON key that holds their numbers.
 SECTIONS = {
     "recursive_feasibility": "## Recursive feasibility over the mesh",
     "practical_stability": "## Practical stability",
     "average_performance": "## Average performance",
 }
-
-
-def _percent(share: float | None) -> str:
-    return "n/a" if share is None else f"{100 * share:.1f}%"
 
 
 def recursive_feasibility_markdown(study: dict) -> str:
@@ -42,15 +40,15 @@ def recursive_feasibility_markdown(study: dict) -> str:
         "horizon; from each, "
         "the closed loop with "
         f"`mpc.terminal_set: {study['terminal_set']}` flew {study['orbits']:g} orbits. "
-        f"{s['starts_certified_at_every_step']} of them ({_percent(s['starts_certified_at_every_step_share'])}) "
+        f"{s['starts_certified_at_every_step']} of them ({percent(s['starts_certified_at_every_step_share'])}) "
         f"are certified at every step; over all {s['certificate_steps']} steps with a certificate, "
-        f"{_percent(s['certified_step_share'])} are certified and the shifted plan is feasible at "
-        f"{_percent(s['shifted_feasible_step_share'])}; status 1 at {_percent(s['converged_step_share'])} of the "
+        f"{percent(s['certified_step_share'])} are certified and the shifted plan is feasible at "
+        f"{percent(s['shifted_feasible_step_share'])}; status 1 at {percent(s['converged_step_share'])} of the "
         f"solves. The largest value_decrease - tail_bound is {s['max_value_excess']:.3g}; the closest approach "
         f"{1e3 * s['min_distance_samples_km']:.3f} m at the samples and {1e3 * s['min_distance_continuous_km']:.3f} m "
         f"between them (r_min {1e3 * s['min_distance_km']:g} m; between the samples keep-out is a constraint only "
         "with mpc.keep_out_between_samples > 0, which paper.yaml leaves at 0); the largest recovery share "
-        f"{_percent(s['max_recovery_share'])}. Starts not certified at every step: {uncertified}.\n\n"
+        f"{percent(s['max_recovery_share'])}. Starts not certified at every step: {uncertified}.\n\n"
         "![recursive feasibility](stability_recursive_feasibility.png)\n"
     )
 
@@ -72,7 +70,7 @@ def practical_stability_markdown(study: dict) -> str:
     for N, h in r["horizons"].items():
         lines.append(
             f"| {N} | {h['orbits']:g} | {h['last_orbit_max_distance']:.3g} | {h['final_distance']:.3g} | "
-            f"{1e3 * h['final_range_km']:.2f} | {_percent(h['certified_share'])} | {_percent(h['recovery_share'])} | "
+            f"{1e3 * h['final_range_km']:.2f} | {percent(h['certified_share'])} | {percent(h['recovery_share'])} | "
             f"{1e3 * h['solve_time_median_s']:.1f} |"
         )
     shorter = any(h["orbits"] < 1 for h in r["horizons"].values())
@@ -99,7 +97,7 @@ def average_performance_markdown(study: dict) -> str:
         f"| terminal orbit (periodic) | {r['terminal_orbit_mean_stage_cost']:.6g} |\n"
         f"| optimal steady regime S tr P* | {r['regime_stage_cost']:.6g} |\n"
         f"| the certificate's bound, (J(0) + sum tail_bound) / M | {r['certificate_bound_on_mean']:.6g} |\n\n"
-        f"Certified at {_percent(r['certified_share'])} of the steps.\n\n"
+        f"Certified at {percent(r['certified_share'])} of the steps.\n\n"
         "![average performance](stability_average.png)\n"
     )
 
