@@ -34,7 +34,7 @@ import numpy as np
 from drake_inspect.dynamics.hcw import HcwPlantParams, natural_motion_state
 from drake_inspect.dynamics.zoh import sub_step_position_maps
 from drake_inspect.mpc.reference import propagate_blocks
-from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING
+from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING, orbit_extremes_km
 from drake_inspect.sensing.gates import Smoothing
 from drake_inspect.sensing.model import MeasurementModel
 
@@ -108,9 +108,7 @@ def centred_orbit(
     with y_c = 0, scaled so that lambda_min of its Gram matrix is the inner bound, inside the set's rows.
     """
     unit = natural_motion_state(1.0, shape, tilt_rad, 0.0, phase_rad, mean_motion_rad_s)
-    a, b = unit[:3], unit[3:] / mean_motion_rad_s
-    gram = np.array([[a @ a, a @ b], [a @ b, b @ b]])
-    closest = math.sqrt(np.linalg.eigvalsh(gram)[0])
+    closest, _ = orbit_extremes_km(unit, mean_motion_rad_s)
     return unit * inner_km * (1.0 + SHELL_SMOOTHING / 4.0) / closest
 
 

@@ -105,6 +105,17 @@ def shell_rows(ab_km: np.ndarray, inner_km: float, outer_km: float) -> tuple[np.
     return np.array(values), np.array(jacobian)
 
 
+def orbit_extremes_km(state: np.ndarray, mean_motion_rad_s: float) -> tuple[float, float]:
+    """(closest, farthest) km over the centred drift-free orbit through ``state`` (km, km/s).
+
+    The square roots of the eigenvalues of the Gram matrix of (a, b) = (r, v / n) (module docstring).
+    """
+    state = np.asarray(state, dtype=float).reshape(6)
+    a, b = state[:3], state[3:] / mean_motion_rad_s
+    closest, farthest = np.sqrt(np.linalg.eigvalsh(np.array([[a @ a, a @ b], [a @ b, b @ b]])))
+    return float(closest), float(farthest)
+
+
 def coast_distance_bounds(positions_km: np.ndarray, state: np.ndarray, mean_motion_rad_s: float, samples: int):
     """(lower, upper) km on |r(t)| over the orbit from M + 1 equispaced coast positions (M + 1, 3) of ``state``.
 

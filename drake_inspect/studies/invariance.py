@@ -19,7 +19,7 @@ import numpy as np
 from drake_inspect.dynamics.hcw import discretize_hcw, natural_motion_state
 from drake_inspect.dynamics.zoh import dense_trajectory
 from drake_inspect.mpc.terminal_covariance import covariance_reach_km
-from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING, NaturalMotionTerminalSet
+from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING, NaturalMotionTerminalSet, orbit_extremes_km
 from drake_inspect.sensing.model import MeasurementModel
 
 #: A dense position counts as outside the shell past this, km: 1 mm, far above the rounding of ten
@@ -85,8 +85,7 @@ def sample_terminal_states(
         unit = natural_motion_state(
             1.0, rng.uniform(0, 4), rng.uniform(0, 2 * math.pi), 0.0, rng.uniform(0, 2 * math.pi), n
         )
-        a, b = unit[:3], unit[3:] / n
-        closest, farthest = np.sqrt(np.linalg.eigvalsh(np.array([[a @ a, a @ b], [a @ b, b @ b]])))
+        closest, farthest = orbit_extremes_km(unit, n)
         where = drawn % 3
         if where == 0:
             state = unit * terminal_set.inner_km * (1 + SHELL_SMOOTHING / 4) / closest
