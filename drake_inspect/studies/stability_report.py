@@ -9,6 +9,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from drake_inspect.files import replace_file
 from drake_inspect.formatting import percent
 
 #: The doc's evidence sections, by the JSON key that holds their numbers.
@@ -134,4 +135,4 @@ def update_doc(path: Path, evidence: dict) -> None:
             raise ValueError(f"{path}: no heading {heading!r}")
         replacement = f"{heading}\n\n{body}\n\n"
         text = re.sub(pattern, lambda _, new=replacement: new, text, count=1, flags=re.S | re.M)
-    Path(path).write_text(text)
+    replace_file(Path(path), lambda stream: stream.write(text))
