@@ -65,6 +65,17 @@ def recorded_arguments(argv: list[str]) -> list[str]:
     return kept
 
 
+def grid_note(grid: dict) -> str:
+    """The doc's words for the mesh grid a recursive-feasibility study flew: the paper's or which other."""
+    if grid == PAPER_GRID:
+        return "the paper's 40 x 37 grid"
+    b, phi = grid["b_range"], grid["phi_range"]
+    return (
+        f"not the paper's 40 x 37 grid, which the code runs by default: b in [{b[0]:g}, {b[1]:g}] km at "
+        f"{grid['b_points']} points and phi in [{phi[0]:g}, {phi[1]:g}] deg at {grid['phi_points']}"
+    )
+
+
 def run_study(args) -> dict:
     """The study's JSON entry: its numbers, the settings and the command."""
     scenario = load_scenario(args.scenario)
@@ -96,11 +107,7 @@ def run_study(args) -> dict:
         recursive_feasibility_figure(
             result.rows, result.closed_loop_rows, args.docs_dir / "stability_recursive_feasibility.png"
         )
-        note = "the paper's 40 x 37 grid" if grid == PAPER_GRID else (
-            f"a coarse grid, b in [{grid['b_range'][0]:g}, {grid['b_range'][1]:g}] km at {args.b_points} points and "
-            f"phi in [{grid['phi_range'][0]:g}, {grid['phi_range'][1]:g}] deg at {args.phi_points}: the paper's "
-            "40 x 37 is too slow for this machine; the code runs it by default"
-        )  # fmt: skip
+        note = grid_note(grid)
         entry.update(orbits=args.orbits, grid=grid, grid_note=note, summary=result.closed_loop_summary)
     elif args.study == "practical":
         shorter = {int(N): float(K) for N, K in zip(args.horizon_orbits[::2], args.horizon_orbits[1::2])}

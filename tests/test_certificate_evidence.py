@@ -132,3 +132,11 @@ def test_the_recorded_command_keeps_what_sets_the_numbers_only():
     argv += ["--docs-dir", "/tmp/d", "--orbits", "3"]
     dut = stability_evidence.recorded_arguments(argv)
     assert dut == ["--study", "recursive", "--phi-points", "19", "--orbits", "3"]
+
+
+def test_the_doc_says_which_grid_the_study_flew():
+    assert stability_evidence.grid_note(stability_evidence.PAPER_GRID) == "the paper's 40 x 37 grid"
+    every_other_phi = stability_evidence.PAPER_GRID | {"phi_points": 19}
+    assert stability_evidence.grid_note(every_other_phi).endswith(
+        "b in [0.05, 10] km at 40 points and phi in [0, 360] deg at 19"
+    )
