@@ -194,6 +194,20 @@ def test_a_case_is_run_once_and_read_back_while_its_scenario_is_unchanged(tmp_pa
     assert run_case(case, scenarios, tmp_path / "runs").steps == 3
 
 
+def test_paired_solve_times_solve_again_from_each_cases_run(tmp_path):
+    from drake_inspect.studies.coverage import CoverageCase, paired_solve_times, run_case
+
+    scenarios = tmp_path / "scenarios"
+    scenarios.mkdir()
+    text = "duration_orbits: 0.0324\ntarget: {points: face_points, num_face_points: 8}\nmpc: {horizon_steps: 2}\n"
+    (scenarios / "short.yaml").write_text(text)  # 0.0324 T = 180 s: three steps
+    cases = (CoverageCase("short", "short.yaml", (("visibility_update", "expected"),)),)
+    run_case(cases[0], scenarios, tmp_path / "runs")
+    dut = paired_solve_times(scenarios, tmp_path / "runs", samples=2, cases=cases)
+    assert list(dut) == ["short"] and dut["short"]["steps"] == [1, 2]
+    assert dut["short"]["solve_time_median_s"] > 0 and dut["short"]["iterations_median"] >= 1
+
+
 def test_the_script_refuses_an_unknown_case_before_running_anything(tmp_path, capsys):
     import coverage_study
 

@@ -24,10 +24,11 @@ import numpy as np
 
 from drake_inspect.dynamics.params import PlantParams
 from drake_inspect.estimation.kalman import predict, smooth_update_gain
+from drake_inspect.files import staged_outputs
 from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.sim.closed_loop import run_closed_loop
-from drake_inspect.sim.outputs import read_states_and_covariances, write_run
+from drake_inspect.sim.outputs import ORBITAL_RUN_FILES, RUN_FILES, read_states_and_covariances, write_run
 
 #: Issue 17's targets: every point seen within this many orbits ...
 SEEN_WITHIN_ORBITS = 2.0
@@ -171,8 +172,10 @@ def run_case(case: CoverageCase, scenarios_dir: str | Path, output_dir: str | Pa
     directory = Path(output_dir) / case.name
     summary = directory / "summary.json"
     if not (summary.is_file() and _same(json.loads(summary.read_text())["scenario"], dataclasses.asdict(scenario))):
-        directory.mkdir(parents=True, exist_ok=True)
-        write_run(run_closed_loop(scenario), directory)
+        # Staged, as sims/inspection_diagram.py writes a run: a killed run leaves no summary.json beside cut
+        # CSVs that the next call would take for a finished case, and two processes cannot share the directory.
+        with staged_outputs(directory, RUN_FILES + ORBITAL_RUN_FILES) as staging:
+            write_run(run_closed_loop(scenario), staging)
     return read_row(case, directory)
 
 
@@ -188,7 +191,7 @@ def phantom_information(scenario: Scenario) -> dict:
     position = np.array([0.0, -mpc.min_distance_km, 0.0])
     points = model.target.points_km(0.0)
     top = np.flatnonzero(np.isclose(points[:, 2], 0.5 * scenario.sensor.cube_side_length_km))
-    gamma = model.visibility_weight(position, 0.0, mpc.visibility_smoothing)[top]
+    gamma = model.visibility_weight(position, 0.0, mpc.smoothing)[top]
     noise = model.noise_covariance(position, points)[top]
     prior = predict(np.asarray(scenario.estimator.initial_covariance_km2, float), scenario.estimator.process_noise_km2)
     priors = np.broadcast_to(prior, noise.shape)
@@ -263,7 +266,12 @@ def plan_probe(scenario: Scenario, directory: str | Path, steps=PROBE_STEPS) -> 
 TIMED_SAMPLES = 8
 
 
-def paired_solve_times(scenarios_dir: str | Path, output_dir: str | Path, samples: int = TIMED_SAMPLES) -> dict:
+def paired_solve_times(
+    scenarios_dir: str | Path,
+    output_dir: str | Path,
+    samples: int = TIMED_SAMPLES,
+    cases: tuple[CoverageCase, ...] = CASES,
+) -> dict:
     """Solve times at equal load: each case's program solves again at ``samples`` steps spread over its run.
 
     The runs' own solve times depend on what else the machine ran meanwhile; here the cases take turns,
@@ -274,7 +282,7 @@ def paired_solve_times(scenarios_dir: str | Path, output_dir: str | Path, sample
     from drake_inspect.mpc.program import InspectionMpcProgram  # the solver stack only where timing runs
 
     programs, steps, inputs = {}, {}, {}
-    for case in CASES:
+    for case in cases:
         programs[case.name] = InspectionMpcProgram.from_scenario(case_scenario(case, scenarios_dir))
         inputs[case.name] = read_states_and_covariances(Path(output_dir) / case.name)
         count = len(inputs[case.name][0])
@@ -284,8 +292,8 @@ def paired_solve_times(scenarios_dir: str | Path, output_dir: str | Path, sample
     for sample in range(samples):
         for name, program in programs.items():
             step = steps[name][sample]
-            times, states, covariances = inputs[name]
-            time_s, state, blocks = float(times[step]), states[step], covariances[step]
+            run_times, states, covariances = inputs[name]
+            time_s, state, blocks = float(run_times[step]), states[step], covariances[step]
             solution = program.solve(state, blocks, None, time_s)
             times[name].append(solution.solve_time_s)
             iterations[name].append(solution.iterations)
