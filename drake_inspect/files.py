@@ -52,10 +52,14 @@ def strict_json_value(value: Any) -> Any:
     return value
 
 
+def replace_text(path: str | Path, text: str) -> None:
+    """Writes ``text`` to ``path`` atomically (:func:`replace_file`)."""
+    replace_file(Path(path), lambda stream: stream.write(text))
+
+
 def write_json(path: Path, value: Any) -> None:
     """Writes ``value`` as strict JSON (NaN and inf as null, :func:`strict_json_value`), atomically."""
-    text = json.dumps(strict_json_value(value), indent=2, allow_nan=False)
-    replace_file(Path(path), lambda stream: stream.write(text + "\n"))
+    replace_text(path, json.dumps(strict_json_value(value), indent=2, allow_nan=False) + "\n")
 
 
 class OutputDirLockedError(ValueError):

@@ -28,6 +28,7 @@ from drake_inspect.formatting import percent
 from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.studies.feasibility_mesh import (
     FIGURE_FILES,
+    PAPER_GRID,
     MeshRow,
     make_grid,
     print_summary,
@@ -61,10 +62,10 @@ class MeshResult:
 
 def simulate(
     scenario: Scenario | None = None,
-    b_range_km: tuple[float, float] = (0.05, 10.0),
-    b_points: int = 40,
-    phi_range_deg: tuple[float, float] = (0.0, 360.0),
-    phi_points: int = 37,
+    b_range_km: tuple[float, float] = PAPER_GRID["b_range"],
+    b_points: int = PAPER_GRID["b_points"],
+    phi_range_deg: tuple[float, float] = PAPER_GRID["phi_range"],
+    phi_points: int = PAPER_GRID["phi_points"],
     solver: str | None = None,
     workers: int | None = None,
     dask_scheduler: str | None = None,
@@ -133,10 +134,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = OneLineErrorParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: paper.yaml)")
     add_solver_argument(parser)
-    parser.add_argument("--b-range", type=float, nargs=2, metavar=("MIN", "MAX"), default=(0.05, 10.0), help="km")
-    parser.add_argument("--b-points", type=int, default=40, metavar="K", help="b values, ends included")
-    parser.add_argument("--phi-range", type=float, nargs=2, metavar=("MIN", "MAX"), default=(0.0, 360.0), help="deg")
-    parser.add_argument("--phi-points", type=int, default=37, metavar="K", help="phi values, ends included")
+    grid = PAPER_GRID
+    parser.add_argument("--b-range", type=float, nargs=2, metavar=("MIN", "MAX"), default=grid["b_range"], help="km")
+    parser.add_argument("--b-points", type=int, default=grid["b_points"], metavar="K", help="b values, ends included")
+    parser.add_argument(
+        "--phi-range", type=float, nargs=2, metavar=("MIN", "MAX"), default=grid["phi_range"], help="deg"
+    )
+    parser.add_argument(
+        "--phi-points", type=int, default=grid["phi_points"], metavar="K", help="phi values, ends included"
+    )
     parser.add_argument(
         "--closed-loop-orbits", type=float, default=None, metavar="K",
         help="then fly the closed loop K orbits from every feasible point (closed_loop.csv, certified per step)",

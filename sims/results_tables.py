@@ -19,7 +19,7 @@ from pathlib import Path
 from inspection_diagram import outcome, simulate
 
 from drake_inspect.cli.runner import OneLineErrorParser, run_main
-from drake_inspect.files import replace_file
+from drake_inspect.files import replace_text
 from drake_inspect.scenario import load_scenario
 from drake_inspect.studies.scenario_results import (
     provenance,
@@ -91,7 +91,7 @@ def _run(args) -> int:
         text = path.read_text()
         rendered = render_markdown(text, results, meta)
         if rendered != text:
-            replace_file(path, lambda stream, text=rendered: stream.write(text))
+            replace_text(path, rendered)
             print(f"tables rendered in {path.relative_to(ROOT)}")
     return 0
 

@@ -99,9 +99,8 @@ def natural_motion_circumnavigation(
     phi = 0 gives Table 1's x(t_0); phi = 90 deg is nearest the target (|r| = b
     in-plane), phi = 0 or 180 deg farthest (2b).
     """
-    b, phi, n = semi_minor_axis_km, phase_rad, mean_motion_rad_s
-    s, c = math.sin(phi), math.cos(phi)
-    return np.array([b * s, 2 * b * c, 0.2 * b * s, b * n * c, -2 * b * n * s, 0.2 * b * n * c])
+    b = semi_minor_axis_km
+    return natural_motion_state(b, 0.2 * b, 0.0, 0.0, phase_rad, mean_motion_rad_s)
 
 
 def natural_motion_state(

@@ -56,8 +56,8 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 
 from drake_inspect.dynamics.hcw import HcwPlantParams
-from drake_inspect.dynamics.zoh import sub_step_position_maps
 from drake_inspect.mpc.horizon import with_analytic_jacobian
+from drake_inspect.mpc.keep_out import coast_position_maps
 from drake_inspect.mpc.params import VELOCITY_UNIT_KM_S, ProblemParams
 
 #: The check's dense coast samples per orbit (0.68 s at the paper's orbit; epsilon = 7.4e-8, so the
@@ -162,7 +162,7 @@ class NaturalMotionTerminalSet:
                 "delta_r against r_max and, for a hard isotropic Gamma_f, the range within which it is reachable)"
             )
         # r(j T / M) = maps[j] @ alpha, j = 0..M: the check's dense one-orbit coast, by the ZOH propagator.
-        coast = sub_step_position_maps(plant, self.period_s / CHECK_SAMPLES, CHECK_SAMPLES)[:, :, :6]
+        coast = coast_position_maps(plant, CHECK_SAMPLES)
         self._check_maps = np.concatenate([np.hstack([np.eye(3), np.zeros((3, 3))])[None], coast])
 
     # ------------------------------------------------------------- the program

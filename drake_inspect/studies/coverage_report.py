@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from drake_inspect.files import replace_file, write_json
+from drake_inspect.files import replace_text, write_json
 from drake_inspect.sim.closed_loop import MAX_TERMINAL_COVARIANCE_MISS
 from drake_inspect.studies.coverage import SEEN_WITHIN_ORBITS, TRACE_FACTOR
 
@@ -247,5 +247,5 @@ def write_study(study: dict, docs_dir: str | Path) -> list[Path]:
     docs_dir.mkdir(parents=True, exist_ok=True)
     write_json(docs_dir / "coverage.json", study)
     page = coverage_markdown(json.loads((docs_dir / "coverage.json").read_text()))
-    replace_file(docs_dir / "coverage.md", lambda stream: stream.write(page))
+    replace_text(docs_dir / "coverage.md", page)
     return [docs_dir / "coverage.json", docs_dir / "coverage.md"]

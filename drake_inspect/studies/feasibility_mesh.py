@@ -59,11 +59,15 @@ class MeshGrid:
         return len(self.b_km) * len(self.phi_deg)
 
 
+#: The paper's mesh (Fig. 10): b in [0.05, 10] km at 40 points, phi in [0, 360] deg at 37, ends included.
+PAPER_GRID = {"b_range": (0.05, 10.0), "b_points": 40, "phi_range": (0.0, 360.0), "phi_points": 37}
+
+
 def make_grid(
-    b_range_km: tuple[float, float] = (0.05, 10.0),
-    b_points: int = 40,
-    phi_range_deg: tuple[float, float] = (0.0, 360.0),
-    phi_points: int = 37,
+    b_range_km: tuple[float, float] = PAPER_GRID["b_range"],
+    b_points: int = PAPER_GRID["b_points"],
+    phi_range_deg: tuple[float, float] = PAPER_GRID["phi_range"],
+    phi_points: int = PAPER_GRID["phi_points"],
 ) -> MeshGrid:
     """Evenly spaced b (km) and phi (deg), ends included; the default is 40 x 37 over the paper's ranges."""
     require_positive_int("b_points", b_points)

@@ -18,7 +18,7 @@ import numpy as np
 
 from drake_inspect.dynamics.hcw import discretize_hcw, natural_motion_state
 from drake_inspect.dynamics.zoh import dense_trajectory
-from drake_inspect.mpc.terminal_covariance import covariance_reach_km
+from drake_inspect.mpc.terminal_covariance import centred_orbit, covariance_reach_km
 from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING, NaturalMotionTerminalSet, orbit_extremes_km
 from drake_inspect.sensing.model import MeasurementModel
 
@@ -82,13 +82,12 @@ def sample_terminal_states(
         if drawn >= max_draws:
             raise ValueError(f"only {len(accepted)} of {count} states in the set after {drawn} candidates")
         drawn += 1
-        unit = natural_motion_state(
-            1.0, rng.uniform(0, 4), rng.uniform(0, 2 * math.pi), 0.0, rng.uniform(0, 2 * math.pi), n
-        )
+        shape, tilt, phase = rng.uniform(0, 4), rng.uniform(0, 2 * math.pi), rng.uniform(0, 2 * math.pi)
+        unit = natural_motion_state(1.0, shape, tilt, 0.0, phase, n)
         closest, farthest = orbit_extremes_km(unit, n)
         where = drawn % 3
         if where == 0:
-            state = unit * terminal_set.inner_km * (1 + SHELL_SMOOTHING / 4) / closest
+            state = centred_orbit(terminal_set.inner_km, shape, tilt, phase, n)
         elif where == 1:
             state = unit * terminal_set.outer_km * (1 - SHELL_SMOOTHING / 4) / farthest
         else:

@@ -79,7 +79,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from drake_inspect.files import lock_output_dir, replace_file
+from drake_inspect.files import lock_output_dir, replace_text
 from drake_inspect.studies.rows import read_rows, settings_path, write_rows
 from drake_inspect.studies.workers import Sweep, WorkerDiedError, dask_client, run_dask, run_local
 from drake_inspect.validation import require_positive_int
@@ -98,7 +98,7 @@ def _start_results(csv_path: Path, sweep: Sweep, kept: Iterable) -> io.TextIOBas
     with contextlib.suppress(FileNotFoundError):
         os.unlink(settings_file)
     write_rows(csv_path, sweep.table, kept)
-    replace_file(settings_file, lambda stream: stream.write(sweep.settings))
+    replace_text(settings_file, sweep.settings)
     return open(csv_path, "a", newline="")
 
 

@@ -13,7 +13,7 @@ import types
 import typing
 from pathlib import Path
 
-from drake_inspect.files import replace_file
+from drake_inspect.files import replace_text
 from drake_inspect.studies.benchmark.records import BenchmarkReport
 
 BENCH_JSON = "bench.json"
@@ -77,8 +77,7 @@ def from_json(text: str) -> BenchmarkReport:
 def write_bench_json(report: BenchmarkReport, output_dir: Path) -> Path:
     """``output_dir``/bench.json, replaced atomically."""
     path = Path(output_dir) / BENCH_JSON
-    text = to_json(report)
-    replace_file(path, lambda stream: stream.write(text + "\n"))
+    replace_text(path, to_json(report) + "\n")
     return path
 
 
