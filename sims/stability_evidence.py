@@ -27,6 +27,7 @@ import feasibility_mesh
 from drake_inspect.cli.runner import OneLineErrorParser, run_main
 from drake_inspect.files import write_json
 from drake_inspect.scenario import load_scenario
+from drake_inspect.studies.feasibility_mesh import PAPER_GRID
 from drake_inspect.studies.practical_stability import average_performance, practical_stability
 from drake_inspect.studies.stability_report import update_doc
 from drake_inspect.viz.stability_figures import (
@@ -44,8 +45,6 @@ STUDY_KEYS = {
     "practical": "practical_stability",
     "average": "average_performance",
 }
-#: The paper's mesh grid (Fig. 10): the study's default; a coarser one is said in the doc.
-PAPER_GRID = {"b_range": (0.05, 10.0), "b_points": 40, "phi_range": (0.0, 360.0), "phi_points": 37}
 
 
 #: Where and how a study runs, not what it computes: left out of the command the JSON records.
@@ -122,7 +121,8 @@ def run_study(args) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = OneLineErrorParser(description=__doc__.split("\n")[0])
+    # No abbreviated options: the command the JSON records is argv with the execution options left out.
+    parser = OneLineErrorParser(description=__doc__.split("\n")[0], allow_abbrev=False)
     parser.add_argument("--study", choices=("recursive", "practical", "average", "render"), required=True)
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: paper.yaml)")
     parser.add_argument("--terminal-set", choices=("paper", "nmt"), default="nmt", help="mpc.terminal_set")

@@ -132,6 +132,8 @@ def test_the_recorded_command_keeps_what_sets_the_numbers_only():
     argv += ["--docs-dir", "/tmp/d", "--orbits", "3"]
     dut = stability_evidence.recorded_arguments(argv)
     assert dut == ["--study", "recursive", "--phi-points", "19", "--orbits", "3"]
+    # An abbreviated execution option would slip past the filter: the script refuses abbreviations.
+    assert stability_evidence.main(["--study", "render", "--docs", "/nonexistent"]) == 2
 
 
 def test_the_doc_says_which_grid_the_study_flew():
@@ -139,4 +141,13 @@ def test_the_doc_says_which_grid_the_study_flew():
     every_other_phi = stability_evidence.PAPER_GRID | {"phi_points": 19}
     assert stability_evidence.grid_note(every_other_phi).endswith(
         "b in [0.05, 10] km at 40 points and phi in [0, 360] deg at 19"
+    )
+
+
+def test_a_run_of_one_orbit_renders_without_a_mean_after_the_first():
+    study = json.loads((DOCS / "stability_evidence.json").read_text())["average_performance"]
+    study["result"]["mean_stage_cost_after_first_orbit"] = None  # what average_performance gives for M <= T / dt
+    assert (
+        "| closed loop, after the first orbit | n/a |"
+        in render_sections({"average_performance": study})["average_performance"]
     )

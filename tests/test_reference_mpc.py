@@ -212,3 +212,14 @@ def test_the_paper_literal_takes_any_number_of_points_like_the_project():
     ).solve(state, blocks)
     assert literal.status == project.status == SolverStatus.CONVERGED
     assert abs(literal.value - project.value) <= _SOLVER_AGREEMENT * abs(project.value)
+
+
+def test_the_literal_check_judges_the_measured_state_against_the_true_r_min():
+    # As the project program's check: 55 m out is inside r_min + margin but outside r_min, safe, and no
+    # plan can move it (a few iterations suffice: the verdict is on the state alone).
+    scenario = Scenario()
+    params = dataclasses.replace(scenario.mpc, solver="ipopt", keep_out_margin_km=0.01, max_iterations=3)
+    blocks = np.tile(np.eye(3), (8, 1, 1))
+    for state, expected_km in (([0.055, 0, 0, 0, 0, 0], 0.0), ([0.045, 0, 0, 0, 0, 0], 0.005)):
+        dut = solve_literal_transcription(np.array(state, float), blocks, scenario, params)
+        np.testing.assert_allclose(dut.violations["initial_distance"], expected_km, atol=1e-15)

@@ -298,6 +298,8 @@ def solve_literal_transcription(
     require_finite("time_s", time_s)
     require_non_negative("process_noise_km2", process_noise_km2)
     params.validate()
+    # The measured state is judged against the true r_min, the plan against r_min + delta_r (ConstraintCheck).
+    state_min_distance_km = params.min_distance_km
     params = params.planning()
     solver_name = resolve_solver(params.solver)
     blocks = np.asarray(covariance_blocks, dtype=float).reshape(-1, 3, 3)
@@ -370,7 +372,9 @@ def solve_literal_transcription(
         start_time_s=float(time_s),
     )
     traces = np.array(result.GetSolution(diagonals)).reshape(N + 1, -1).sum(axis=1)
-    check = ConstraintCheck((A, B), model, w, params, time_step_s=time_step_s)
+    check = ConstraintCheck(
+        (A, B), model, w, params, time_step_s=time_step_s, state_min_distance_km=state_min_distance_km
+    )
     solution_result = result.get_solution_result()
     violations, holds, status = check.assess(state, blocks, plan, map_solution_result(solution_result))
     value, trace = check.reported(status, blocks, plan, float(result.get_optimal_cost()), traces)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from drake_inspect.files import replace_file
+from drake_inspect.files import replace_text
 from drake_inspect.formatting import percent
 
 #: The doc's evidence sections, by the JSON key that holds their numbers.
@@ -88,12 +88,15 @@ def practical_stability_markdown(study: dict) -> str:
 
 def average_performance_markdown(study: dict) -> str:
     r = study["result"]
+    # None where the run is no longer than an orbit (practical_stability.average_performance).
+    after = r["mean_stage_cost_after_first_orbit"]
+    after = "n/a" if after is None else f"{after:.6g}"
     return (
         f"Command: `{study['command']}` ({r['orbits']:g} orbits, {r['steps']} steps, "
         f"`mpc.terminal_set: {study['terminal_set']}` on {study['scenario']}).\n\n"
         "| mean stage cost | value |\n| --- | --- |\n"
         f"| closed loop, every step | {r['mean_stage_cost']:.6g} |\n"
-        f"| closed loop, after the first orbit | {r['mean_stage_cost_after_first_orbit']:.6g} |\n"
+        f"| closed loop, after the first orbit | {after} |\n"
         f"| closed loop, last orbit | {r['last_orbit_mean_stage_cost']:.6g} |\n"
         f"| terminal orbit (periodic) | {r['terminal_orbit_mean_stage_cost']:.6g} |\n"
         f"| optimal steady regime S tr P* | {r['regime_stage_cost']:.6g} |\n"
@@ -135,4 +138,4 @@ def update_doc(path: Path, evidence: dict) -> None:
             raise ValueError(f"{path}: no heading {heading!r}")
         replacement = f"{heading}\n\n{body}\n\n"
         text = re.sub(pattern, lambda _, new=replacement: new, text, count=1, flags=re.S | re.M)
-    replace_file(Path(path), lambda stream: stream.write(text))
+    replace_text(path, text)
