@@ -9,6 +9,7 @@ import stability
 
 from drake_inspect.dynamics.hcw import HcwPlantParams, natural_motion_state
 from drake_inspect.mpc.terminal_covariance import isotropic_reach_km, isotropic_steady_trace, steady_coast_traces
+from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING
 from drake_inspect.scenario import load_scenario
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.studies.invariance import coast_extremes, invariance_study
@@ -26,9 +27,10 @@ def test_states_in_the_set_never_leave_the_shell(tmp_path):
     # safe.yaml's hard isotropic Gamma_f = 5e-6 is reachable within 155.48 m: the set's outer radius.
     np.testing.assert_allclose(dut.outer_km, 0.15548, rtol=1e-4)
     assert dut.max_distance_km.max() <= dut.outer_km
-    # Two thirds on the boundaries: the study comes within the rows' smoothing of both bounds.
-    np.testing.assert_allclose(dut.min_distance_km.min(), scenario.mpc.min_distance_km, rtol=1e-3)
-    np.testing.assert_allclose(dut.max_distance_km.max(), dut.outer_km, rtol=1e-3)
+    # Two thirds on the boundaries: the study comes within the rows' smoothing of both bounds (a circle on
+    # a bound sits a relative SHELL_SMOOTHING / 4 inside it, every other orbit closer).
+    np.testing.assert_allclose(dut.min_distance_km.min(), scenario.mpc.min_distance_km, rtol=SHELL_SMOOTHING / 2)
+    np.testing.assert_allclose(dut.max_distance_km.max(), dut.outer_km, rtol=SHELL_SMOOTHING / 2)
     assert json.loads((tmp_path / stability.JSON_NAME).read_text()) == summary
 
 

@@ -27,7 +27,7 @@ keep_out_margin_km (the planning radius), r_outer = r_max (or less, see ``covari
   s + t - h >= 0 at rho = r_in and -(s + t) - h >= 0 at rho = r_outer, h = sqrt((s - t)^2 + 4 w^2 +
   sigma^2).  sigma = :data:`SHELL_SMOOTHING` keeps them smooth on a circle at the bound (where the
   exact eigenvalue has no gradient) and only tightens them (h grows): a circle must then be (1 + sigma/4)
-  rho, 12 mm more at 50 m.  Along the coast (a, b) turn by the rotation of angle n tau and G by a
+  rho, 12.5 cm more at 50 m.  Along the coast (a, b) turn by the rotation of angle n tau and G by a
   congruence with it, so its eigenvalues, and the rows, are constant: the set is invariant exactly, for
   the program and for the continuous check, and the shifted plan (one coast step appended) meets the
   same rows.
@@ -65,8 +65,13 @@ from drake_inspect.mpc.params import VELOCITY_UNIT_KM_S, ProblemParams
 CHECK_SAMPLES = 8192
 #: sigma of the shell rows' square root (scaled by the bound squared): smooth where G = rho^2 I (a
 #: circular orbit on the bound, where the exact rows have no gradient), at the price of a radius
-#: (1 + sigma / 4) rho, a relative 2.5e-4 (12 mm at r_min = 50 m), on the safe side.
-SHELL_SMOOTHING = 1e-3
+#: (1 + sigma / 4) rho, a relative 2.5e-3 (12.5 cm at r_min = 50 m, 0.39 m inside the 155.48 m reach), on
+#: the safe side.  The rows' curvature at a circle is 1 / sigma: the closed loop ends riding the keep-out
+#: sphere onto such a circle, and at sigma = 1e-3 SNOPT's quasi-Newton Hessian could not follow it
+#: (paper.yaml with nmt, 3 orbits: 66% of the solves at Table 1's 200-iteration limit, median 213 ms; at
+#: 1e-2: 0.7%, 16 ms; between 5e-3 and 2e-2 alike).  Measured in docs/stability.md ("The shell rows'
+#: smoothing").
+SHELL_SMOOTHING = 1e-2
 #: The check's violation groups of the set (km/s and km); the recovery program leaves both out.
 TERMINAL_SET_GROUPS = ("terminal_drift", "terminal_coast_distance")
 
