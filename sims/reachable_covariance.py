@@ -1,20 +1,25 @@
 """The smallest terminal covariance trace a zero-thrust orbit of the set of natural motion holds in steady state.
 
-    python sims/reachable_covariance.py [--scenario FILE] [--orbits K]
+    python sims/reachable_covariance.py [--scenario FILE] [--orbits K] [--json FILE]
 
 Prints the scenario's reachable Gamma_f (drake_inspect.mpc.terminal_covariance.reachable_terminal_trace),
-the orbit that holds it and, for the isotropic model, the range at which the scenario's own Gamma_f stops
-being reachable.  A Gamma_f below the reachable value acts as a hidden terminal weight, not a bound.
+the orbit that holds it, the filter's prior-free bound on that orbit's coast (coast_trace_bound) and, for
+the isotropic model, the range at which the scenario's own Gamma_f stops being reachable.  A Gamma_f below
+the reachable value acts as a hidden terminal weight, not a bound.  --json FILE adds (or replaces) the
+scenario's record in FILE, keyed by its file name: docs/reachable_covariance.json holds the ones
+docs/stability.md tabulates (:func:`bound_table`).
 Exit codes: 0 done, 2 bad input, 130/143 interrupted.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 from pathlib import Path
 
 from drake_inspect.cli.runner import OneLineErrorParser, run_main
+from drake_inspect.files import replace_text
 from drake_inspect.mpc.terminal_covariance import (
     STEADY_ORBITS,
     ReachableTrace,
@@ -33,10 +38,34 @@ def simulate(scenario, orbits: int = STEADY_ORBITS) -> ReachableTrace:
     return reachable_terminal_trace(scenario, orbits=orbits)
 
 
+def record_of(result: ReachableTrace) -> dict:
+    """The JSON record of a result: the regime, the orbit and its prior-free bound (None where there is none)."""
+    bound = result.coast_bound
+    return {
+        "trace_km2": result.trace_km2,
+        "settled": result.settled,
+        "orbits_searched": result.orbits_searched,
+        "state": result.state.tolist(),
+        "bound_total_km2": None if bound is None else bound.total_km2,
+        "bound_largest_point_km2": None if bound is None else float(bound.point_km2.max()),
+    }
+
+
+def bound_table(records: dict) -> str:
+    """The docs' markdown table of the records, in their order: the steady regime against the prior-free bound."""
+    lines = ["| scenario | steady regime [km^2] | prior-free bound [km^2] |", "| --- | --- | --- |"]
+    for name, record in records.items():
+        bound = record["bound_total_km2"]
+        shown = "n/a" if bound is None else "none (a point unseen)" if math.isinf(bound) else f"{bound:.4g}"
+        lines.append(f"| {Path(name).stem} | {record['trace_km2']:.4g} | {shown} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = OneLineErrorParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario YAML (default: paper.yaml)")
     parser.add_argument("--orbits", type=int, default=STEADY_ORBITS, help="orbits the Kalman map is iterated for")
+    parser.add_argument("--json", type=Path, default=None, metavar="FILE", help="add the scenario's record to FILE")
     return run_main(parser, argv, _run)
 
 
@@ -60,8 +89,21 @@ def _run(args) -> int:
         floor = isotropic_steady_trace(model, w, mpc.planning().min_distance_km)
         print(f"floor 3 a lambda* at r_min [km^2]           {floor:.4g}")
         print(f"Gamma_f reachable within [km]               {reach:.5g}")
+    bound = result.coast_bound
+    if bound is None:
+        print("prior-free bound on its coast [km^2]        n/a (a tumbling target's attitude does not repeat)")
+    else:
+        # The filter's covariance at every sample of that coast, any prior, from a period after it begins.
+        print(f"prior-free bound on its coast [km^2]        {bound.total_km2:.4g}")
+        print(f"  largest per point [km^2]                  {bound.point_km2.max():.4g}")
     if not math.isfinite(result.trace_km2):
         print("no searched orbit sees every point: no steady bound (seek hidden points)")
+    if args.json is not None:
+        records = json.loads(args.json.read_text()) if args.json.exists() else {}
+        records[args.scenario.name] = record_of(result) | {"orbits": args.orbits}
+        # An unseen point's infinite bound is written as Python's json writes it, Infinity (it reads it back).
+        replace_text(args.json, json.dumps(records, indent=1) + "\n")
+        print(f"wrote {args.json}")
     return 0
 
 

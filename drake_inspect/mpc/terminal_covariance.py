@@ -31,12 +31,14 @@ from typing import NamedTuple
 
 import numpy as np
 
+from drake_inspect.dynamics.ephemeris import TargetEphemeris
 from drake_inspect.dynamics.hcw import HcwPlantParams, natural_motion_state
 from drake_inspect.dynamics.zoh import sub_step_position_maps
 from drake_inspect.mpc.reference import propagate_blocks
-from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING, orbit_extremes_km
+from drake_inspect.mpc.terminal_set import SHELL_SMOOTHING, drift_residual_km_s, orbit_extremes_km
 from drake_inspect.sensing.gates import Smoothing
 from drake_inspect.sensing.model import MeasurementModel
+from drake_inspect.validation import require_positive_int
 
 #: Orbits of the coast the Kalman map is iterated for (the regime settles within two or three).
 STEADY_ORBITS = 6
@@ -98,6 +100,82 @@ def steady_coast_traces(
     return SteadyCoast(totals, above.max(axis=0), lower, bool(settled))
 
 
+#: Sample phases per dt over which :func:`coast_trace_bound` takes its supremum (dt / 16: 3.75 s at dt = 60 s).
+COAST_BOUND_RESOLUTION = 16
+
+
+class CoastTraceBound(NamedTuple):
+    """A prior-free bound on each point's covariance at every sample of a periodic coast (:func:`coast_trace_bound`)."""
+
+    total_km2: float  # sup over the sample phase of sum_j B_j, km^2: inf where a point goes unseen for a period
+    point_km2: np.ndarray  # (a,) km^2: sup over the sample phase of each B_j
+    window_steps: int  # L: the bound holds at every sample from the (L - 1)-th after the coast begins
+    resolution: int  # R: the sample phases per dt that the supremum is taken over
+
+
+def coast_trace_bound(
+    model: MeasurementModel,
+    plant: HcwPlantParams,
+    state: np.ndarray,
+    start_time_s: float,
+    time_step_s: float,
+    process_noise_km2: float,
+    smoothing: Smoothing | float | None = None,
+    resolution: int = COAST_BOUND_RESOLUTION,
+) -> CoastTraceBound:
+    """A bound on tr P_j at every sample of the zero-thrust coast from ``state`` (km, km/s), whatever P at its start.
+
+    Each step predicts, P- = A P A' + W (A the target's turn over dt, orthogonal: the trace grows by
+    exactly 3 w), then updates, P+ = (P-^-1 + gamma V^-1)^-1 (the filter's, gamma = 1 where the hard
+    gates pass; or, ``smoothing`` given, the prediction's weighted update with the smooth gamma), so
+    P+ <= P- and P+ <= V / gamma in the Loewner order, and tr P+ <= min(tr P-, c) with c = tr V / gamma
+    (inf where gamma = 0).  Unrolled over the last L samples, at a sample at t
+
+        tr P_j(t) <= B_j(t) = min_{0 <= m < L} [c_j(t - m dt) + 3 w m],
+
+    for any prior once L - 1 samples have passed: a sufficient condition that needs no steady state and
+    no periodic sample grid.  For a fixed target the coast (a drift-free orbit), the sun and Earth's
+    shadow repeat with T, so c_j is T-periodic in continuous time, and B_j too; dt does not divide T, so
+    the samples' phase on the orbit is arbitrary, and the bound is the supremum over one period of
+    phases, on a grid of dt / ``resolution``.  L = ceil(T / dt) + 1: a period of samples.  Where a
+    point's c_j is infinite over a whole window (the coast never sees it) its bound is infinite: no
+    covariance bound holds there for all time.
+
+    Raises ValueError for a tumbling target (its attitude does not repeat with the orbit), for a sun seen
+    from an orbital truth's ephemeris (neither does the sun), and for a state that is not drift-free (its
+    coast is not periodic).
+    """
+    if model.target.tumbling:
+        raise ValueError("coast_trace_bound: a tumbling target's attitude does not repeat with the orbit")
+    if isinstance(model.sunlight.orbit, TargetEphemeris):
+        raise ValueError("coast_trace_bound: the sun of an orbital truth's ephemeris does not repeat with T")
+    state = np.asarray(state, dtype=float).reshape(6)
+    n, period = plant.mean_motion_rad_s, plant.orbital_period_s
+    # 1e-9 km/s: the drift row's tolerance (terminal_set.py), 17 mm of along-track drift per orbit.
+    if abs(float(drift_residual_km_s(state, n))) > 1e-9:
+        raise ValueError("coast_trace_bound: the state drifts (ydot + 2 n x != 0): its coast does not repeat")
+    require_positive_int("resolution", resolution)
+    window = int(math.ceil(period / time_step_s)) + 1
+    phases = int(math.ceil(period * resolution / time_step_s))
+    # Coast times tau_i = i h, h = dt / R; the phases sup over t = (L - 1) dt + i h, i < phases, see L samples back.
+    count = (window - 1) * resolution + phases
+    maps = sub_step_position_maps(plant, time_step_s / resolution, count - 1)[:, :, :6]
+    positions = np.concatenate([state[None, :3], maps @ state])
+    geometry = model.geometries(start_time_s + time_step_s / resolution * np.arange(count))
+    noise = np.trace(model.noise_covariance(positions, geometry.points), axis1=-2, axis2=-1)  # (count, a)
+    if smoothing is None:
+        weight = model.visible_in(positions, geometry).astype(float)
+    else:
+        weight = model.gates.weights(positions, geometry, smoothing) if model.gated else np.ones(noise.shape)
+    with np.errstate(divide="ignore"):
+        cost = np.where(weight > 0, noise / np.where(weight > 0, weight, 1.0), np.inf)
+    latest = (window - 1) * resolution + np.arange(phases)
+    bound = cost[latest]
+    for m in range(1, window):
+        bound = np.minimum(bound, cost[latest - m * resolution] + 3.0 * process_noise_km2 * m)
+    return CoastTraceBound(float(bound.sum(axis=1).max()), bound.max(axis=0), window, int(resolution))
+
+
 def centred_orbit(
     inner_km: float, shape: float, tilt_rad: float, phase_rad: float, mean_motion_rad_s: float
 ) -> np.ndarray:
@@ -120,6 +198,9 @@ class ReachableTrace(NamedTuple):
     point_traces_km2: np.ndarray  # (a,) km^2: its points' largest steady traces
     settled: bool
     orbits_searched: int
+    # The filter's prior-free bound on that orbit's coast (:func:`coast_trace_bound`, hard gates); None
+    # for a tumbling target, whose attitude does not repeat with the orbit.
+    coast_bound: CoastTraceBound | None
 
 
 def reachable_terminal_trace(
@@ -165,7 +246,11 @@ def reachable_terminal_trace(
         if best is None or key < best[0]:
             best = (key, steady, state)
     _, steady, state = best
-    return ReachableTrace(steady.largest_km2, state, steady.point_traces_km2, steady.settled, count)
+    bound = None
+    if not model.target.tumbling and not isinstance(model.sunlight.orbit, TargetEphemeris):
+        w = scenario.estimator.process_noise_km2
+        bound = coast_trace_bound(model, plant, state, start_time_s, scenario.time_step_s, w)
+    return ReachableTrace(steady.largest_km2, state, steady.point_traces_km2, steady.settled, count, bound)
 
 
 def isotropic_steady_trace(model: MeasurementModel, process_noise_km2: float, distance_km: float) -> float:

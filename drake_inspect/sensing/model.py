@@ -176,10 +176,14 @@ class MeasurementModel:
 
     def visible(self, position_km, time_s: float) -> np.ndarray:
         """Hard gates: which points the camera sees, (a,) booleans (all where every gate is off)."""
+        return self.visible_in(position_km, self.geometry(time_s))
+
+    def visible_in(self, position_km, geometry: Geometry) -> np.ndarray:
+        """:meth:`visible`, batched: positions (..., 3) km with a geometry of the same leading shape
+        (:meth:`geometries`), (..., a) booleans."""
         if not self.gated:
-            return np.ones(self.num_points, dtype=bool)
-        geometry = self.geometry(time_s)
-        return self.gates.combine(self.margins(position_km, time_s, geometry), _passes, geometry.sunlit) > 0.5
+            return np.ones(np.shape(position_km)[:-1] + (self.num_points,), dtype=bool)
+        return self.gates.combine(self.gates.margins(position_km, geometry)[0], _passes, geometry.sunlit) > 0.5
 
     def hidden_by_shadow(self, position_km, time_s: float) -> np.ndarray:
         """Which points Earth's shadow alone hides at t (every other gate passes them), (a,) booleans."""

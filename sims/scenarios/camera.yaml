@@ -9,7 +9,7 @@ sensor:
   min_variance_km2: 1.0e-08          # eps [km^2]
 mpc:
   # Gamma_f = 5e-6 km^2 (paper.yaml's) is not reachable here: no zero-thrust orbit of the set of natural motion
-  # keeps less than 1.542e-4 km^2 (python sims/reachable_covariance.py --scenario sims/scenarios/camera.yaml), so
+  # keeps less than 1.543e-4 km^2 (python sims/reachable_covariance.py --scenario sims/scenarios/camera.yaml), so
   # the soft bound acts as a terminal weight rho_s S on tr Gamma_N, which is what brings the far side in.
   # terminal_set stays paper: with nmt the final largest per-point trace is several times this one's at N = 8; at
   # horizon_steps 12 it is this one's, and visibility_smoothing_side one_sided certifies every step, at several times

@@ -6,7 +6,7 @@ mpc:
   # The terminal set of natural motion (drake_inspect/mpc/terminal_set.py): alpha_N on a centred drift-free
   # orbit whose coast stays in [r_min, min(r_max, 155.48 m)] for all time.  Gamma_f = 5e-6 km^2 (paper.yaml's)
   # is reachable: a coast within 155.48 m keeps it for all time, and the least a coasting orbit holds is
-  # 8.128e-7 km^2 on a circle at r_min (python sims/reachable_covariance.py --scenario sims/scenarios/safe.yaml).
+  # 8.153e-7 km^2 on a circle at r_min (python sims/reachable_covariance.py --scenario sims/scenarios/safe.yaml).
   terminal_set: nmt
   # The set's two Gram rows make the approach's first horizons harder: at Table 1's cap of 200 five steps of
   # the orbit stop at the iteration limit (their plans pass the check and are flown); 1000 lets every step

@@ -18,7 +18,7 @@ sensor:
   sun_elevation_deg: 0.0             # beta [deg]
 mpc:
   # Gamma_f = 5e-6 km^2 (paper.yaml's) is not reachable here: no zero-thrust orbit of the set of natural motion
-  # keeps less than 3.161e-4 km^2 (python sims/reachable_covariance.py --scenario sims/scenarios/sunlit.yaml), so
+  # keeps less than 3.061e-4 km^2 (python sims/reachable_covariance.py --scenario sims/scenarios/sunlit.yaml), so
   # the soft bound acts as a terminal weight rho_s S on tr Gamma_N, which is what brings the far side in.
   # terminal_set stays paper: with nmt the final largest per-point trace is near this one's, but the certificate
   # fails at most steps (the lit gates cut in and out); one_sided smoothing certifies most of them but coasts far out

@@ -12,7 +12,7 @@ target:
   spin_rate_deg_s: 0.2               # omega [deg/s]
 mpc:
   # Gamma_f = 5e-6 km^2 (paper.yaml's) is not reachable here: no zero-thrust orbit of the set of natural motion
-  # keeps less than 6.135e-5 km^2 (python sims/reachable_covariance.py --scenario sims/scenarios/tumbling.yaml), so
+  # keeps less than 6.141e-5 km^2 (python sims/reachable_covariance.py --scenario sims/scenarios/tumbling.yaml), so
   # the soft bound acts as a terminal weight rho_s S on tr Gamma_N, which is what brings the far side in.
   # terminal_set stays paper: with nmt the final largest per-point trace is several times this one's at N = 8 and
   # within twice it at horizon_steps 12, where visibility_smoothing_side one_sided certifies every step, at several
