@@ -58,6 +58,20 @@ def stale(results_path: Path) -> list[str]:
     return problems
 
 
+def check_partial_run(meta: dict, results: dict, names: list[str], commit: str) -> None:
+    """Raises ValueError where running ``names`` alone would label the other stored runs with ``commit``.
+
+    The tables carry one commit (the results file's meta), so a run of some scenarios at another commit
+    than the stored ones' would claim the rest were run there too.
+    """
+    others = sorted(set(results) - set(names))
+    if others and meta.get("commit") != commit:
+        raise ValueError(
+            f"--run {' '.join(names)}: the other stored runs ({', '.join(others)}) are from {meta.get('commit')}, "
+            f"this tree is {commit}, and the tables carry one commit: run them all (--run with no names)"
+        )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = OneLineErrorParser(description=__doc__.split("\n")[0])
     parser.add_argument("--run", nargs="*", metavar="NAME", help="run these scenarios (none: every tabled one)")
@@ -78,6 +92,7 @@ def _run(args) -> int:
         for name in names:
             if not (SCENARIOS / f"{name}.yaml").is_file():
                 raise ValueError(f"no scenario sims/scenarios/{name}.yaml")
+        check_partial_run(meta, results, names, provenance()["commit"])
         for name in names:
             print(f"{name}:", file=sys.stderr)
             run = simulate(load_scenario(SCENARIOS / f"{name}.yaml"), progress=True)

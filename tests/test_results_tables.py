@@ -87,3 +87,12 @@ def test_every_table_in_the_docs_is_current():
         pytest.skip("no results table in the docs yet")
     assert results_tables.DEFAULT_RESULTS.is_file()
     assert results_tables.stale(results_tables.DEFAULT_RESULTS) == []
+
+
+def test_a_partial_run_at_another_commit_is_refused():
+    # The tables carry one commit: rerunning some scenarios elsewhere would relabel the rest.
+    meta, results = {"commit": "aaaaaaa"}, {"paper": None, "safe": None}
+    with pytest.raises(ValueError, match="paper"):
+        results_tables.check_partial_run(meta, results, ["safe"], "bbbbbbb")
+    results_tables.check_partial_run(meta, results, ["safe"], "aaaaaaa")
+    results_tables.check_partial_run(meta, results, ["paper", "safe"], "bbbbbbb")

@@ -8,9 +8,9 @@ mpc:
   # is reachable: a coast within 155.48 m keeps it for all time, and the least a coasting orbit holds is
   # 8.153e-7 km^2 on a circle at r_min (python sims/reachable_covariance.py --scenario sims/scenarios/safe.yaml).
   terminal_set: nmt
-  # The set's two Gram rows make the approach's first horizons harder: at Table 1's cap of 200 five steps of
-  # the orbit stop at the iteration limit (their plans pass the check and are flown); 1000 lets every step
-  # converge, at the same median solve (the longest about 1 s).
+  # The set's two Gram rows make some solves harder: at Table 1's cap of 200 four steps of the orbit stop at the
+  # iteration limit, the first horizon among them; at 1000 two do, in the steady state (their plans pass the
+  # check and are flown; docs/stability.md).
   max_iterations: 1000                     # major iterations
   keep_out_between_samples: 4              # K: r_min at t_k + j dt/5, j = 1..4
   passive_safety_horizon_s: 0.0            # T_p [s]: off (optional; costs solve time: docs/benchmark.md)

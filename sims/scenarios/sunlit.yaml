@@ -21,8 +21,8 @@ mpc:
   # keeps less than 3.061e-4 km^2 (python sims/reachable_covariance.py --scenario sims/scenarios/sunlit.yaml), so
   # the soft bound acts as a terminal weight rho_s S on tr Gamma_N, which is what brings the far side in.
   # terminal_set stays paper: with nmt the final largest per-point trace is near this one's, but the certificate
-  # fails at most steps (the lit gates cut in and out); one_sided smoothing certifies most of them but coasts far out
-  # (docs/stability.md, docs/stability_scenarios.json).
+  # fails at a third or more of the steps (the lit gates cut in and out); one_sided smoothing certifies most but
+  # coasts far out (docs/stability.md, docs/stability_scenarios.json).
   terminal_covariance_bound: soft
   terminal_slack_weight: 1000.0      # rho_s [-]
   visibility_smoothing: 0.05         # delta [-]: a 60 deg gate's width, each gate's scaled to its angle
