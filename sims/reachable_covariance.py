@@ -38,26 +38,43 @@ def simulate(scenario, orbits: int = STEADY_ORBITS) -> ReachableTrace:
     return reachable_terminal_trace(scenario, orbits=orbits)
 
 
+def _json_number(value: float) -> float | str:
+    return float(value) if math.isfinite(value) else "inf"
+
+
 def record_of(result: ReachableTrace) -> dict:
     """The JSON record of a result: the regime, the orbit and its prior-free bound (None where there is none)."""
     bound = result.coast_bound
     return {
-        "trace_km2": result.trace_km2,
+        "trace_km2": _json_number(result.trace_km2),
         "settled": result.settled,
         "orbits_searched": result.orbits_searched,
         "state": result.state.tolist(),
-        "bound_total_km2": None if bound is None else bound.total_km2,
-        "bound_largest_point_km2": None if bound is None else float(bound.point_km2.max()),
+        # A point unseen makes a bound infinite: kept as the string "inf" (JSON has no infinity).
+        "bound_total_km2": None if bound is None else _json_number(bound.total_km2),
+        "bound_largest_point_km2": None if bound is None else _json_number(bound.point_km2.max()),
+        "provable_total_km2": None if bound is None else _json_number(result.provable_bound.total_km2),
+        "provable_state": None if bound is None else result.provable_state.tolist(),
     }
 
 
 def bound_table(records: dict) -> str:
     """The docs' markdown table of the records, in their order: the steady regime against the prior-free bound."""
-    lines = ["| scenario | steady regime [km^2] | prior-free bound [km^2] |", "| --- | --- | --- |"]
+    lines = [
+        "| scenario | steady regime [km^2] | prior-free bound on its orbit [km^2] | least prior-free bound [km^2] |",
+        "| --- | --- | --- | --- |",
+    ]
+
+    def shown(bound: float | str | None) -> str:
+        if bound is None:
+            return "n/a"
+        return "none (a point unseen)" if math.isinf(float(bound)) else f"{float(bound):.4g}"
+
     for name, record in records.items():
-        bound = record["bound_total_km2"]
-        shown = "n/a" if bound is None else "none (a point unseen)" if math.isinf(bound) else f"{bound:.4g}"
-        lines.append(f"| {Path(name).stem} | {record['trace_km2']:.4g} | {shown} |")
+        lines.append(
+            f"| {Path(name).stem} | {shown(record['trace_km2'])} | {shown(record['bound_total_km2'])} "
+            f"| {shown(record['provable_total_km2'])} |"
+        )
     return "\n".join(lines)
 
 
@@ -91,18 +108,19 @@ def _run(args) -> int:
         print(f"Gamma_f reachable within [km]               {reach:.5g}")
     bound = result.coast_bound
     if bound is None:
-        print("prior-free bound on its coast [km^2]        n/a (a tumbling target's attitude does not repeat)")
+        print("prior-free bound on its coast [km^2]        n/a (tumbling target, ephemeris sun or dropout)")
     else:
         # The filter's covariance at every sample of that coast, any prior, from a period after it begins.
         print(f"prior-free bound on its coast [km^2]        {bound.total_km2:.4g}")
         print(f"  largest per point [km^2]                  {bound.point_km2.max():.4g}")
+        print(f"least prior-free bound, searched [km^2]     {result.provable_bound.total_km2:.4g}")
+        print("  its state [km, km/s]                      " + ", ".join(f"{x:.6g}" for x in result.provable_state))
     if not math.isfinite(result.trace_km2):
         print("no searched orbit sees every point: no steady bound (seek hidden points)")
     if args.json is not None:
         records = json.loads(args.json.read_text()) if args.json.exists() else {}
         records[args.scenario.name] = record_of(result) | {"orbits": args.orbits}
-        # An unseen point's infinite bound is written as Python's json writes it, Infinity (it reads it back).
-        replace_text(args.json, json.dumps(records, indent=1) + "\n")
+        replace_text(args.json, json.dumps(records, indent=1, allow_nan=False) + "\n")
         print(f"wrote {args.json}")
     return 0
 

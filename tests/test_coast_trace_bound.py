@@ -11,7 +11,12 @@ import reachable_covariance
 from drake_inspect.dynamics.hcw import discretize_hcw
 from drake_inspect.estimation.kalman import predict, weighted_update
 from drake_inspect.mpc.reference import propagate_blocks
-from drake_inspect.mpc.terminal_covariance import centred_orbit, coast_trace_bound, steady_coast_traces
+from drake_inspect.mpc.terminal_covariance import (
+    centred_orbit,
+    coast_trace_bound,
+    reachable_terminal_trace,
+    steady_coast_traces,
+)
 from drake_inspect.scenario import load_scenario
 from drake_inspect.sensing.model import MeasurementModel
 
@@ -35,7 +40,7 @@ def coast_from(scenario, state, start_time_s, steps):
     return np.array(states)
 
 
-def test_the_filter_stays_below_it_from_any_prior_at_any_sample_phase():
+def test_the_filter_stays_below_it_from_two_priors_at_phases_off_the_grid():
     scenario, model, state = camera()
     w, dt = scenario.estimator.process_noise_km2, scenario.time_step_s
     dut = coast_trace_bound(model, scenario.plant, state, 0.0, dt, w)
@@ -106,6 +111,20 @@ def test_it_refuses_what_does_not_repeat():
         coast_trace_bound(MeasurementModel.from_scenario(tumbling), tumbling.plant, state, 0.0, 60.0, 1e-6)
     with pytest.raises(ValueError, match="resolution"):
         coast_trace_bound(model, scenario.plant, state, 0.0, 60.0, 1e-6, resolution=0)
+    with pytest.raises(ValueError, match="expected"):
+        coast_trace_bound(model, scenario.plant, state, 0.0, 60.0, 1e-6, 0.05, update="expected")
+    # An orbital truth's sun is seen from its ephemeris, which does not repeat with T.
+    eccentric = load_scenario(SCENARIOS / "eccentric.yaml")
+    with pytest.raises(ValueError, match="ephemeris"):
+        coast_trace_bound(MeasurementModel.from_scenario(eccentric), eccentric.plant, state, 0.0, 60.0, 1e-6)
+
+
+def test_no_bound_is_claimed_under_dropout():
+    # A dropped sample skips the update the bound counts on: the search reports none.
+    scenario = load_scenario(SCENARIOS / "faults_dropout.yaml")
+    assert scenario.faults.measurement_dropout_probability > 0
+    dut = reachable_terminal_trace(scenario, shapes=(math.sqrt(3.0),), tilts=1, phases=1, orbits=2)
+    assert dut.coast_bound is None and dut.provable_bound is None and dut.provable_state is None
 
 
 def test_docs_quote_the_reachable_json_and_its_bound_reproduces():
@@ -124,3 +143,13 @@ def test_docs_quote_the_reachable_json_and_its_bound_reproduces():
         scenario.estimator.process_noise_km2,
     )
     np.testing.assert_allclose(dut.total_km2, record["bound_total_km2"], rtol=1e-12)
+    provable = coast_trace_bound(
+        model,
+        scenario.plant,
+        np.array(record["provable_state"]),
+        0.0,
+        scenario.time_step_s,
+        scenario.estimator.process_noise_km2,
+    )
+    np.testing.assert_allclose(provable.total_km2, record["provable_total_km2"], rtol=1e-12)
+    assert provable.total_km2 <= dut.total_km2  # the least over a grid that holds the reachable orbit

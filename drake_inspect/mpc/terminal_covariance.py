@@ -110,7 +110,7 @@ class CoastTraceBound(NamedTuple):
     total_km2: float  # sup over the sample phase of sum_j B_j, km^2: inf where a point goes unseen for a period
     point_km2: np.ndarray  # (a,) km^2: sup over the sample phase of each B_j
     window_steps: int  # L: the bound holds at every sample from the (L - 1)-th after the coast begins
-    resolution: int  # R: the sample phases per dt that the supremum is taken over
+    resolution: int  # R: the cells per dt over which the supremum is taken
 
 
 def coast_trace_bound(
@@ -121,34 +121,39 @@ def coast_trace_bound(
     time_step_s: float,
     process_noise_km2: float,
     smoothing: Smoothing | float | None = None,
+    update: str = "weighted",
     resolution: int = COAST_BOUND_RESOLUTION,
 ) -> CoastTraceBound:
-    """A bound on tr P_j at every sample of the zero-thrust coast from ``state`` (km, km/s), whatever P at its start.
+    """A bound on tr P_j at every sample of the zero-thrust coast from ``state`` (km, km/s), whatever P before it.
 
     Each step predicts, P- = A P A' + W (A the target's turn over dt, orthogonal: the trace grows by
-    exactly 3 w), then updates, P+ = (P-^-1 + gamma V^-1)^-1 (the filter's, gamma = 1 where the hard
-    gates pass; or, ``smoothing`` given, the prediction's weighted update with the smooth gamma), so
-    P+ <= P- and P+ <= V / gamma in the Loewner order, and tr P+ <= min(tr P-, c) with c = tr V / gamma
-    (inf where gamma = 0).  Unrolled over the last L samples, at a sample at t
+    exactly 3 w), then updates, P+ = (P-^-1 + gamma V^-1)^-1: the filter's own update with gamma = 1 where
+    the hard gates pass (``smoothing`` None; the nominal filter, no dropout), or, ``smoothing`` given, the
+    prediction's weighted update with the smooth gamma.  So P+ <= P- and P+ <= V / gamma in the Loewner
+    order, and tr P+ <= min(tr P-, c) with c = tr V / gamma (inf where gamma = 0).  Unrolled over the
+    last L samples, at a sample at t
 
         tr P_j(t) <= B_j(t) = min_{0 <= m < L} [c_j(t - m dt) + 3 w m],
 
-    for any prior once L - 1 samples have passed: a sufficient condition that needs no steady state and
-    no periodic sample grid.  For a fixed target the coast (a drift-free orbit), the sun and Earth's
-    shadow repeat with T, so c_j is T-periodic in continuous time, and B_j too; dt does not divide T, so
-    the samples' phase on the orbit is arbitrary, and the bound is the supremum over one period of
-    phases, on a grid of dt / ``resolution``.  L = ceil(T / dt) + 1: a period of samples.  Where a
-    point's c_j is infinite over a whole window (the coast never sees it) its bound is infinite: no
-    covariance bound holds there for all time.
+    whatever the covariance before the coast's first update (at its first sample, ``start_time_s``), from
+    its (L - 1)-th sample on: one period, L = ceil(T / dt) + 1.  No steady state, no periodic sample grid.
+    For a fixed target the coast (a drift-free orbit), the sun and Earth's shadow repeat with T, so c_j is
+    T-periodic in continuous time, and B_j too; dt does not divide T, so the samples' phase on the orbit is
+    arbitrary: the bound is the supremum over one period of phases.  It is taken over cells of dt /
+    ``resolution``, each c_j bounded by the larger of its values at the cell's ends, so it holds at every
+    phase but where a point's visibility turns off and on again within one cell (or tr V_j peaks inside
+    one).  A point unseen over a whole window has an infinite bound: no covariance bound holds there.
 
     Raises ValueError for a tumbling target (its attitude does not repeat with the orbit), for a sun seen
-    from an orbital truth's ephemeris (neither does the sun), and for a state that is not drift-free (its
-    coast is not periodic).
+    from an orbital truth's ephemeris (neither does the sun), for a state that is not drift-free (its
+    coast is not periodic), and for the "expected" smooth update (its P+ is not below V / gamma).
     """
     if model.target.tumbling:
         raise ValueError("coast_trace_bound: a tumbling target's attitude does not repeat with the orbit")
     if isinstance(model.sunlight.orbit, TargetEphemeris):
         raise ValueError("coast_trace_bound: the sun of an orbital truth's ephemeris does not repeat with T")
+    if smoothing is not None and update != "weighted":
+        raise ValueError(f"coast_trace_bound: update {update!r} is not bounded by V / gamma (only 'weighted' is)")
     state = np.asarray(state, dtype=float).reshape(6)
     n, period = plant.mean_motion_rad_s, plant.orbital_period_s
     # 1e-9 km/s: the drift row's tolerance (terminal_set.py), 17 mm of along-track drift per orbit.
@@ -157,8 +162,9 @@ def coast_trace_bound(
     require_positive_int("resolution", resolution)
     window = int(math.ceil(period / time_step_s)) + 1
     phases = int(math.ceil(period * resolution / time_step_s))
-    # Coast times tau_i = i h, h = dt / R; the phases sup over t = (L - 1) dt + i h, i < phases, see L samples back.
-    count = (window - 1) * resolution + phases
+    # Coast times tau_i = i h, h = dt / R; the cells [tau_i, tau_i+1] of t = (L - 1) dt + i h, i < phases, see
+    # L samples back.
+    count = (window - 1) * resolution + phases + 1
     maps = sub_step_position_maps(plant, time_step_s / resolution, count - 1)[:, :, :6]
     positions = np.concatenate([state[None, :3], maps @ state])
     geometry = model.geometries(start_time_s + time_step_s / resolution * np.arange(count))
@@ -169,10 +175,11 @@ def coast_trace_bound(
         weight = model.gates.weights(positions, geometry, smoothing) if model.gated else np.ones(noise.shape)
     with np.errstate(divide="ignore"):
         cost = np.where(weight > 0, noise / np.where(weight > 0, weight, 1.0), np.inf)
+    cell = np.maximum(cost[:-1], cost[1:])  # c over [tau_i, tau_i+1], by its ends
     latest = (window - 1) * resolution + np.arange(phases)
-    bound = cost[latest]
+    bound = cell[latest]
     for m in range(1, window):
-        bound = np.minimum(bound, cost[latest - m * resolution] + 3.0 * process_noise_km2 * m)
+        bound = np.minimum(bound, cell[latest - m * resolution] + 3.0 * process_noise_km2 * m)
     return CoastTraceBound(float(bound.sum(axis=1).max()), bound.max(axis=0), window, int(resolution))
 
 
@@ -199,8 +206,13 @@ class ReachableTrace(NamedTuple):
     settled: bool
     orbits_searched: int
     # The filter's prior-free bound on that orbit's coast (:func:`coast_trace_bound`, hard gates); None
-    # for a tumbling target, whose attitude does not repeat with the orbit.
+    # where there is none to compute (a tumbling target, an ephemeris sun: neither repeats with the orbit;
+    # measurement dropout: the filter then skips updates).
     coast_bound: CoastTraceBound | None
+    # The least such bound over the searched orbits and its orbit's state (km, km/s): the smallest Gamma_f
+    # that a coast of the grid keeps for the filter for all time, from any covariance; None as above.
+    provable_bound: CoastTraceBound | None
+    provable_state: np.ndarray | None
 
 
 def reachable_terminal_trace(
@@ -221,8 +233,14 @@ def reachable_terminal_trace(
     """
     model = MeasurementModel.from_scenario(scenario)
     plant, mpc = scenario.plant, scenario.mpc.planning()
-    n = plant.mean_motion_rad_s
-    best = None
+    n, dt, w = plant.mean_motion_rad_s, scenario.time_step_s, scenario.estimator.process_noise_km2
+    # The bound is the nominal filter's: a dropped sample skips the update it counts on.
+    bounded = (
+        not model.target.tumbling
+        and not isinstance(model.sunlight.orbit, TargetEphemeris)
+        and scenario.faults.measurement_dropout_probability == 0.0
+    )
+    best, provable = None, None
     count = 0
     grid = itertools.product(shapes, np.arange(tilts) * 2 * math.pi / tilts, np.arange(phases) * 2 * math.pi / phases)
     for shape, tilt, phase in grid:
@@ -230,27 +248,21 @@ def reachable_terminal_trace(
             continue  # in-plane: psi does not matter
         state = centred_orbit(mpc.min_distance_km, shape, tilt, phase, n)
         steady = steady_coast_traces(
-            model,
-            plant,
-            state,
-            start_time_s,
-            scenario.time_step_s,
-            scenario.estimator.process_noise_km2,
-            mpc.smoothing,
-            mpc.visibility_update,
-            orbits,
+            model, plant, state, start_time_s, dt, w, mpc.smoothing, mpc.visibility_update, orbits
         )
         count += 1
         # Settled orbits first: an unsettled one's upper bound is still a bound, but a loose one.
         key = (not steady.settled, steady.largest_km2)
+        bound = coast_trace_bound(model, plant, state, start_time_s, dt, w) if bounded else None
         if best is None or key < best[0]:
-            best = (key, steady, state)
-    _, steady, state = best
-    bound = None
-    if not model.target.tumbling and not isinstance(model.sunlight.orbit, TargetEphemeris):
-        w = scenario.estimator.process_noise_km2
-        bound = coast_trace_bound(model, plant, state, start_time_s, scenario.time_step_s, w)
-    return ReachableTrace(steady.largest_km2, state, steady.point_traces_km2, steady.settled, count, bound)
+            best = (key, steady, state, bound)
+        if bound is not None and (provable is None or bound.total_km2 < provable[0].total_km2):
+            provable = (bound, state)
+    _, steady, state, bound = best
+    provable_bound, provable_state = provable if provable is not None else (None, None)
+    return ReachableTrace(
+        steady.largest_km2, state, steady.point_traces_km2, steady.settled, count, bound, provable_bound, provable_state
+    )
 
 
 def isotropic_steady_trace(model: MeasurementModel, process_noise_km2: float, distance_km: float) -> float:

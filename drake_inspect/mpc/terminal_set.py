@@ -68,9 +68,9 @@ CHECK_SAMPLES = 8192
 #: (1 + sigma / 4) rho, a relative 2.5e-3 (12.5 cm at r_min = 50 m, 0.39 m inside the 155.48 m reach), on
 #: the safe side.  The rows' curvature at a circle is 1 / sigma: the closed loop ends riding the keep-out
 #: sphere onto such a circle, and at sigma = 1e-3 SNOPT's quasi-Newton Hessian could not follow it
-#: (paper.yaml with nmt, 3 orbits: 66% of the solves at Table 1's 200-iteration limit, median 213 ms; at
-#: 1e-2: 0.7%, 16 ms; between 5e-3 and 2e-2 alike).  Measured in docs/stability.md ("The shell rows'
-#: smoothing").
+#: (paper.yaml with nmt, 3 orbits: 66% of the solves at Table 1's 200-iteration limit, median 200 major
+#: iterations; at 1e-2: 0.7%, median 21; between 5e-3 and 2e-2 alike).  docs/stability.md, "The shell
+#: rows' smoothing", has the table and its command.
 SHELL_SMOOTHING = 1e-2
 #: The check's violation groups of the set (km/s and km); the recovery program leaves both out.
 TERMINAL_SET_GROUPS = ("terminal_drift", "terminal_coast_distance")
