@@ -6,7 +6,7 @@ Each scenario runs with ``mpc.terminal_set: nmt`` once per sigma, with SNOPT, th
 that sigma (drake_inspect.mpc.terminal_set.SHELL_SMOOTHING, set for the run and restored after it): the
 share of the steps at status 1, the solve time's median, p90 and max, the median major iterations, and
 the closest continuous approach.  docs/stability.md ("The shell rows' smoothing") quotes its table.
-Writes shell_smoothing.json into the output directory.
+Writes shell_smoothing.json into the output directory, with the commit, the machine and its load average.
 Exit codes: 0 done, 2 bad input, 130 / 143 interrupted.
 """
 
@@ -16,6 +16,7 @@ import argparse
 import dataclasses
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -27,6 +28,7 @@ from drake_inspect.scenario import Scenario, load_scenario
 from drake_inspect.sim.closed_loop import run_closed_loop
 from drake_inspect.studies.benchmark.programs import with_mpc
 from drake_inspect.studies.benchmark.records import ClosedLoopTiming
+from drake_inspect.studies.scenario_results import provenance
 from drake_inspect.validation import require_positive
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "sims" / "scenarios"
@@ -82,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
                 progress(len(rows), total)
     args.output_dir.mkdir(parents=True, exist_ok=True)
     record = {
+        "provenance": provenance() | {"load_average": list(os.getloadavg())},
         "scenarios": [path.name for path, _ in scenarios],
         "orbits": args.orbits,
         "shipped_sigma": terminal_set.SHELL_SMOOTHING,

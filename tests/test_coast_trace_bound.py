@@ -131,25 +131,14 @@ def test_docs_quote_the_reachable_json_and_its_bound_reproduces():
     root = Path(__file__).resolve().parents[1]
     records = json.loads((root / "docs" / "reachable_covariance.json").read_text())
     assert reachable_covariance.bound_table(records) in (root / "docs" / "stability.md").read_text()
-    # The stored orbit gives the stored bound (deterministic numpy: to rounding).
+    # The stored orbits give the stored bounds (deterministic numpy: to rounding).
     scenario, model, _ = camera()
     record = records["camera.yaml"]
-    dut = coast_trace_bound(
-        model,
-        scenario.plant,
-        np.array(record["state"]),
-        0.0,
-        scenario.time_step_s,
-        scenario.estimator.process_noise_km2,
+    w, dt = scenario.estimator.process_noise_km2, scenario.time_step_s
+    dut, provable = (
+        coast_trace_bound(model, scenario.plant, np.array(record[key]), 0.0, dt, w)
+        for key in ("state", "provable_state")
     )
     np.testing.assert_allclose(dut.total_km2, record["bound_total_km2"], rtol=1e-12)
-    provable = coast_trace_bound(
-        model,
-        scenario.plant,
-        np.array(record["provable_state"]),
-        0.0,
-        scenario.time_step_s,
-        scenario.estimator.process_noise_km2,
-    )
     np.testing.assert_allclose(provable.total_km2, record["provable_total_km2"], rtol=1e-12)
     assert provable.total_km2 <= dut.total_km2  # the least over a grid that holds the reachable orbit

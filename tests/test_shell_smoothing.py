@@ -31,6 +31,7 @@ def test_a_short_sweep_writes_its_table_and_restores_sigma(tmp_path, capsys):
     record = json.loads((tmp_path / "shell_smoothing.json").read_text())
     assert [row["sigma"] for row in record["rows"]] == [0.03, 0.03]
     assert record["shipped_sigma"] == shipped
+    assert record["provenance"]["commit"] and len(record["provenance"]["load_average"]) == 3
     table = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ")]
     assert len(table) == 2 + len(record["rows"])
     assert all(row["timing"]["solve"]["steps"] == 2 for row in record["rows"])
