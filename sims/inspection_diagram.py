@@ -118,6 +118,16 @@ def write_outputs(
     return paths
 
 
+def _bound(summary: dict) -> str:
+    # summary.json's last_plan_coast_bound_km2 and last_plan_coast_unseen_points (docs/outputs.md).
+    unseen = summary["last_plan_coast_unseen_points"]
+    if unseen is None:
+        return "n/a"
+    if unseen:
+        return "none: points " + ", ".join(map(str, unseen)) + " unseen"
+    return f"{summary['last_plan_coast_bound_km2']:.4g}"
+
+
 def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
     s = run.summary()
     reach = s["time_to_within_1pct_of_r_min_s"]
@@ -143,6 +153,7 @@ def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
         ("final covariance trace [km^2]", f"{s['final_covariance_trace_km2']:.4g}"),
         ("largest final per-point trace [km^2]", f"{s['max_final_point_trace_km2']:.4g}"),
         ("points never seen", ", ".join(map(str, s["points_never_seen"])) or "none"),
+        ("coasting from the last plan, bound [km^2]", _bound(s)),
         ("wall time [s] (building the diagram apart)", f"{s['wall_time_s']:.2f} ({s['build_time_s']:.2f})"),
     ]
     if run.scenario.plant.orbital:

@@ -12,6 +12,7 @@ from drake_inspect.dynamics.hcw import discretize_hcw
 from drake_inspect.estimation.kalman import predict, weighted_update
 from drake_inspect.mpc.reference import propagate_blocks
 from drake_inspect.mpc.terminal_covariance import (
+    CoastTraceBound,
     centred_orbit,
     coast_trace_bound,
     reachable_terminal_trace,
@@ -19,6 +20,8 @@ from drake_inspect.mpc.terminal_covariance import (
 )
 from drake_inspect.scenario import load_scenario
 from drake_inspect.sensing.model import MeasurementModel
+from drake_inspect.sim import closed_loop
+from drake_inspect.sim.closed_loop import run_closed_loop
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "sims" / "scenarios"
 
@@ -142,3 +145,28 @@ def test_docs_quote_the_reachable_json_and_its_bound_reproduces():
     np.testing.assert_allclose(dut.total_km2, record["bound_total_km2"], rtol=1e-12)
     np.testing.assert_allclose(provable.total_km2, record["provable_total_km2"], rtol=1e-12)
     assert provable.total_km2 <= dut.total_km2  # the least over a grid that holds the reachable orbit
+
+
+def test_a_run_reports_the_bound_of_coasting_from_its_last_plan():
+    scenario = load_scenario(SCENARIOS / "safe.yaml").with_overrides(duration_s=600.0)
+    run = run_closed_loop(scenario)
+    summary = run.summary()
+    terminal = run.planned_states[-1, -1].copy()
+    terminal[4] = -2.0 * scenario.plant.mean_motion_rad_s * terminal[0]  # the orbit the check judges alpha_N on
+    t_N = run.times_s[-1] + scenario.mpc.horizon_steps * scenario.time_step_s
+    model = MeasurementModel.from_scenario(scenario)
+    dut = coast_trace_bound(model, scenario.plant, terminal, t_N, scenario.time_step_s, 1e-6)
+    assert scenario.estimator.process_noise_km2 == 1e-6
+    np.testing.assert_allclose(summary["last_plan_coast_bound_km2"], dut.total_km2, rtol=1e-12)
+    assert summary["last_plan_coast_unseen_points"] == []
+    # The paper's terminal rows put alpha_N on no periodic orbit: nothing to bound.
+    paper = run_closed_loop(load_scenario(SCENARIOS / "paper.yaml").with_overrides(duration_s=120.0)).summary()
+    assert paper["last_plan_coast_bound_km2"] is None and paper["last_plan_coast_unseen_points"] is None
+
+
+def test_an_unseen_point_is_listed_and_the_total_left_out():
+    bound = CoastTraceBound(math.inf, np.array([1e-6, math.inf, 2e-6, math.inf]), 94, 16)
+    assert closed_loop._coast_bound_fields(bound) == {
+        "last_plan_coast_bound_km2": None,
+        "last_plan_coast_unseen_points": [1, 3],
+    }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -21,7 +22,9 @@ from drake_inspect.mpc.params import terminal_slack
 from drake_inspect.mpc.safety import PlanSource
 from drake_inspect.mpc.solution import SolverStatus
 from drake_inspect.mpc.solvers import resolve_solver
+from drake_inspect.mpc.terminal_covariance import CoastTraceBound, coast_trace_bound
 from drake_inspect.scenario import Scenario
+from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.sim.diagram import DECIDED_BEFORE_SAMPLE, BuildInspectionDiagram, InspectionLoop
 from drake_inspect.systems.integrator import configure_integrator
 from drake_inspect.systems.orbital_plant import OrbitalPlant
@@ -128,6 +131,34 @@ class ClosedLoopRun:
             "shifted_feasible_share": float(self.shifted_feasible[defined].mean()),
         }
 
+    @functools.cached_property
+    def last_plan_coast_bound(self) -> CoastTraceBound | None:
+        """The filter's prior-free bound on its covariance, were the agent to coast from its last plan's end.
+
+        :func:`~drake_inspect.mpc.terminal_covariance.coast_trace_bound` (hard gates, the nominal filter) on
+        the orbit that alpha_N of the last followed plan lies on (ydot set to -2 n x, as the check judges it),
+        from t_N: at every sample from one period after t_N on, for all time, whatever the covariance then.
+        None where it does not apply: ``mpc.terminal_set`` paper (alpha_N on no periodic orbit), a recovery
+        or last-resort plan (the set not posed), an orbital truth or a tumbling target (nothing repeats with
+        T) and measurement dropout (the filter skips updates).  Infinite for a point the orbit leaves unseen.
+        """
+        p = self.scenario
+        last = PlanSource[str(self.plan_source[-1]).upper()]
+        if (
+            p.mpc.terminal_set != "nmt"
+            or last not in (PlanSource.SOLVED, PlanSource.FALLBACK)
+            or p.plant.orbital
+            or p.faults.measurement_dropout_probability > 0.0
+        ):
+            return None
+        model = MeasurementModel.from_scenario(p)
+        if model.target.tumbling:
+            return None
+        terminal = self.planned_states[-1, -1].copy()
+        terminal[4] = -2.0 * p.plant.mean_motion_rad_s * terminal[0]
+        start = float(self.times_s[-1]) + (len(self.planned_states[-1]) - 1) * p.time_step_s
+        return coast_trace_bound(model, p.plant, terminal, start, p.time_step_s, p.estimator.process_noise_km2)
+
     def hcw_one_step_errors(self) -> np.ndarray:
         """x(t_{i+1}) - (A_d x(t_i) + B_d u_i), (M-1, 6) km and km/s: the truth against the MPC's one-step HCW
         prediction from the true state under the applied thrust (zero but for the integrator's error under hcw)."""
@@ -189,6 +220,7 @@ class ClosedLoopRun:
             "plan_source_counts": {s.word: sources.get(s.word, 0) for s in PlanSource},
             "recovery_share": self.recovery_share,
             **self.certificate_shares(),
+            **_coast_bound_fields(self.last_plan_coast_bound),
             "samples_inside_r_min": self.samples_inside_r_min,
             "final_distance_km": float(distances[-1]),
             "safety_failures": self.safety_failures(),
@@ -286,6 +318,14 @@ class ClosedLoopRun:
             self.solve_time_s,
         )
         return int(sum(np.count_nonzero(~np.isfinite(a)) for a in arrays))
+
+
+def _coast_bound_fields(bound: CoastTraceBound | None) -> dict:
+    # JSON has no infinity: a point the coast leaves unseen is listed, and the total is then null.
+    if bound is None:
+        return {"last_plan_coast_bound_km2": None, "last_plan_coast_unseen_points": None}
+    unseen = np.flatnonzero(np.isinf(bound.point_km2)).tolist()
+    return {"last_plan_coast_bound_km2": None if unseen else bound.total_km2, "last_plan_coast_unseen_points": unseen}
 
 
 def _index_list(indices: list[int]) -> str:
