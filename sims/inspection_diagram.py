@@ -153,9 +153,10 @@ def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
         ("final covariance trace [km^2]", f"{s['final_covariance_trace_km2']:.4g}"),
         ("largest final per-point trace [km^2]", f"{s['max_final_point_trace_km2']:.4g}"),
         ("points never seen", ", ".join(map(str, s["points_never_seen"])) or "none"),
-        ("coasting from the last plan, bound [km^2]", _bound(s)),
         ("wall time [s] (building the diagram apart)", f"{s['wall_time_s']:.2f} ({s['build_time_s']:.2f})"),
     ]
+    if run.scenario.mpc.terminal_set == "nmt":
+        rows.insert(-1, ("coasting from the last plan, bound [km^2]", _bound(s)))
     if run.scenario.plant.orbital:
         rows.insert(-1, ("truth / one-step HCW error max [m]", f"{run.scenario.plant.model} / "
                          f"{s['hcw_one_step_position_error_max_m']:.4f}"))  # fmt: skip
