@@ -335,7 +335,12 @@ def test_page_plays_offline_in_a_real_browser(run, tmp_path):
     # Meshcat's animator advances by frames drawn, which a loaded machine draws few of: the page plays on load
     # (its readout past t = 0 after 3 s of virtual time), and the last frame is asked for by time (#t= opens
     # the page paused there).  The readout is the animator's time x time_scale, to the whole second shown.
-    first, first_time_s = _screenshot(browser, page, tmp_path / "played.png", 3000, tmp_path / "profile")
+    # A loaded machine can draw no frame at all within the budget (measured once in CI: the readout at t = 0),
+    # so the page gets three fresh starts to show that it plays; one that never plays fails all three.
+    for attempt in range(3):
+        first, first_time_s = _screenshot(browser, page, tmp_path / "played.png", 3000, tmp_path / f"profile{attempt}")
+        if first_time_s > 0:
+            break
     last, last_time_s = _screenshot(browser, page, tmp_path / "end.png", 3000, tmp_path / "profile", "#t=300")
     assert 0 < first_time_s < 300.0, "the page did not play on load"
     assert last_time_s == 300.0
