@@ -176,6 +176,8 @@ class MeasurementModel:
 
     def visible(self, position_km, time_s: float) -> np.ndarray:
         """Hard gates: which points the camera sees, (a,) booleans (all where every gate is off)."""
+        if not self.gated:
+            return np.ones(self.num_points, dtype=bool)  # the sensor asks every sample: no geometry to build
         return self.visible_in(position_km, self.geometry(time_s))
 
     def visible_in(self, position_km, geometry: Geometry) -> np.ndarray:
