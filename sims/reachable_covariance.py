@@ -53,8 +53,8 @@ def record_of(result: ReachableTrace) -> dict:
         # A point unseen makes a bound infinite: kept as the string "inf" (JSON has no infinity).
         "bound_total_km2": None if bound is None else _json_number(bound.total_km2),
         "bound_largest_point_km2": None if bound is None else _json_number(bound.point_km2.max()),
-        "provable_total_km2": None if bound is None else _json_number(result.provable_bound.total_km2),
-        "provable_state": None if bound is None else result.provable_state.tolist(),
+        "provable_total_km2": None if result.provable_bound is None else _json_number(result.provable_bound.total_km2),
+        "provable_state": None if result.provable_state is None else result.provable_state.tolist(),
     }
 
 

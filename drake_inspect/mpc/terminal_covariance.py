@@ -113,6 +113,17 @@ class CoastTraceBound(NamedTuple):
     resolution: int  # R: the cells per dt over which the supremum is taken
 
 
+def coast_bound_applies(scenario, model: MeasurementModel) -> bool:
+    """Whether :func:`coast_trace_bound` bounds the scenario's filter: a fixed target and an HCW sun (both repeat
+    with T; the function refuses the others) and no measurement dropout (a dropped sample skips the update the
+    bound counts on)."""
+    return (
+        not model.target.tumbling
+        and not isinstance(model.sunlight.orbit, TargetEphemeris)
+        and scenario.faults.measurement_dropout_probability == 0.0
+    )
+
+
 def coast_trace_bound(
     model: MeasurementModel,
     plant: HcwPlantParams,
@@ -234,12 +245,7 @@ def reachable_terminal_trace(
     model = MeasurementModel.from_scenario(scenario)
     plant, mpc = scenario.plant, scenario.mpc.planning()
     n, dt, w = plant.mean_motion_rad_s, scenario.time_step_s, scenario.estimator.process_noise_km2
-    # The bound is the nominal filter's: a dropped sample skips the update it counts on.
-    bounded = (
-        not model.target.tumbling
-        and not isinstance(model.sunlight.orbit, TargetEphemeris)
-        and scenario.faults.measurement_dropout_probability == 0.0
-    )
+    bounded = coast_bound_applies(scenario, model)
     best, provable = None, None
     count = 0
     grid = itertools.product(shapes, np.arange(tilts) * 2 * math.pi / tilts, np.arange(phases) * 2 * math.pi / phases)

@@ -22,7 +22,7 @@ from drake_inspect.mpc.params import terminal_slack
 from drake_inspect.mpc.safety import PlanSource
 from drake_inspect.mpc.solution import SolverStatus
 from drake_inspect.mpc.solvers import resolve_solver
-from drake_inspect.mpc.terminal_covariance import CoastTraceBound, coast_trace_bound
+from drake_inspect.mpc.terminal_covariance import CoastTraceBound, coast_bound_applies, coast_trace_bound
 from drake_inspect.scenario import Scenario
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.sim.diagram import DECIDED_BEFORE_SAMPLE, BuildInspectionDiagram, InspectionLoop
@@ -144,15 +144,10 @@ class ClosedLoopRun:
         """
         p = self.scenario
         last = PlanSource[str(self.plan_source[-1]).upper()]
-        if (
-            p.mpc.terminal_set != "nmt"
-            or last not in (PlanSource.SOLVED, PlanSource.FALLBACK)
-            or p.plant.orbital
-            or p.faults.measurement_dropout_probability > 0.0
-        ):
+        if p.mpc.terminal_set != "nmt" or last not in (PlanSource.SOLVED, PlanSource.FALLBACK):
             return None
         model = MeasurementModel.from_scenario(p)
-        if model.target.tumbling:
+        if not coast_bound_applies(p, model):
             return None
         terminal = self.planned_states[-1, -1].copy()
         terminal[4] = -2.0 * p.plant.mean_motion_rad_s * terminal[0]
