@@ -97,6 +97,7 @@ def test_outputs_files(tmp_path):
     assert float(rows[1][0]) == 0.0 and float(rows[2][0]) == 60.0
     np.testing.assert_allclose([float(v) for v in rows[1][7:10]], run.commanded_thrust_N[0])
     assert [row[TRAJECTORY_COLUMNS.index("plan_source")] for row in rows[1:]] == run.plan_source.tolist()
+    assert [int(row[TRAJECTORY_COLUMNS.index("iterations")]) for row in rows[1:]] == run.iterations.tolist()
     summary = json.loads((tmp_path / "summary.json").read_text())
     for key in [
         "drake_version", "total_delta_v_m_s", "time_to_within_1pct_of_r_min_s", "final_covariance_trace_km2",
@@ -206,6 +207,10 @@ def test_paper_run_with_keep_out_between_samples_stays_outside_between_samples()
     # The approach still reaches the sphere and the covariance bound (the paper's behaviour).
     assert summary["time_to_within_1pct_of_r_min_s"] <= 600.0
     assert summary["final_covariance_trace_km2"] <= run.scenario.mpc.terminal_covariance_trace_km2
+    # The median iteration count is SNOPT's, read per step from its print file (a warm-started solve takes
+    # at least one major iteration); a run whose counts are all unknown (-1) reports none.
+    assert summary["iterations_median"] == np.median(run.iterations) >= 1
+    assert dataclasses.replace(run, iterations=np.full_like(run.iterations, -1)).iterations_median is None
 
 
 #: The gated optimum swings round the target at up to ~6 m/s: sub-samples every 12 s (K = 4) let its

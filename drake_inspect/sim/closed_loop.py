@@ -222,9 +222,21 @@ class ClosedLoopRun:
             "inspection_failures": self.inspection_failures(),
             "solve_time_median_s": float(np.median(self.solve_time_s)),
             "solve_time_max_s": float(np.max(self.solve_time_s)),
+            "iterations_median": self.iterations_median,
             "wall_time_s": self.wall_time_s,
             "build_time_s": self.build_time_s,
         }
+
+    @property
+    def iterations_median(self) -> float | None:
+        """Median major (SNOPT) or outer (IPOPT) iterations per step, over the steps whose count is known.
+
+        Unlike the solve time it does not depend on the machine's load, so it is what compares two
+        programs' cost across sittings (per iteration the time can still differ).  None where no count
+        is known (-1 at every step).
+        """
+        known = self.iterations[self.iterations >= 0]
+        return float(np.median(known)) if known.size else None
 
     @property
     def final_point_traces_km2(self) -> np.ndarray:

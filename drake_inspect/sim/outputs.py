@@ -19,8 +19,8 @@ ORBITAL_RUN_FILES = ("inertial.csv",)
 #: Columns of trajectory.csv, in order.
 TRAJECTORY_COLUMNS = (
     "t_s", "r_x_km", "r_y_km", "r_z_km", "v_x_km_s", "v_y_km_s", "v_z_km_s", "u_x_N", "u_y_N", "u_z_N",
-    "meas_var_km2", "cov_trace_km2", "value", "solver_status", "solve_time_s", "plan_source",
-    "terminal_slack", "points_visible", "shifted_feasible", "value_decrease", "tail_bound", "certified",
+    "meas_var_km2", "cov_trace_km2", "value", "solver_status", "solve_time_s", "iterations",
+    "plan_source", "terminal_slack", "points_visible", "shifted_feasible", "value_decrease", "tail_bound", "certified",
 )  # fmt: skip
 #: Columns of plans.csv, in order: one row per step t_i and stage k = 0..N of the plan followed at t_i (u at
 #: stage N, which has no thrust, is nan).
@@ -54,6 +54,7 @@ def write_trajectory_csv(run: ClosedLoopRun, path: Path) -> None:
                 + [repr(float(v)) for v in run.commanded_thrust_N[i]]
                 + [repr(float(run.measurement_variance_km2[i])), repr(float(run.covariance_trace_km2[i]))]
                 + [repr(float(run.value[i])), int(run.solver_status[i]), repr(float(run.solve_time_s[i]))]
+                + [int(run.iterations[i])]
                 + [run.plan_source[i], repr(float(run.terminal_slack[i])), int(run.visible[i].sum())]
                 + [_flag(run.shifted_feasible[i]), repr(float(run.value_decrease[i]))]
                 + [repr(float(run.tail_bound[i])), _flag(run.certified[i])]

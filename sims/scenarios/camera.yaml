@@ -11,9 +11,10 @@ mpc:
   # Gamma_f = 5e-6 km^2 (paper.yaml's) is not reachable here: no zero-thrust orbit of the set of natural motion
   # keeps less than 1.543e-4 km^2 (python sims/reachable_covariance.py --scenario sims/scenarios/camera.yaml), so
   # the soft bound acts as a terminal weight rho_s S on tr Gamma_N, which is what brings the far side in.
-  # terminal_set stays paper: with nmt the final largest per-point trace is about twice this one's at N = 8; at
-  # horizon_steps 12 within 1.2 times it, and visibility_smoothing_side one_sided certifies every step, at several
-  # times the solve time and a lower status-1 share (docs/stability.md, docs/stability_scenarios.json).
+  # terminal_set stays paper: with nmt the final largest per-point trace is about twice this one's at N = 8.  With
+  # nmt, visibility_smoothing_side one_sided and max_iterations 1000 as well, every step is certified and converges
+  # and the trace ends within 1.03 times this one's, at 2.4 times the major iterations per solve (about twice the
+  # solve time; docs/stability.md, docs/stability_scenarios.json).
   terminal_covariance_bound: soft
   terminal_slack_weight: 1000.0      # rho_s [-]
   visibility_smoothing: 0.05         # delta [-]: a 60 deg gate's width, each gate's scaled to its angle

@@ -16,7 +16,8 @@ mpc:
   # the soft bound acts as a terminal weight rho_s S on tr Gamma_N, which is what brings the far side in.
   # terminal_set stays paper: with nmt the final largest per-point trace is about twice this one's at N = 8 and at
   # horizon_steps 12; there visibility_smoothing_side one_sided brings it to this one's and certifies every step, at
-  # several times the solve time and a lower status-1 share (docs/stability.md, docs/stability_scenarios.json).
+  # five times the major iterations per solve and a status-1 share of 58% (at N = 8 one_sided ends at 3.35 times
+  # this one's trace; docs/stability.md, docs/stability_scenarios.json).
   terminal_covariance_bound: soft
   terminal_slack_weight: 1000.0      # rho_s [-]
   visibility_smoothing: 0.05         # delta [-]: a 60 deg gate's width, each gate's scaled to its angle
