@@ -217,8 +217,8 @@ def test_paper_run_with_keep_out_between_samples_stays_outside_between_samples()
 #: chords cut 8-9 m into the sphere on occlusion.yaml and sunlit.yaml, every 6 s (K = 9) still 4 m on
 #: sunlit.yaml; every 4 s holds.
 GEOMETRY_SCENARIOS = (
-    "occlusion.yaml", "camera.yaml", "sunlit.yaml", "tumbling.yaml", "j2.yaml", "eccentric.yaml", "eclipse.yaml",
-    "camera_faces_26.yaml", "camera_faces_98.yaml",
+    "occlusion.yaml", "camera.yaml", "camera_certified.yaml", "sunlit.yaml", "tumbling.yaml", "j2.yaml",
+    "eccentric.yaml", "eclipse.yaml", "camera_faces_26.yaml", "camera_faces_98.yaml",
 )  # fmt: skip
 
 
