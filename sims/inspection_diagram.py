@@ -152,6 +152,7 @@ def print_summary(run: ClosedLoopRun, paths: list[Path]) -> None:
         ("final measurement variance [km^2]", f"{s['final_measurement_variance_km2']:.4g}"),
         ("final covariance trace [km^2]", f"{s['final_covariance_trace_km2']:.4g}"),
         ("largest final per-point trace [km^2]", f"{s['max_final_point_trace_km2']:.4g}"),
+        ("largest point trace, 2nd-half mean [km^2]", f"{s['late_max_point_trace_mean_km2']:.4g}"),
         ("points never seen", ", ".join(map(str, s["points_never_seen"])) or "none"),
         ("wall time [s] (building the diagram apart)", f"{s['wall_time_s']:.2f} ({s['build_time_s']:.2f})"),
     ]

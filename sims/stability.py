@@ -80,6 +80,7 @@ def run_numbers(run_dir: Path) -> dict:
         "samples_inside_r_min": summary["samples_inside_r_min"],
         "min_distance_continuous_km": summary["min_distance_continuous_km"],
         "max_final_point_trace_km2": summary["max_final_point_trace_km2"],
+        "late_max_point_trace_mean_km2": summary["late_max_point_trace_mean_km2"],
         "solve_time_median_s": summary["solve_time_median_s"],
         "iterations_median": summary["iterations_median"],
         "total_delta_v_m_s": summary["total_delta_v_m_s"],
@@ -95,18 +96,21 @@ def scenario_table(scenarios: dict) -> str:
     """The docs' markdown table of :func:`compare_runs` (docs/stability.md quotes it; a test compares)."""
     lines = [
         "| scenario | N (baseline) | certified | status 1 | plans followed | inside r_min | continuous min [m] | "
-        "final max tr P_j [km^2] (x baseline) | median solve [ms] (baseline) | median iterations (baseline) | "
-        "delta-v [m/s] (baseline) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "final max tr P_j [km^2] (x baseline) | second half's mean max tr P_j [km^2] (x baseline) | "
+        "median solve [ms] (baseline) | median iterations (baseline) | delta-v [m/s] (baseline) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, pair in scenarios.items():
         run, base = pair["run"], pair["baseline"]
         sources = ", ".join(f"{key.lower()} {value}" for key, value in sorted(run["plan_sources"].items()) if value)
         ratio = run["max_final_point_trace_km2"] / base["max_final_point_trace_km2"]
+        late = run["late_max_point_trace_mean_km2"]
+        late_ratio = late / base["late_max_point_trace_mean_km2"]
         lines.append(
             f"| {name} | {run['horizon_steps']} ({base['horizon_steps']}) | {run['certified_share']:.1%} | "
             f"{run['status_1_share']:.1%} | {sources} | {run['samples_inside_r_min']} | "
             f"{run['min_distance_continuous_km'] * 1e3:.2f} | {run['max_final_point_trace_km2']:.3g} ({ratio:.2f}) | "
+            f"{late:.3g} ({late_ratio:.2f}) | "
             f"{run['solve_time_median_s'] * 1e3:.0f} ({base['solve_time_median_s'] * 1e3:.0f}) | "
             f"{_count(run['iterations_median'])} ({_count(base['iterations_median'])}) | "
             f"{run['total_delta_v_m_s']:.1f} ({base['total_delta_v_m_s']:.1f}) |"

@@ -141,6 +141,7 @@ def test_cli_exits_5_after_writing_everything_when_the_inspection_is_incomplete(
     assert len(err) == 1 and err[0] == "inspection incomplete: " + "; ".join(summary["inspection_failures"])
     assert f"final covariance trace {final:.3g} km^2 is {final / gamma_f:.3g} times the terminal bound" in err[0]
     assert f"largest final per-point trace [km^2]        {summary['max_final_point_trace_km2']:.4g}" in captured.out
+    assert f"largest point trace, 2nd-half mean [km^2]   {summary['late_max_point_trace_mean_km2']:.4g}" in captured.out
     assert {p.name for p in tmp_path.iterdir()} == {"trajectory.csv", "summary.json", "points.csv", "plans.csv"}
 
 
@@ -211,6 +212,11 @@ def test_paper_run_with_keep_out_between_samples_stays_outside_between_samples()
     # at least one major iteration); a run whose counts are all unknown (-1) reports none.
     assert summary["iterations_median"] == np.median(run.iterations) >= 1
     assert dataclasses.replace(run, iterations=np.full_like(run.iterations, -1)).iterations_median is None
+    # The second half's mean of max_j tr P_j, from the blocks at every step (t_0 = 0, so t_i >= t_(M-1) / 2).
+    traces = np.array([np.trace(vector_to_blocks(p), axis1=1, axis2=2).max() for p in run.covariance_km2])
+    late = traces[run.times_s >= run.times_s[-1] / 2]
+    np.testing.assert_allclose(summary["late_max_point_trace_mean_km2"], late.mean(), rtol=1e-12)
+    assert late.size == (len(run.times_s) + 1) // 2
 
 
 #: The gated optimum swings round the target at up to ~6 m/s: sub-samples every 12 s (K = 4) let its

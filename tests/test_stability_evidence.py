@@ -111,6 +111,7 @@ def test_compare_tabulates_summaries(tmp_path):
             "samples_inside_r_min": 0,
             "min_distance_continuous_km": 0.0499,
             "max_final_point_trace_km2": trace,
+            "late_max_point_trace_mean_km2": 1.5 * trace,
             "solve_time_median_s": 0.1,
             "iterations_median": 31.5 if directory == run else None,
             "total_delta_v_m_s": 12.0,
@@ -119,6 +120,6 @@ def test_compare_tabulates_summaries(tmp_path):
     assert stability.main(["--compare", "x", str(run), str(base), "--output-dir", str(tmp_path / "out")]) == 0
     row = stability.scenario_table(json.loads((tmp_path / "out" / stability.SCENARIOS_JSON).read_text()))
     assert (
-        "| x | 8 (8) | 80.0% | 90.0% | fallback 1, solved 9 | 0 | 49.90 | 2e-06 (2.00) | 100 (100) | 31.5 (n/a) | "
-        "12.0 (12.0) |" in row
+        "| x | 8 (8) | 80.0% | 90.0% | fallback 1, solved 9 | 0 | 49.90 | 2e-06 (2.00) | 3e-06 (2.00) | 100 (100) | "
+        "31.5 (n/a) | 12.0 (12.0) |" in row
     )

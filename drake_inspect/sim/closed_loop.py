@@ -206,6 +206,7 @@ class ClosedLoopRun:
             "final_covariance_trace_km2": float(self.covariance_trace_km2[-1]),
             "points_never_seen": self.points_never_seen,
             "max_final_point_trace_km2": float(self.final_point_traces_km2.max()),
+            "late_max_point_trace_mean_km2": self.late_max_point_trace_mean_km2,
             "max_terminal_slack": float(self.terminal_slack.max()) if self.terminal_slack.size else 0.0,
             "final_measurement_variance_km2": float(self.measurement_variance_km2[-1]),
             "min_distance_at_samples_km": float(distances.min()),
@@ -229,14 +230,19 @@ class ClosedLoopRun:
 
     @property
     def iterations_median(self) -> float | None:
-        """Median major (SNOPT) or outer (IPOPT) iterations per step, over the steps whose count is known.
+        """Median major (SNOPT) or outer (IPOPT) iterations per step whose count is known (None: none is).
 
-        Unlike the solve time it does not depend on the machine's load, so it is what compares two
-        programs' cost across sittings (per iteration the time can still differ).  None where no count
-        is known (-1 at every step).
-        """
+        Unlike the solve time, it does not depend on the machine's load."""
         known = self.iterations[self.iterations >= 0]
         return float(np.median(known)) if known.size else None
+
+    @property
+    def late_max_point_trace_mean_km2(self) -> float:
+        """Mean over the steps of the run's second half (t_i >= t_(M-1) / 2) of max_j tr P_j(t_i), km^2: the
+        regime's: the final instant's swings with the phase at which the run stops (3x on tumbling.yaml)."""
+        late = self.times_s >= self.times_s[-1] / 2
+        blocks = self.covariance_km2[late].reshape(int(late.sum()), -1, 3, 3)
+        return float(np.trace(blocks, axis1=2, axis2=3).max(axis=1).mean())
 
     @property
     def final_point_traces_km2(self) -> np.ndarray:

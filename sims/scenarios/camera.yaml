@@ -13,8 +13,8 @@ mpc:
   # the soft bound acts as a terminal weight rho_s S on tr Gamma_N, which is what brings the far side in.
   # terminal_set stays paper: with nmt the final largest per-point trace is about twice this one's at N = 8.  With
   # nmt, visibility_smoothing_side one_sided and max_iterations 1000 as well, every step is certified and converges
-  # and the trace ends within 1.03 times this one's, at 2.4 times the major iterations per solve (about twice the
-  # solve time; docs/stability.md, docs/stability_scenarios.json): that is camera_certified.yaml.
+  # and the trace ends within 1.03 times this one's (1.18 times averaged over the second half), at 2.4 times the
+  # major iterations per solve (docs/stability.md, docs/stability_scenarios.json): that is camera_certified.yaml.
   terminal_covariance_bound: soft
   terminal_slack_weight: 1000.0      # rho_s [-]
   visibility_smoothing: 0.05         # delta [-]: a 60 deg gate's width, each gate's scaled to its angle

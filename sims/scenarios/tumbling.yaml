@@ -14,10 +14,10 @@ mpc:
   # Gamma_f = 5e-6 km^2 (paper.yaml's) is not reachable here: no zero-thrust orbit of the set of natural motion
   # keeps less than 6.141e-5 km^2 (python sims/reachable_covariance.py --scenario sims/scenarios/tumbling.yaml), so
   # the soft bound acts as a terminal weight rho_s S on tr Gamma_N, which is what brings the far side in.
-  # terminal_set stays paper: with nmt the final largest per-point trace is about twice this one's at N = 8 and at
-  # horizon_steps 12; there visibility_smoothing_side one_sided brings it to this one's and certifies every step, at
-  # five times the major iterations per solve and a status-1 share of 58% (at N = 8 one_sided ends at 3.35 times
-  # this one's trace; docs/stability.md, docs/stability_scenarios.json).
+  # terminal_set stays paper: with nmt the largest per-point trace, averaged over the run's second half, is 1.8 to
+  # 2.3 times this one's at N = 8 and 12, with either prediction; visibility_smoothing_side one_sided certifies
+  # every step, and at N = 12 takes five times the major iterations per solve with a status-1 share of 58%
+  # (docs/stability.md, docs/stability_scenarios.json).
   terminal_covariance_bound: soft
   terminal_slack_weight: 1000.0      # rho_s [-]
   visibility_smoothing: 0.05         # delta [-]: a 60 deg gate's width, each gate's scaled to its angle
