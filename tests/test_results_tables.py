@@ -36,6 +36,11 @@ def test_a_result_holds_what_its_run_did(short_result):
     np.testing.assert_allclose(dut.delta_v_m_s, summary["total_delta_v_m_s"], rtol=0)
     np.testing.assert_allclose(dut.min_distance_samples_m, 1e3 * summary["min_distance_at_samples_km"], rtol=1e-15)
     np.testing.assert_allclose(dut.solve_median_ms, 1e3 * np.median(run.solve_time_s), rtol=1e-15)
+    assert (
+        dut.late_max_point_trace_mean_km2
+        == run.late_max_point_trace_mean_km2
+        == summary["late_max_point_trace_mean_km2"]
+    )
     # Every corner is measured from t_1 on: the last first sight is t_1.
     assert dut.points_never_seen == [] and dut.last_first_sight_s == 60.0
     np.testing.assert_allclose(dut.delta_v_per_orbit_m_s, dut.delta_v_m_s / dut.orbits, rtol=0)

@@ -55,6 +55,7 @@ class ScenarioResult:
     points_never_seen: list[int]
     last_first_sight_s: float | None  # the latest time a point was first measured; None if one never was
     max_final_point_trace_km2: float
+    late_max_point_trace_mean_km2: float  # the second half's mean of max_j tr P_j (ClosedLoopRun's)
     final_covariance_trace_km2: float
     min_distance_samples_m: float
     min_distance_continuous_m: float
@@ -93,6 +94,7 @@ def result_of(run: ClosedLoopRun, name: str, exit_code: int) -> ScenarioResult:
         points_never_seen=[int(j) for j in summary["points_never_seen"]],
         last_first_sight_s=max(first) if seen.all() else None,
         max_final_point_trace_km2=float(summary["max_final_point_trace_km2"]),
+        late_max_point_trace_mean_km2=float(summary["late_max_point_trace_mean_km2"]),
         final_covariance_trace_km2=float(summary["final_covariance_trace_km2"]),
         min_distance_samples_m=1e3 * float(summary["min_distance_at_samples_km"]),
         min_distance_continuous_m=1e3 * float(summary["min_distance_continuous_km"]),
@@ -137,7 +139,7 @@ def scenarios_table(results: dict[str, ScenarioResult], names: list[str], meta: 
     """The markdown table of ``names`` (rows in that order), with the runs' provenance under it."""
     header = (
         "| scenario | truth | orbits | status 1 | plans followed | solve median / p90 / max [ms] | points never seen "
-        "| last first sight [s] | max final tr P_j [km^2] | min distance samples / continuous [m] "
+        "| last first sight [s] | max tr P_j final / second half's mean [km^2] | min distance samples / continuous [m] "
         "| delta-v per orbit [m/s] | certified | exit |\n"
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n"
     )
@@ -150,7 +152,8 @@ def scenarios_table(results: dict[str, ScenarioResult], names: list[str], meta: 
         rows.append(
             f"| {r.name} | {r.plant_model} | {r.orbits:g} | {r.converged_steps}/{r.steps} | {plans} "
             f"| {r.solve_median_ms:.0f} / {r.solve_p90_ms:.0f} / {r.solve_max_ms:.0f} | {never} "
-            f"| {_number(r.last_first_sight_s, 4)} | {r.max_final_point_trace_km2:.2g} "
+            f"| {_number(r.last_first_sight_s, 4)} | {r.max_final_point_trace_km2:.2g} / "
+            f"{r.late_max_point_trace_mean_km2:.2g} "
             f"| {r.min_distance_samples_m:.1f} / {r.min_distance_continuous_m:.1f} | {r.delta_v_per_orbit_m_s:.1f} "
             f"| {certified} | {r.exit_code} |"
         )
