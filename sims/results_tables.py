@@ -86,7 +86,9 @@ def _run(args) -> int:
         for problem in problems:
             print(problem, file=sys.stderr)
         return 1 if problems else 0
-    meta, results = read_results(args.results) if args.results.is_file() else ({}, {})
+    # A full run replaces every stored result, so it does not read them (they may be of an older version).
+    full_run = args.run == []
+    meta, results = read_results(args.results) if args.results.is_file() and not full_run else ({}, {})
     if args.run is not None:
         names = args.run or sorted({name for path in documents() for name in tabled_scenarios(path.read_text())})
         for name in names:

@@ -1,6 +1,7 @@
 """The docs' results tables come from runs: rendered from the results file, and current."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -82,6 +83,17 @@ def test_tables_render_from_the_data_and_round_trip_through_the_file(short_resul
     assert render_markdown(rendered, results, meta) == rendered
     with pytest.raises(ValueError, match="no result: \\['sunlit'\\]"):
         render_markdown("<!-- results:scenarios sunlit -->\n<!-- /results:scenarios -->", results, meta)
+    # A file of another version's results is named, with the command that replaces it.
+    stored = json.loads(path.read_text())
+    del stored["runs"]["paper"]["late_max_point_trace_mean_km2"]
+    path.write_text(json.dumps(stored))
+    with pytest.raises(ValueError, match=r"run of paper .*missing \['late_max_point_trace_mean_km2'\].*--run"):
+        read_results(path)
+    stored["runs"]["paper"]["late_max_point_trace_mean_km2"] = 1e-6
+    stored["runs"]["camera"]["retired_field"] = 1.0
+    path.write_text(json.dumps(stored))
+    with pytest.raises(ValueError, match=r"run of camera .*unknown \['retired_field'\].*--run"):
+        read_results(path)
 
 
 def test_every_table_in_the_docs_is_current():

@@ -128,6 +128,15 @@ def write_results(path: Path, results: dict[str, ScenarioResult], meta: dict) ->
 def read_results(path: Path) -> tuple[dict, dict[str, ScenarioResult]]:
     """(meta, results by name) of a results file written by :func:`write_results`."""
     data = json.loads(Path(path).read_text())
+    fields = {field.name for field in dataclasses.fields(ScenarioResult)}
+    required = {f.name for f in dataclasses.fields(ScenarioResult) if f.default is dataclasses.MISSING}
+    for name, row in data["runs"].items():
+        missing, unknown = sorted(required - set(row)), sorted(set(row) - fields)
+        if missing or unknown:
+            raise ValueError(
+                f"{path}: the run of {name} has other fields than this version's results (missing {missing}, "
+                f"unknown {unknown}): run every tabled scenario again (python sims/results_tables.py --run)"
+            )
     return data["meta"], {name: ScenarioResult(**row) for name, row in data["runs"].items()}
 
 
