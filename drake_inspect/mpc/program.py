@@ -141,6 +141,10 @@ class InspectionMpcProgram:
         )
         self._options = solver.options(self.params, self._print_file.path, hints)
 
+    def set_solver_option(self, name: str, value: float | int | str) -> None:
+        """Sets one of the solver's own options (e.g. SNOPT's "Major print level") on top of the project's."""
+        self._options.SetOption(self._solver.solver_id(), name, value)
+
     @classmethod
     def from_scenario(cls, scenario, model: MeasurementModel | None = None, **kwargs) -> InspectionMpcProgram:
         """The program of a :class:`~drake_inspect.scenario.Scenario` (its plant, model, w, mpc and dt).
