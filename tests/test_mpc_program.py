@@ -237,6 +237,18 @@ def test_long_horizons_on_the_keep_out_sphere_converge_with_the_dense_hessian():
     assert "Hessian full memory" not in options.options["SNOPT"]
 
 
+def test_the_hessian_frequency_reaches_snopt_only_where_set():
+    # 0 (the default, every shipped scenario) leaves SNOPT's own: never reset.
+    assert "Hessian frequency" not in snopt_options(MpcParams(), "unused.out", ProgramHints(79)).options["SNOPT"]
+    options = snopt_options(MpcParams(snopt_hessian_frequency=10), "unused.out", ProgramHints(79))
+    assert options.options["SNOPT"]["Hessian frequency"] == 10
+    # And it reaches the solve: reset after every update, SNOPT takes another path from the paper's first
+    # guess (61 major iterations against 171 when measured), to the same converged status.
+    plain = make_program().solve(table1_state(), IDENTITY_BLOCKS)
+    reset = make_program(snopt_hessian_frequency=1).solve(table1_state(), IDENTITY_BLOCKS)
+    assert plain.status == reset.status == SolverStatus.CONVERGED and reset.iterations != plain.iterations
+
+
 def test_between_sample_rows_match_the_dense_zoh_positions():
     dut = make_program(keep_out_between_samples=4)
     solution = dut.solve(table1_state(), IDENTITY_BLOCKS)

@@ -50,6 +50,7 @@ BAD = [
     ("plant:\n  agent_mass_kg: -5\n", "plant.agent_mass_kg must be > 0"),
     ("time_step_s: 0\n", "time_step_s must be > 0"),
     ("mpc:\n  horizon_steps: 0\n", "mpc.horizon_steps must be an integer >= 1"),
+    ("mpc:\n  snopt_hessian_frequency: -1\n", "mpc.snopt_hessian_frequency must be an integer >= 0"),
     ("sensor:\n  variance_distance_scale: -1.0e-5\n", "sensor.variance_distance_scale must be >= 0"),
     ("estimator:\n  process_noise_km2: -1.0e-6\n", "estimator.process_noise_km2 must be >= 0"),
     ("sensor:\n  min_variance_km2: 0\n", "sensor.min_variance_km2 must be > 0"),

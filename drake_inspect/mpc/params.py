@@ -99,6 +99,10 @@ class SolverParams:
     # IPOPT "tol", its overall scaled NLP error; 1e-6 lets IPOPT stop at the
     # iteration limit on steps that ride the keep-out sphere, 1e-8 does not.
     ipopt_tolerance: float = 1e-8
+    # SNOPT "Hessian frequency": reset its quasi-Newton Hessian to a diagonal after this many updates (0: never,
+    # SNOPT's default; IPOPT has no such option).  Off in every shipped scenario; 10 took camera_certified.yaml's
+    # closed loop from 104 to 87 median major iterations (docs/stability.md, "Measured").
+    snopt_hessian_frequency: int = 0
 
     def validate_solver(self, prefix: str = "mpc") -> None:
         require_choice(f"{prefix}.solver", self.solver, SOLVERS)
@@ -106,6 +110,7 @@ class SolverParams:
         require_positive(f"{prefix}.constraint_tolerance", self.constraint_tolerance)
         require_positive(f"{prefix}.optimality_tolerance", self.optimality_tolerance)
         require_positive(f"{prefix}.ipopt_tolerance", self.ipopt_tolerance)
+        require_non_negative_int(f"{prefix}.snopt_hessian_frequency", self.snopt_hessian_frequency)
 
 
 @dataclasses.dataclass

@@ -61,6 +61,7 @@ mpc:
   constraint_tolerance: 1.0e-06            # on the scaled constraints
   optimality_tolerance: 1.0e-06            # SNOPT major optimality tolerance
   ipopt_tolerance: 1.0e-08                 # IPOPT tol
+  snopt_hessian_frequency: 0               # SNOPT Hessian frequency (0: never reset, SNOPT's default)
   keep_out_between_samples: 0              # K: r_min also at K sub-samples per dt (0: the paper, samples only)
   passive_safety_horizon_s: 0.0            # T_p [s]: zero-thrust drift from each planned state outside r_min (0: off)
   keep_out_margin_km: 0.0                  # delta_r [km]: the controller plans with r_min + delta_r (0: the paper)

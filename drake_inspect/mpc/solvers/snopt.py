@@ -32,6 +32,8 @@ def options(params: SolverParams, print_file: str, hints: ProgramHints) -> Solve
     options.SetOption(sid, "Major print level", 0)
     options.SetOption(sid, "Minor print level", 0)
     options.SetOption(sid, "Solution", "No")
+    if params.snopt_hessian_frequency > 0:
+        options.SetOption(sid, "Hessian frequency", params.snopt_hessian_frequency)
     if hints.num_variables <= FULL_MEMORY_MAX_VARIABLES:
         options.SetOption(sid, "Hessian full memory", 0)
     options.SetOption(CommonSolverOption.kPrintFileName, print_file)
