@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from drake_inspect.estimation.kalman import (
+    block_traces,
     blocks_to_vector,
     covariance_step,
     covariance_traces,
@@ -61,6 +62,11 @@ def test_vector_layout_round_trip():
     vector = blocks_to_vector(blocks)
     np.testing.assert_array_equal(vector[9:12], [9, 10, 11])  # point 1, row 0
     np.testing.assert_array_equal(vector_to_blocks(vector), blocks)
+    # Traces per block, of one vector or of a stack of them (one per step).
+    np.testing.assert_array_equal(block_traces(vector), [0 + 4 + 8, 9 + 13 + 17])
+    np.testing.assert_array_equal(block_traces(np.stack([vector, 2 * vector])), [[12, 39], [24, 78]])
+    with pytest.raises(ValueError, match="length 10 are not a multiple of 9"):
+        block_traces(np.zeros(10))
 
 
 def test_diagonal_blocks_take_the_entrywise_path_and_agree_with_the_matrix_form():

@@ -29,6 +29,14 @@ def vector_to_blocks(covariance_vector: np.ndarray) -> np.ndarray:
     return vector.reshape(-1, 3, 3)
 
 
+def block_traces(covariance_vectors: np.ndarray) -> np.ndarray:
+    """(..., 9a) vectors of row-major 3x3 blocks -> (..., a): each block's trace, tr P_j."""
+    vectors = np.asarray(covariance_vectors, dtype=float)
+    if vectors.shape[-1] % 9 != 0:
+        raise ValueError(f"covariance vectors of length {vectors.shape[-1]} are not a multiple of 9")
+    return np.trace(vectors.reshape(*vectors.shape[:-1], -1, 3, 3), axis1=-2, axis2=-1)
+
+
 _IDENTITY = np.eye(3)
 
 

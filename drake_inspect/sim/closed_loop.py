@@ -15,7 +15,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus
 
 from drake_inspect.dynamics.hcw import discretize_hcw
 from drake_inspect.dynamics.zoh import dense_arcs, dense_trajectory
-from drake_inspect.estimation.kalman import normalized_estimation_error_squared
+from drake_inspect.estimation.kalman import block_traces, normalized_estimation_error_squared
 from drake_inspect.interrupts import deferred_interrupts, raise_pending_interrupt
 from drake_inspect.mpc.check import CHECK_TOLERANCES
 from drake_inspect.mpc.params import terminal_slack
@@ -241,13 +241,12 @@ class ClosedLoopRun:
         """Mean over the steps of the run's second half (t_i >= t_(M-1) / 2) of max_j tr P_j(t_i), km^2: the
         regime's: the final instant's swings with the phase at which the run stops (3x on tumbling.yaml)."""
         late = self.times_s >= self.times_s[-1] / 2
-        blocks = self.covariance_km2[late].reshape(int(late.sum()), -1, 3, 3)
-        return float(np.trace(blocks, axis1=2, axis2=3).max(axis=1).mean())
+        return float(block_traces(self.covariance_km2[late]).max(axis=1).mean())
 
     @property
     def final_point_traces_km2(self) -> np.ndarray:
         """tr P_j(t_M-1) of each point, (a,) km^2."""
-        return np.trace(self.covariance_km2[-1].reshape(-1, 3, 3), axis1=1, axis2=2)
+        return block_traces(self.covariance_km2[-1])
 
     @property
     def samples_inside_r_min(self) -> int:

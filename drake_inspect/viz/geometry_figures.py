@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+from drake_inspect.estimation.kalman import block_traces
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.viz.figure_style import lvlh_axes, save
 from drake_inspect.viz.orbit_figures import shade_shadow
@@ -66,7 +67,7 @@ def point_trace_summary(run) -> dict:
     """What point_traces.png draws: tr P_j(t_i) (M, a); the points never measured; beyond MAX_POINT_LINES points,
     the 0/10/50/90/100th percentiles over the points measured at least once and the NAMED_WORST_POINTS of them
     with the largest final trace."""
-    per_point = np.trace(run.covariance_km2.reshape(len(run.times_s), -1, 3, 3), axis1=2, axis2=3)
+    per_point = block_traces(run.covariance_km2)
     never = np.flatnonzero(run.visible.max(axis=0) == 0)
     seen = np.setdiff1d(np.arange(per_point.shape[1]), never)
     summary = {"traces_km2": per_point, "never_seen": never.tolist(), "lines": None}
