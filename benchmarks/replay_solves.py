@@ -58,8 +58,7 @@ def run(args: argparse.Namespace) -> int:
     for name, value in args.option:
         program.set_solver_option(name, value)
     with CountProgress("closed loop") as bar:
-        steps = scenario.num_steps
-        loop = run_closed_loop(scenario, lambda t: bar(min(steps, int(t / scenario.time_step_s + 1e-9)), steps))
+        loop = run_closed_loop(scenario, lambda time_s: bar(scenario.steps_simulated(time_s), scenario.num_steps))
     with CountProgress("replay") as bar:
         replayed = replay_solves(loop, program, args.steps, bar)
     summary = replayed.summary()

@@ -123,6 +123,10 @@ class Scenario:
         """MPC steps t_i = i dt with t_i < t_f."""
         return max(1, math.ceil(self.duration_s / self.time_step_s - 1e-9))
 
+    def steps_simulated(self, time_s: float) -> int:
+        """The MPC steps a simulation at ``time_s`` (s) has passed, at most num_steps: what progress counts."""
+        return min(self.num_steps, int(time_s / self.time_step_s + 1e-9))
+
 
 def load_scenario(path: str | Path) -> Scenario:
     """Reads a scenario YAML file; fields left out keep Table 1's value (an empty or comment-only file: Table 1).

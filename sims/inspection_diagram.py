@@ -82,7 +82,7 @@ def simulate(
     with CountProgress("closed loop") as bar:
 
         def monitor(time_s: float) -> None:
-            bar(min(steps, int(time_s / scenario.time_step_s + 1e-9)), steps)
+            bar(scenario.steps_simulated(time_s), steps)
 
         run = run_closed_loop(scenario, monitor, prebuild)
         bar(steps, steps)

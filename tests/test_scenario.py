@@ -31,6 +31,8 @@ def test_defaults_are_table1():
     np.testing.assert_allclose(s.initial_state, [0, 1, 0, 5.657e-4, 0, 1.1314e-4], rtol=1e-4)
     np.testing.assert_allclose(s.duration_s, 5553, atol=1)
     assert s.num_steps == 93
+    # Progress counts the steps a simulation has passed: t = 2 dt reached (to rounding) is two, and t_f caps it.
+    assert [s.steps_simulated(t) for t in (0.0, 59.9, 120.0 - 1e-12, 120.0, 1e9)] == [0, 0, 2, 2, 93]
 
 
 def _write(tmp_path, text):

@@ -35,7 +35,7 @@ def time_scenario(
         if on_progress is not None:
 
             def monitor(time_s: float, done: int = n * steps) -> None:
-                on_progress(done + min(steps, int(time_s / scenario.time_step_s + 1e-9)), total)
+                on_progress(done + scenario.steps_simulated(time_s), total)
 
         loops[solver] = ClosedLoopTiming.of(run_closed_loop(with_mpc(scenario, solver), monitor))
         if on_progress is not None:
