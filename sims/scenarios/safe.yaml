@@ -8,9 +8,11 @@ mpc:
   # is reachable: a coast within 155.48 m keeps it for all time, and the least a coasting orbit holds is
   # 8.153e-7 km^2 on a circle at r_min (python sims/reachable_covariance.py --scenario sims/scenarios/safe.yaml).
   terminal_set: nmt
-  # The set's two Gram rows make some solves harder: at Table 1's cap of 200 four steps of the orbit stop at the
-  # iteration limit, the first horizon among them; at 1000 two do, in the steady state (their plans pass the
-  # check and are flown; docs/stability.md).
+  # The set's two Gram rows make some solves harder.  SNOPT's quasi-Newton Hessian, rebuilt every solve, stalls on
+  # them at two steps of the steady state (feasible, the merit function flat) unless it is reset: with a reset
+  # every 10 updates every step converges, at a median 12 major iterations against 16, within the 1000 below (at
+  # Table 1's 200 three steps still stop at the limit; docs/stability.md).
+  snopt_hessian_frequency: 10              # SNOPT Hessian frequency [updates]
   max_iterations: 1000                     # major iterations
   keep_out_between_samples: 4              # K: r_min at t_k + j dt/5, j = 1..4
   passive_safety_horizon_s: 0.0            # T_p [s]: off (optional; costs solve time: docs/benchmark.md)
