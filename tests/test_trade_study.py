@@ -34,8 +34,10 @@ def _short(duration_s: float = 300.0) -> Scenario:
     return scenario
 
 
-def _row(r: float, delta_v: float, trace: float, unsafe: bool = False) -> TradeRow:
-    return TradeRow(r, 10.0, delta_v, delta_v, trace, 8 * trace, 0, 93, 93, 0.0, 0.05, unsafe, False, 0.1, 10.0)
+def _row(r: float, delta_v: float, trace: float, unsafe: bool = False, final: float | None = None) -> TradeRow:
+    # trace: the second half's mean of max_j tr P_j, the front's measure; final: the last step's (default trace).
+    final = trace if final is None else final
+    return TradeRow(r, 10.0, delta_v, delta_v, final, trace, 8 * final, 0, 93, 93, 0.0, 0.05, unsafe, False, 0.1, 10.0)
 
 
 def test_the_grid_is_every_pair_once_and_refuses_repeats_and_non_positive_weights():
@@ -61,6 +63,13 @@ def test_the_pareto_front_keeps_the_safe_runs_nothing_beats_on_both():
     assert [row.control_weight_per_kN2 for row in pareto_front(rows)] == [1000, 10, 1e5, 1]
 
 
+def test_the_front_is_drawn_on_the_second_halfs_mean_not_the_last_step():
+    # R = 10 ends on a lucky phase (the last step's trace below R = 1's) but holds more over the second half:
+    # R = 1 is not beaten, and R = 100, cheaper and better held than R = 10, beats it.
+    rows = [_row(1, 120.0, 1e-5, final=2e-5), _row(10, 80.0, 4e-5, final=5e-6), _row(100, 70.0, 3e-5, final=6e-5)]
+    assert [row.control_weight_per_kN2 for row in pareto_front(rows)] == [100, 1]
+
+
 def test_a_row_is_the_closed_loop_of_its_weights_and_costlier_thrust_spends_less():
     scenario = _short()
     row = run_weights(scenario, (1e3, 10.0))
@@ -69,6 +78,7 @@ def test_a_row_is_the_closed_loop_of_its_weights_and_costlier_thrust_spends_less
     assert row.total_delta_v_m_s == summary["total_delta_v_m_s"]
     assert row.delta_v_per_orbit_m_s == pytest.approx(summary["total_delta_v_m_s"] / scenario.duration_orbits)
     assert row.max_final_point_trace_km2 == summary["max_final_point_trace_km2"]
+    assert row.late_max_point_trace_mean_km2 == summary["late_max_point_trace_mean_km2"]
     assert (row.unsafe, row.inspection_missed) == (bool(run.safety_failures()), bool(run.inspection_failures()))
     cheap = run_weights(scenario, (1.0, 10.0))
     # The paper's R makes thrust nearly free: a thousand times dearer thrust approaches on less propellant.

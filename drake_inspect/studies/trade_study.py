@@ -2,7 +2,9 @@
 
 Each task (R, S) runs the scenario's closed loop with ``mpc.control_weight_per_kN2 = R`` and
 ``mpc.covariance_weight_per_km2 = S`` and keeps what a mission designer trades: delta-v per orbit against
-the final largest per-point trace max_j tr P_j(t_M-1), with the runs' safety and inspection outcomes.
+the largest per-point trace max_j tr P_j, as its mean over the run's second half (the Pareto front's measure:
+the last step's value swings with the phase at which the run stops) and at the last step, with the runs'
+safety and inspection outcomes.
 Only R / S shapes the plan: eq. 22's covariance term and the soft terminal bound's penalty S Gamma_f
 rho_s sigma both scale with S, so (c R, c S) is the problem (R, S) times c.
 
@@ -42,6 +44,7 @@ class TradeRow:
     delta_v_per_orbit_m_s: float  # total delta-v of |F|_2 over the run's orbits, m/s per orbit
     total_delta_v_m_s: float  # m/s
     max_final_point_trace_km2: float  # max_j tr P_j(t_M-1), km^2
+    late_max_point_trace_mean_km2: float  # mean of max_j tr P_j(t_i) over t_i >= t_M-1 / 2, km^2
     final_covariance_trace_km2: float  # tr P(t_M-1), km^2
     points_never_seen: int  # points no posterior absorbed a measurement of
     steps: int  # MPC steps
@@ -94,6 +97,7 @@ def run_weights(scenario: Scenario, weights: tuple[float, float]) -> TradeRow:
         delta_v_per_orbit_m_s=summary["total_delta_v_m_s"] / run.scenario.duration_orbits,
         total_delta_v_m_s=summary["total_delta_v_m_s"],
         max_final_point_trace_km2=summary["max_final_point_trace_km2"],
+        late_max_point_trace_mean_km2=summary["late_max_point_trace_mean_km2"],
         final_covariance_trace_km2=summary["final_covariance_trace_km2"],
         points_never_seen=len(summary["points_never_seen"]),
         steps=summary["steps"],
@@ -108,17 +112,17 @@ def run_weights(scenario: Scenario, weights: tuple[float, float]) -> TradeRow:
 
 
 def pareto_front(rows: list[TradeRow]) -> list[TradeRow]:
-    """The safe rows no other safe row beats in both delta-v per orbit and final largest per-point trace
-    (at least as low in both, lower in one), by increasing delta-v."""
+    """The safe rows no other safe row beats in both delta-v per orbit and the second half's mean largest
+    per-point trace (at least as low in both, lower in one), by increasing delta-v."""
     safe = [row for row in rows if not row.unsafe]
 
     def beats(a: TradeRow, b: TradeRow) -> bool:
         no_worse = a.delta_v_per_orbit_m_s <= b.delta_v_per_orbit_m_s and (
-            a.max_final_point_trace_km2 <= b.max_final_point_trace_km2
+            a.late_max_point_trace_mean_km2 <= b.late_max_point_trace_mean_km2
         )
-        return no_worse and (a.delta_v_per_orbit_m_s, a.max_final_point_trace_km2) != (
+        return no_worse and (a.delta_v_per_orbit_m_s, a.late_max_point_trace_mean_km2) != (
             b.delta_v_per_orbit_m_s,
-            b.max_final_point_trace_km2,
+            b.late_max_point_trace_mean_km2,
         )
 
     front = [row for row in safe if not any(beats(other, row) for other in safe)]
@@ -225,7 +229,8 @@ def _row_line(row: TradeRow, shipped: tuple[float, float], front: set) -> str:
     outcome = "unsafe (3)" if row.unsafe else "inspection missed (5)" if row.inspection_missed else "done (0)"
     return (
         f"| {row.control_weight_per_kN2:g} | {row.covariance_weight_per_km2:g} | {row.delta_v_per_orbit_m_s:.1f} | "
-        f"{row.max_final_point_trace_km2:.3g} | {row.final_covariance_trace_km2:.3g} | {row.points_never_seen} | "
+        f"{row.late_max_point_trace_mean_km2:.3g} | {row.max_final_point_trace_km2:.3g} | "
+        f"{row.final_covariance_trace_km2:.3g} | {row.points_never_seen} | "
         f"{row.steps_converged}/{row.steps} | {100 * row.recovery_share:.0f}% | "
         f"{1e3 * row.min_distance_continuous_km:.1f} | {outcome} | {', '.join(marks)} |"
     )
@@ -246,19 +251,22 @@ def propellant_markdown(rows: list[TradeRow], summary: dict) -> str:
         f"The closed loop of `{summary['scenario_name']}` over {orbits:g} orbit(s) for each pair of weights of eq. 22:",
         "R (`mpc.control_weight_per_kN2`, thrust in kN) and S (`mpc.covariance_weight_per_km2`). Only R / S shapes",
         "the plan (the covariance term and the soft terminal bound's penalty both scale with S). Delta-v is of",
-        "|F|_2; the trace is the largest per-point tr P_j at the last step; the outcome is the sim's exit code",
-        "(3 unsafe, 5 inspection missed: points never seen or the final trace over 10 Gamma_f).",
+        "|F|_2; the trace is the largest per-point tr P_j, as its mean over the run's second half (the front's",
+        "measure: the last step's swings with the phase at which the run stops) and at the last step; the outcome",
+        "is the sim's exit code (3 unsafe, 5 inspection missed: points never seen or the final trace over 10",
+        "Gamma_f).",
         "",
         f"Command: `{summary['command']}` ({summary['rows']} runs on {summary['workers']}, "
         f"{summary['wall_time_s']:.0f} s wall time; the runs' own wall times sum to "
         f"{summary['run_wall_time_sum_s']:.0f} s).",
         "",
-        "| R [1/kN^2] | S [1/km^2] | delta-v [m/s per orbit] | max final tr P_j [km^2] | final tr P [km^2] | "
-        "never seen | status 1 | recovery | min distance [m] | outcome | |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| R [1/kN^2] | S [1/km^2] | delta-v [m/s per orbit] | max tr P_j, second half's mean [km^2] | "
+        "max final tr P_j [km^2] | final tr P [km^2] | never seen | status 1 | recovery | min distance [m] | "
+        "outcome | |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         *(_row_line(row, shipped, front) for row in rows),
         "",
-        "![delta-v per orbit against the final largest per-point trace](propellant_pareto.png)",
+        "![delta-v per orbit against the largest per-point trace](propellant_pareto.png)",
         "",
     ]
     base = by_weights.get(shipped)
@@ -269,8 +277,9 @@ def propellant_markdown(rows: list[TradeRow], summary: dict) -> str:
         "## What the shipped weights buy",
         "",
         f"The shipped weights (R = {shipped[0]:g}, S = {shipped[1]:g}) spend {base.delta_v_per_orbit_m_s:.1f} m/s per "
-        f"orbit and end with a largest per-point trace of {base.max_final_point_trace_km2:.3g} km^2 "
-        f"(sigma {_sigma_m(base.max_final_point_trace_km2):.2g} m per axis).",
+        f"orbit and hold a largest per-point trace of {base.late_max_point_trace_mean_km2:.3g} km^2 over the second "
+        f"half (sigma {_sigma_m(base.late_max_point_trace_mean_km2):.2g} m per axis; "
+        f"{base.max_final_point_trace_km2:.3g} km^2 at the last step).",
     ]
     cheaper = sorted(
         (row for row in rows if row.weights in front and row.delta_v_per_orbit_m_s < base.delta_v_per_orbit_m_s),
@@ -280,9 +289,9 @@ def propellant_markdown(rows: list[TradeRow], summary: dict) -> str:
         saved = 1 - row.delta_v_per_orbit_m_s / base.delta_v_per_orbit_m_s
         lines.append(
             f"* R = {row.control_weight_per_kN2:g}: {row.delta_v_per_orbit_m_s:.1f} m/s per orbit ({100 * saved:.0f}% "
-            f"less) for {row.max_final_point_trace_km2:.3g} km^2 "
-            f"({row.max_final_point_trace_km2 / base.max_final_point_trace_km2:.3g} times the shipped trace; sigma "
-            f"{_sigma_m(row.max_final_point_trace_km2):.2g} m){_outcome_note(row)}."
+            f"less) for {row.late_max_point_trace_mean_km2:.3g} km^2 "
+            f"({row.late_max_point_trace_mean_km2 / base.late_max_point_trace_mean_km2:.3g} times the shipped trace; "
+            f"sigma {_sigma_m(row.late_max_point_trace_mean_km2):.2g} m){_outcome_note(row)}."
         )
     done = [row for row in cheaper if not row.inspection_missed]
     if done:
@@ -292,18 +301,18 @@ def propellant_markdown(rows: list[TradeRow], summary: dict) -> str:
             f"So the cheapest run here that completes the inspection (exit 0) is R = "
             f"{cheapest.control_weight_per_kN2:g}, at {cheapest.delta_v_per_orbit_m_s:.1f} m/s per orbit: the shipped "
             f"weights' further {base.delta_v_per_orbit_m_s - cheapest.delta_v_per_orbit_m_s:.1f} m/s per orbit buy a "
-            f"final largest per-point trace {cheapest.max_final_point_trace_km2 / base.max_final_point_trace_km2:.3g} "
-            f"times smaller (sigma {_sigma_m(base.max_final_point_trace_km2):.2g} m against "
-            f"{_sigma_m(cheapest.max_final_point_trace_km2):.2g} m per axis).",
+            f"largest per-point trace over the second half "
+            f"{cheapest.late_max_point_trace_mean_km2 / base.late_max_point_trace_mean_km2:.3g} times smaller "
+            f"(sigma {_sigma_m(base.late_max_point_trace_mean_km2):.2g} m against "
+            f"{_sigma_m(cheapest.late_max_point_trace_mean_km2):.2g} m per axis).",
         ]
     beaten = [row for row in rows if not row.unsafe and row.weights not in front]
     if beaten:
         names = ", ".join(f"R = {row.control_weight_per_kN2:g}" for row in beaten)
         lines += [
             "",
-            f"Off the front: {names}, each beaten on both counts by another weight. The trace is one instant's (the "
-            "last step's), which depends on when each point was last measured, and the closed loop is not monotonic "
-            "in R: read neighbouring weights as a band, not a ranking.",
+            f"Off the front: {names}, each beaten on both counts by another weight. The closed loop is not "
+            "monotonic in R: read neighbouring weights as a band, not a ranking.",
         ]
     return "\n".join(lines) + "\n"
 
