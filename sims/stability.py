@@ -74,6 +74,7 @@ def run_numbers(run_dir: Path) -> dict:
         "steps": summary["steps"],
         "terminal_set": summary["scenario"]["mpc"].get("terminal_set", "paper"),
         "horizon_steps": summary["scenario"]["mpc"]["horizon_steps"],
+        "min_distance_km": summary["scenario"]["mpc"]["min_distance_km"],
         "status_1_share": counts.get("CONVERGED", 0) / summary["steps"],
         "certified_share": summary["certified_share"],
         "plan_sources": summary["plan_source_counts"],
@@ -87,6 +88,29 @@ def run_numbers(run_dir: Path) -> dict:
     }
 
 
+#: Issue 16's targets for a scenario with the set, and one of ours, against its baseline run in the same sitting:
+#: (name, holds).
+ISSUE_TARGETS = (
+    ("certified", lambda run, base: run["certified_share"] == 1.0),
+    ("status 1", lambda run, base: run["status_1_share"] >= 0.98),
+    ("inside r_min", lambda run, base: run["samples_inside_r_min"] == 0),
+    ("continuous min", lambda run, base: run["min_distance_continuous_km"] >= run["min_distance_km"] - 1e-3),
+    ("final trace", lambda run, base: run["max_final_point_trace_km2"] <= 1.2 * base["max_final_point_trace_km2"]),
+    # Not the issue's: the final instant's trace swings with the phase at which a run stops, so the same bound on
+    # the second half's mean, lest a lucky last step hide a regime that holds more.
+    (
+        "second-half trace",
+        lambda run, base: run["late_max_point_trace_mean_km2"] <= 1.2 * base["late_max_point_trace_mean_km2"],
+    ),
+    ("solve time", lambda run, base: run["solve_time_median_s"] <= base["solve_time_median_s"]),
+)
+
+
+def missed_targets(pair: dict) -> list[str]:
+    """The names of the :data:`ISSUE_TARGETS` a {"run", "baseline"} pair of :func:`compare_runs` misses."""
+    return [name for name, holds in ISSUE_TARGETS if not holds(pair["run"], pair["baseline"])]
+
+
 def compare_runs(comparisons: list[tuple[str, Path, Path]]) -> dict:
     """{name: {"run": run_numbers, "baseline": run_numbers}} for (name, run dir, baseline dir)."""
     return {name: {"run": run_numbers(run), "baseline": run_numbers(base)} for name, run, base in comparisons}
@@ -97,8 +121,8 @@ def scenario_table(scenarios: dict) -> str:
     lines = [
         "| scenario | N (baseline) | certified | status 1 | plans followed | inside r_min | continuous min [m] | "
         "final max tr P_j [km^2] (x baseline) | second half's mean max tr P_j [km^2] (x baseline) | "
-        "median solve [ms] (baseline) | median iterations (baseline) | delta-v [m/s] (baseline) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "median solve [ms] (baseline) | median iterations (baseline) | delta-v [m/s] (baseline) | targets missed |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, pair in scenarios.items():
         run, base = pair["run"], pair["baseline"]
@@ -113,7 +137,8 @@ def scenario_table(scenarios: dict) -> str:
             f"{late:.3g} ({late_ratio:.2f}) | "
             f"{run['solve_time_median_s'] * 1e3:.0f} ({base['solve_time_median_s'] * 1e3:.0f}) | "
             f"{_count(run['iterations_median'])} ({_count(base['iterations_median'])}) | "
-            f"{run['total_delta_v_m_s']:.1f} ({base['total_delta_v_m_s']:.1f}) |"
+            f"{run['total_delta_v_m_s']:.1f} ({base['total_delta_v_m_s']:.1f}) | "
+            f"{', '.join(missed_targets(pair)) or 'none'} |"
         )
     return "\n".join(lines)
 

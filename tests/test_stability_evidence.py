@@ -104,7 +104,13 @@ def test_compare_tabulates_summaries(tmp_path):
         directory.mkdir()
         summary = {
             "steps": 10,
-            "scenario": {"mpc": {"terminal_set": "nmt" if directory == run else "paper", "horizon_steps": 8}},
+            "scenario": {
+                "mpc": {
+                    "terminal_set": "nmt" if directory == run else "paper",
+                    "horizon_steps": 8,
+                    "min_distance_km": 0.05,
+                }
+            },
             "solver_status_counts": {"CONVERGED": 9 if directory == run else 10},
             "certified_share": 0.8 if directory == run else 0.5,
             "plan_source_counts": source,
@@ -121,5 +127,25 @@ def test_compare_tabulates_summaries(tmp_path):
     row = stability.scenario_table(json.loads((tmp_path / "out" / stability.SCENARIOS_JSON).read_text()))
     assert (
         "| x | 8 (8) | 80.0% | 90.0% | fallback 1, solved 9 | 0 | 49.90 | 2e-06 (2.00) | 3e-06 (2.00) | 100 (100) | "
-        "31.5 (n/a) | 12.0 (12.0) |" in row
+        "31.5 (n/a) | 12.0 (12.0) | certified, status 1, final trace, second-half trace |" in row
     )
+
+
+def test_the_targets_missed_are_named_against_the_baseline():
+    base = {"max_final_point_trace_km2": 1e-5, "late_max_point_trace_mean_km2": 2e-5, "solve_time_median_s": 0.2}
+    run = {
+        "certified_share": 1.0,
+        "status_1_share": 0.98,
+        "samples_inside_r_min": 0,
+        "min_distance_km": 0.05,
+        "min_distance_continuous_km": 0.049,  # r_min - 1 m: met
+        "max_final_point_trace_km2": 1.2e-5,  # 1.2 x: met
+        "late_max_point_trace_mean_km2": 2e-5,
+        "solve_time_median_s": 0.2,
+    }
+    assert stability.missed_targets({"run": run, "baseline": base}) == []
+    worse = dict(run, certified_share=0.99, min_distance_continuous_km=0.0489, solve_time_median_s=0.21)
+    assert stability.missed_targets({"run": worse, "baseline": base}) == ["certified", "continuous min", "solve time"]
+    # A lucky last step: the final trace meets its bound while the second half's mean misses it.
+    lucky = dict(run, max_final_point_trace_km2=0.5e-5, late_max_point_trace_mean_km2=2.5e-5)
+    assert stability.missed_targets({"run": lucky, "baseline": base}) == ["second-half trace"]
