@@ -239,6 +239,11 @@ def test_batched_calls_equal_one_position_at_a_time(noise_model):
     times = np.array([0.0, 200.0, 450.0, 900.0])
     positions = rng.normal(0.0, 0.05, (len(times), 3))
     geometry = dut.geometries(times)
+    # The batched pose and sun are the per-instant ones exactly: the target's rotations, points and normals
+    # and the sun, computed for all the times at once.
+    for k, t in enumerate(times):
+        for stacked, one in zip(geometry, dut.geometry(t)):
+            np.testing.assert_array_equal(np.asarray(stacked)[k], one)
     weights, gradients = dut.visibility_weight_gradient(positions, geometry, 0.1)
     noise = dut.noise_covariance(positions, geometry.points)
     noise_gradient = dut.noise_covariance_gradient(positions, geometry.points)

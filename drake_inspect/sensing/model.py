@@ -152,9 +152,11 @@ class MeasurementModel:
         return Geometry(self.target.points_km(time_s), self.target.normals(time_s), self.sun_direction(time_s), sunlit)
 
     def geometries(self, times_s) -> Geometry:
-        """:meth:`geometry` at each of ``times_s`` (T,), stacked: points (T, a, 3), normals (T, a, F, 3), sun (T, 3)."""
-        stages = [self.geometry(float(t)) for t in np.asarray(times_s, dtype=float).reshape(-1)]
-        return Geometry(*(np.stack(field) for field in zip(*stages)))
+        """:meth:`geometry` at each of ``times_s`` (T,), stacked: points (T, a, 3), normals (T, a, F, 3), sun (T, 3),
+        sunlit (T,)."""
+        times = np.asarray(times_s, dtype=float).reshape(-1)
+        sunlit = np.asarray(self.sunlight.sunlit(times), dtype=float)
+        return Geometry(self.target.points_km(times), self.target.normals(times), self.sun_direction(times), sunlit)
 
     def margins(self, position_km, time_s: float, geometry: Geometry | None = None) -> dict[str, np.ndarray]:
         """Every gate's margin at agent position r (3,) km and time t (s), on or off (:meth:`Gates.margins`).

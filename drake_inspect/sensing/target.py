@@ -73,11 +73,12 @@ def cube_face_points(side_length_km: float, count: int) -> np.ndarray:
     return 0.5 * side_length_km * directions / np.abs(directions).max(axis=1, keepdims=True)
 
 
-def rotation_about(axis: np.ndarray, angle_rad: float) -> np.ndarray:
-    """Rot(k, angle), 3x3 (Rodrigues), for a unit ``axis``."""
+def rotation_about(axis: np.ndarray, angle_rad) -> np.ndarray:
+    """Rot(k, angle), (..., 3, 3) (Rodrigues), for a unit ``axis`` and angles (...) in rad."""
     k = np.asarray(axis, dtype=float)
+    angle = np.asarray(angle_rad, dtype=float)[..., None, None]
     cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + np.sin(angle_rad) * cross + (1.0 - np.cos(angle_rad)) * (cross @ cross)
+    return np.eye(3) + np.sin(angle) * cross + (1.0 - np.cos(angle)) * (cross @ cross)
 
 
 class Target:
@@ -148,18 +149,21 @@ class Target:
         """(a, F, 3): outward unit normals of each point's incident faces, body frame."""
         return self._normals.copy()
 
-    def rotation(self, time_s: float) -> np.ndarray:
-        """R(t), LVLH from body, 3x3: I for a fixed target."""
-        return rotation_about(self.spin_axis, self.spin_rate_rad_s * time_s) if self.tumbling else np.eye(3)
+    def rotation(self, time_s) -> np.ndarray:
+        """R(t), LVLH from body, (..., 3, 3) for times (...) in s: I for a fixed target."""
+        if self.tumbling:
+            return rotation_about(self.spin_axis, self.spin_rate_rad_s * np.asarray(time_s, dtype=float))
+        return np.tile(np.eye(3), np.shape(time_s) + (1, 1))
 
     def step_rotation(self, time_step_s: float) -> np.ndarray:
         """A_theta = Rot(k, omega dt): R(t + dt) = A_theta R(t), exact (eq. 12)."""
         return self.rotation(time_step_s)
 
-    def points_km(self, time_s: float = 0.0) -> np.ndarray:
-        """p_j(t) = R(t) p_j, (a, 3) km, LVLH."""
-        return self._points @ self.rotation(time_s).T
+    def points_km(self, time_s=0.0) -> np.ndarray:
+        """p_j(t) = R(t) p_j, (..., a, 3) km, LVLH, for times (...) in s."""
+        return self._points @ np.swapaxes(self.rotation(time_s), -1, -2)
 
-    def normals(self, time_s: float = 0.0) -> np.ndarray:
-        """n_f(t) = R(t) n_f, (a, F, 3), LVLH."""
-        return self._normals @ self.rotation(time_s).T
+    def normals(self, time_s=0.0) -> np.ndarray:
+        """n_f(t) = R(t) n_f, (..., a, F, 3), LVLH, for times (...) in s."""
+        rotation = np.swapaxes(self.rotation(time_s), -1, -2)
+        return self._normals @ rotation[..., None, :, :]

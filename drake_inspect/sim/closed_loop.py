@@ -450,7 +450,7 @@ def run_closed_loop(
             [terminal_slack(trace[-1], scenario.mpc) for trace in data["planned_covariance_trace"]]
         ),
         sun_directions=model.sun_direction(times) if uses_sun else None,
-        target_rotations=np.array([model.target.rotation(t) for t in times]) if model.target.tumbling else None,
+        target_rotations=model.target.rotation(times) if model.target.tumbling else None,
         samples_lost=int(sum(not loop.sensor.dropout(i).any() for i in range(1, M))),
         planned_covariance_trace_km2=data["planned_covariance_trace"],
         inertial_states=np.hstack([data["target_inertial_state"], data["agent_inertial_state"]]) if orbital else None,

@@ -154,7 +154,7 @@ def target_rotations(run, model: MeasurementModel) -> np.ndarray:
     rotations = getattr(run, "target_rotations", None)
     if rotations is not None:
         return np.asarray(rotations)
-    return np.array([model.target.rotation(t) for t in run.times_s])
+    return model.target.rotation(np.asarray(run.times_s, dtype=float))
 
 
 def plot_viewing_directions(run, path: Path) -> None:
