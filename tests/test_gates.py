@@ -8,7 +8,7 @@ from support import model_on, table1_model
 
 from drake_inspect.mpc.params import MpcParams
 from drake_inspect.scenario import load_scenario
-from drake_inspect.sensing.gates import Smoothing, logistic
+from drake_inspect.sensing.gates import Smoothing, cosine_range, logistic
 from drake_inspect.sensing.model import MeasurementModel
 from drake_inspect.sensing.params import SensorParams
 from drake_inspect.sensing.target import Target
@@ -173,6 +173,27 @@ def test_the_docs_table_of_widths_is_the_gates_own():
         assert quoted in doc and f"{1e3 * dut.field_of_view_reach_km:.3g} m" in quoted
     largest = np.rad2deg(np.arcsin(np.sqrt(3) / 2 * sensor.cube_side_length_km / scenario.mpc.min_distance_km))
     assert f"within {largest:.2f} deg" in doc
+
+
+def test_the_docs_far_tail_credit_is_the_models():
+    # docs/gates.md: the centred weight ten widths outside an edge, and one weighted update of the paper's prior by
+    # it, for sunlit.yaml's point 0 seen from (r_min, 0, 0).
+    scenario = load_scenario(Path(__file__).parents[1] / "sims" / "scenarios" / "sunlit.yaml")
+    model = MeasurementModel.from_scenario(scenario)
+    weight = float(CENTRED.weight(-cosine_range(60.0), CENTRED.fraction * cosine_range(60.0)))
+    noise = model.noise_covariance(np.array([scenario.mpc.min_distance_km, 0.0, 0.0]), model.target.points_km(0.0))[0]
+    posterior = np.linalg.inv(np.eye(3) + weight * np.linalg.inv(noise))
+    cross, _, along = np.linalg.eigvalsh(posterior)
+    noise_cross, _, noise_along = np.linalg.eigvalsh(noise)
+    doc = (Path(__file__).parents[1] / "docs" / "gates.md").read_text()
+    quoted = (
+        f"sig(-10) = {weight:.3g}",
+        f"(cross-range variance {noise_cross:.3g} km^2, range {noise_along:.3g} km^2)",
+        f"from 1 to {cross:.3g} km^2 and its range variance to {along:.3g}",
+        f"its trace from 3 to {np.trace(posterior):.3g} km^2",
+    )
+    for text in quoted:
+        assert text in " ".join(doc.split()), text
 
 
 def test_the_smoothing_side_and_a_zero_exclusion_angle_are_refused():
