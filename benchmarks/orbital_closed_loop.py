@@ -77,6 +77,7 @@ def outcome(run: ClosedLoopRun) -> dict:
         "total_delta_v_m_s": summary["total_delta_v_m_s"],
         "final_point_traces_km2": run.final_point_traces_km2.tolist(),
         "max_final_point_trace_km2": summary["max_final_point_trace_km2"],
+        "late_max_point_trace_mean_km2": summary["late_max_point_trace_mean_km2"],
         "hcw_one_step_position_error_max_m": summary["hcw_one_step_position_error_max_m"],
         "hcw_one_step_inward_error_near_r_min_max_m": near_r_min_inward_error_m(run),
         # Status -2 whose plan passed and was followed: the check's only objection was the measured state's
@@ -209,8 +210,9 @@ def markdown(results: dict) -> str:
     lines = [
         "| run | truth | steps | samples inside r_min | min at samples [m] | min continuous [m] | status 1 "
         "| -2 at the measured state only | points never seen | delta-v [m/s] | max final tr P_j [km^2] "
-        "| one-step HCW error max [mm] | its inward part near r_min [mm] | delta_r [mm] | lost to shadow |",
-        "| --- " * 15 + "|",
+        "| max tr P_j, second half's mean [km^2] | one-step HCW error max [mm] | its inward part near r_min [mm] "
+        "| delta_r [mm] | lost to shadow |",
+        "| --- " * 16 + "|",
     ]
     for name, result in results.items():
         for role in ("truth", "twin"):
@@ -221,7 +223,8 @@ def markdown(results: dict) -> str:
                 f"| {o['min_distance_at_samples_m']:.4f} | {o['min_distance_continuous_m']:.4f} "
                 f"| {o['converged_share']:.1%} | {o['infeasible_only_at_the_measured_state']} "
                 f"| {o['points_never_seen'] or 'none'} | {o['total_delta_v_m_s']:.2f} "
-                f"| {o['max_final_point_trace_km2']:.3g} | {1e3 * o['hcw_one_step_position_error_max_m']:.1f} "
+                f"| {o['max_final_point_trace_km2']:.3g} | {o['late_max_point_trace_mean_km2']:.3g} "
+                f"| {1e3 * o['hcw_one_step_position_error_max_m']:.1f} "
                 f"| {1e3 * o['hcw_one_step_inward_error_near_r_min_max_m']:.1f} | {o['keep_out_margin_m'] * 1e3:g} "
                 f"| {o['measurements_lost_to_shadow']} |"
             )

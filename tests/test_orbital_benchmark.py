@@ -44,3 +44,20 @@ def test_docs_tables_are_the_benchmarks_renderings():
     assert _block(text, "orbital-closed-loop") == bench.markdown(closed_loop)
     open_loop = json.loads((DOCS / "orbital_truth_open_loop.json").read_text())
     assert _block(text, "orbital-open-loop") == orbital_truth.markdown(open_loop)
+
+
+def test_docs_trace_sentences_are_the_runs():
+    """The effort-and-traces bullet's numbers are the kept runs' second-half means and final traces."""
+    text = " ".join((DOCS / "orbital_truth.md").read_text().split())
+    runs = json.loads((DOCS / "orbital_closed_loop.json").read_text())
+    late = {name: [runs[name][role]["late_max_point_trace_mean_km2"] for role in ("truth", "twin")] for name in runs}
+    final = {name: [runs[name][role]["max_final_point_trace_km2"] for role in ("truth", "twin")] for name in runs}
+    quoted = (
+        f"Under J2 that mean is {late['j2'][0]:.3g} km^2 against the HCW twin's {late['j2'][1]:.3g} "
+        f"({late['j2'][0] / late['j2'][1]:.3g} times)",
+        f"The eccentric run's is the HCW twin's ({late['eccentric'][0]:.3g} against {late['eccentric'][1]:.3g})",
+        f"its last step's {final['eccentric'][0] / final['eccentric'][1]:.3g} times is the phase",
+        f"second-half means ({late['eclipse'][0]:.3g} and {late['eclipse'][1]:.3g} km^2)",
+    )
+    for sentence in quoted:
+        assert sentence in text, sentence
