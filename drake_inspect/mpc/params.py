@@ -99,9 +99,10 @@ class SolverParams:
     # IPOPT "tol", its overall scaled NLP error; 1e-6 lets IPOPT stop at the
     # iteration limit on steps that ride the keep-out sphere, 1e-8 does not.
     ipopt_tolerance: float = 1e-8
-    # SNOPT "Hessian frequency": reset its quasi-Newton Hessian to a diagonal after this many updates (0: never,
-    # SNOPT's default; IPOPT has no such option).  Off in every shipped scenario; 10 took camera_certified.yaml's
-    # closed loop from 104 to 87 median major iterations (docs/stability.md, "Measured").
+    # SNOPT "Hessian frequency": reset its quasi-Newton Hessian to the identity after this many updates (0: never,
+    # SNOPT's default; IPOPT has no such option).  safe.yaml sets 10, which lets its two steady-state stalls
+    # converge (16 -> 12 median major iterations); on camera_certified.yaml 10 takes 104 to 87 but misses the final
+    # trace (docs/stability.md, "Measured").
     snopt_hessian_frequency: int = 0
 
     def validate_solver(self, prefix: str = "mpc") -> None:
