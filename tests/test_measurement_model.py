@@ -239,11 +239,13 @@ def test_batched_calls_equal_one_position_at_a_time(noise_model):
     times = np.array([0.0, 200.0, 450.0, 900.0])
     positions = rng.normal(0.0, 0.05, (len(times), 3))
     geometry = dut.geometries(times)
-    # The batched pose and sun are the per-instant ones exactly: the target's rotations, points and normals
-    # and the sun, computed for all the times at once.
+    # The batched pose and sun are the per-instant ones: the target's rotations, points and normals and the sun,
+    # computed for all the times at once.  Bit for bit on the machine that wrote this; numpy may take sin and cos
+    # of an array by vector kernels a few ulps off its scalar ones, so 16 ulps of each field's largest entry.
     for k, t in enumerate(times):
         for stacked, one in zip(geometry, dut.geometry(t)):
-            np.testing.assert_array_equal(np.asarray(stacked)[k], one)
+            scale = max(float(np.abs(one).max()), np.finfo(float).tiny)
+            np.testing.assert_allclose(np.asarray(stacked)[k], one, rtol=0, atol=16 * np.finfo(float).eps * scale)
     weights, gradients = dut.visibility_weight_gradient(positions, geometry, 0.1)
     noise = dut.noise_covariance(positions, geometry.points)
     noise_gradient = dut.noise_covariance_gradient(positions, geometry.points)
