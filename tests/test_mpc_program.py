@@ -238,7 +238,7 @@ def test_long_horizons_on_the_keep_out_sphere_converge_with_the_dense_hessian():
 
 
 def test_the_hessian_frequency_reaches_snopt_only_where_set():
-    # 0 (the default, every shipped scenario) leaves SNOPT's own: never reset.
+    # 0 (the default; safe.yaml alone sets 10) leaves SNOPT's own: never reset.
     assert "Hessian frequency" not in snopt_options(MpcParams(), "unused.out", ProgramHints(79)).options["SNOPT"]
     options = snopt_options(MpcParams(snopt_hessian_frequency=10), "unused.out", ProgramHints(79))
     assert options.options["SNOPT"]["Hessian frequency"] == 10
